@@ -1,0 +1,1 @@
+//! XPBD particle cloth solver (work in progress).

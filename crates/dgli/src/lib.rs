@@ -1,0 +1,1 @@
+//! dGLI cloth coordinates (work in progress).

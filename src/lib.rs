@@ -1,0 +1,1 @@
+//! clothtool pipeline library.
