@@ -1,0 +1,252 @@
+//! The batch API: F frames x N particles in, F x 28 coordinates out, frames split across
+//! rayon threads.
+
+use crate::border::Segments;
+use crate::coords::{COORDS, PAIRS};
+use crate::error::{DgliError, Result};
+use crate::kernel::{self, Endpoints};
+use crate::pair::{DgliOptions, dgli_pair};
+use rayon::prelude::*;
+
+/// Frames per rayon task. Each frame is computed on its own, so this changes scheduling only,
+/// never results.
+const FRAMES_PER_TASK: usize = 256;
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f32 {}
+    impl Sealed for f64 {}
+}
+
+/// A coordinate type accepted by the batch API: `f32` or `f64` (converted to `f64` exactly).
+pub trait Coordinate: Copy + Send + Sync + sealed::Sealed {
+    /// The value as `f64`.
+    fn to_f64(self) -> f64;
+}
+
+impl Coordinate for f32 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+impl Coordinate for f64 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+/// Which implementation evaluates the frames of a batch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Kernel {
+    /// The vectorised kernel (AVX2 when the CPU has it, else SSE2/baseline), the default.
+    /// Analytic values equal [`Kernel::Scalar`]'s bit for bit; forward-difference values
+    /// agree with them to about 1e-10 per metre (a polynomial atan2 replaces `f64::atan2`).
+    #[default]
+    Simd,
+    /// The scalar reference: [`dgli_pair`] for every pair, as [`coords`](crate::coords).
+    Scalar,
+}
+
+/// Options of the batch API: the dGLI options and the kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BatchOptions {
+    /// Method and normalisation (default: forward difference, ε = 1e-5, raw Ω).
+    pub dgli: DgliOptions,
+    /// Implementation (default: [`Kernel::Simd`]). [`Method::Legacy`](crate::Method::Legacy)
+    /// always runs the scalar code.
+    pub kernel: Kernel,
+}
+
+impl From<DgliOptions> for BatchOptions {
+    fn from(dgli: DgliOptions) -> Self {
+        BatchOptions {
+            dgli,
+            kernel: Kernel::default(),
+        }
+    }
+}
+
+impl From<crate::Method> for BatchOptions {
+    fn from(method: crate::Method) -> Self {
+        DgliOptions::from(method).into()
+    }
+}
+
+/// The 28 coordinates of every frame of a batch, as an F x 28 row-major `Vec<f64>`.
+///
+/// `positions` holds F frames of `particles` particles, each `[x, y, z]` (z up, metres),
+/// contiguous: value `positions[(f * particles + p) * 3 + axis]`. Only the 16 endpoints of
+/// `segments` are read per frame.
+///
+/// Threads: frames are split across the current rayon pool (the global one unless the
+/// caller runs this inside [`rayon::ThreadPool::install`]). Every frame is computed
+/// independently by the same code, so the result is bit-identical for any number of
+/// threads.
+///
+/// # Errors
+///
+/// [`DgliError::ParticleOutOfRange`] if a segment index is not below `particles`,
+/// [`DgliError::PositionsLength`] if `positions.len()` is not a multiple of
+/// `particles * 3`.
+///
+/// # Examples
+///
+/// ```
+/// use dgli::{Border, Method, coords_batch};
+/// let n = 8;
+/// let flat: Vec<f32> = (0..n * n)
+///     .flat_map(|p| [(p % n) as f32 * 0.05, (p / n) as f32 * 0.05, 0.0])
+///     .collect();
+/// let two_frames = [flat.clone(), flat].concat();
+/// let segments = Border::grid(n, n)?.segments(1)?;
+/// let v = coords_batch(&two_frames, n * n, &segments, Method::Analytic)?;
+/// assert_eq!(v.len(), 2 * 28);
+/// assert_eq!(v[..28], v[28..]);
+/// # Ok::<(), dgli::DgliError>(())
+/// ```
+pub fn coords_batch<T: Coordinate>(
+    positions: &[T],
+    particles: usize,
+    segments: &Segments,
+    options: impl Into<BatchOptions>,
+) -> Result<Vec<f64>> {
+    let options = options.into();
+    let frames = check(positions, particles, segments)?;
+    let mut out = vec![0.0; frames * COORDS];
+    if frames == 0 {
+        return Ok(out);
+    }
+    let stride = particles * 3;
+    out.par_chunks_mut(FRAMES_PER_TASK * COORDS)
+        .zip(positions.par_chunks(FRAMES_PER_TASK * stride))
+        .for_each(|(out, positions)| run(positions, stride, segments, &options, out));
+    Ok(out)
+}
+
+/// [`coords_batch`] for `f32` positions (the simulator's and the recordings' type).
+///
+/// # Errors
+///
+/// As [`coords_batch`].
+pub fn coords_batch_f32(
+    positions: &[f32],
+    particles: usize,
+    segments: &Segments,
+    options: impl Into<BatchOptions>,
+) -> Result<Vec<f64>> {
+    coords_batch(positions, particles, segments, options)
+}
+
+/// [`coords_batch`] for `f64` positions.
+///
+/// # Errors
+///
+/// As [`coords_batch`].
+pub fn coords_batch_f64(
+    positions: &[f64],
+    particles: usize,
+    segments: &Segments,
+    options: impl Into<BatchOptions>,
+) -> Result<Vec<f64>> {
+    coords_batch(positions, particles, segments, options)
+}
+
+/// Validates the batch input; returns the number of frames.
+fn check<T>(positions: &[T], particles: usize, segments: &Segments) -> Result<usize> {
+    if let Some(&index) = segments
+        .iter()
+        .flatten()
+        .find(|&&i| i as usize >= particles)
+    {
+        return Err(DgliError::ParticleOutOfRange { index, particles });
+    }
+    let stride = particles * 3; // particles > 0 here: the segments hold indices below it
+    if !positions.len().is_multiple_of(stride) {
+        return Err(DgliError::PositionsLength {
+            len: positions.len(),
+            particles,
+        });
+    }
+    Ok(positions.len() / stride)
+}
+
+/// One task's frames, on the best instruction set of this CPU.
+fn run<T: Coordinate>(
+    positions: &[T],
+    stride: usize,
+    segments: &Segments,
+    options: &BatchOptions,
+    out: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if options.kernel == Kernel::Simd && std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: `run_avx2` only needs AVX2, which the CPU was just detected to have.
+        unsafe {
+            run_avx2(positions, stride, segments, options, out)
+        };
+        return;
+    }
+    run_portable(positions, stride, segments, options, out);
+}
+
+/// The kernel compiled for AVX2 (4 f64 lanes); same source and results as `run_portable`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_avx2<T: Coordinate>(
+    positions: &[T],
+    stride: usize,
+    segments: &Segments,
+    options: &BatchOptions,
+    out: &mut [f64],
+) {
+    run_portable(positions, stride, segments, options, out);
+}
+
+/// The frames of one task, for the target's baseline instruction set.
+#[inline(always)]
+fn run_portable<T: Coordinate>(
+    positions: &[T],
+    stride: usize,
+    segments: &Segments,
+    options: &BatchOptions,
+    out: &mut [f64],
+) {
+    let method = options.dgli.method;
+    for (frame, out) in positions
+        .chunks_exact(stride)
+        .zip(out.chunks_exact_mut(COORDS))
+    {
+        let out: &mut [f64; COORDS] = out.try_into().expect("chunks of COORDS values");
+        let point = |p: u32| {
+            let p = p as usize * 3;
+            [
+                frame[p].to_f64(),
+                frame[p + 1].to_f64(),
+                frame[p + 2].to_f64(),
+            ]
+        };
+        let ends = Endpoints {
+            start: segments.map(|[s, _]| point(s)),
+            end: segments.map(|[_, e]| point(e)),
+        };
+        match options.kernel {
+            Kernel::Simd => kernel::frame(&ends, method, out),
+            Kernel::Scalar => {
+                for (k, &(i, j)) in PAIRS.iter().enumerate() {
+                    let (a, b) = (ends.start[i], ends.end[i]);
+                    out[k] = dgli_pair(a, b, ends.start[j], ends.end[j], method);
+                }
+            }
+        }
+        if options.dgli.normalized {
+            for v in out.iter_mut() {
+                *v = options.dgli.finish(*v);
+            }
+        }
+    }
+}

@@ -1,0 +1,165 @@
+//! Closed cloth borders and the 8 corner segments (spec §3.1 and §3.2).
+
+use crate::error::{DgliError, Result};
+
+/// The 8 selected segments as `[start, end]` particle indices, oriented along the border.
+pub type Segments = [[u32; 2]; 8];
+
+/// A closed border: particle indices in traversal order plus the border positions of its
+/// 4 corners.
+///
+/// Border edge `m` joins vertex `m` to vertex `(m + 1) mod len`. A validated `Border` has at
+/// least 4 vertices, no repeated particle, and 4 distinct corners in traversal order.
+///
+/// # Examples
+///
+/// ```
+/// let border = dgli::Border::grid(20, 20)?;
+/// assert_eq!(border.len(), 76);
+/// assert_eq!(border.corners(), [0, 19, 38, 57]);
+/// assert_eq!(border.segments(1)?[2], [39, 59]);
+/// # Ok::<(), dgli::DgliError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Border {
+    indices: Vec<u32>,
+    corners: [usize; 4],
+}
+
+impl Border {
+    /// The border of a `rows` x `cols` particle grid stored row-major (`p = r * cols + c`).
+    ///
+    /// Traversal (spec §3.1, generalised to rectangles): row 0 with `c = 0 .. cols-2`, column
+    /// `cols-1` with `r = 0 .. rows-2`, row `rows-1` with `c = cols-1 .. 1`, column 0 with
+    /// `r = rows-1 .. 1`; `2 (rows-1) + 2 (cols-1)` vertices. The corners are particles
+    /// `0`, `cols-1`, `rows*cols-1` and `(rows-1)*cols`. With positions `(x, y) = (c h, r h)`
+    /// the traversal is counter-clockwise seen from +z.
+    ///
+    /// # Errors
+    ///
+    /// [`DgliError::GridTooSmall`] if `rows < 2` or `cols < 2`, [`DgliError::GridTooLarge`]
+    /// if the particles do not fit `u32` indices.
+    pub fn grid(rows: usize, cols: usize) -> Result<Border> {
+        if rows < 2 || cols < 2 {
+            return Err(DgliError::GridTooSmall { rows, cols });
+        }
+        if rows
+            .checked_mul(cols)
+            .is_none_or(|n| n - 1 > u32::MAX as usize)
+        {
+            return Err(DgliError::GridTooLarge { rows, cols });
+        }
+        let p = |r: usize, c: usize| (r * cols + c) as u32;
+        let mut indices = Vec::with_capacity(2 * (rows - 1) + 2 * (cols - 1));
+        indices.extend((0..cols - 1).map(|c| p(0, c)));
+        indices.extend((0..rows - 1).map(|r| p(r, cols - 1)));
+        indices.extend((1..cols).rev().map(|c| p(rows - 1, c)));
+        indices.extend((1..rows).rev().map(|r| p(r, 0)));
+        let corners = [0, cols - 1, cols - 1 + rows - 1, 2 * (cols - 1) + rows - 1];
+        Ok(Border { indices, corners })
+    }
+
+    /// A closed border given as particle indices in traversal order, with the border
+    /// positions (indices into `indices`) of its 4 corners.
+    ///
+    /// The corners must be distinct and in traversal order, cyclically: after rotating the
+    /// border to start at `corners[0]`, the positions increase.
+    ///
+    /// # Errors
+    ///
+    /// [`DgliError::BorderTooShort`] for fewer than 4 vertices, [`DgliError::BadCorners`]
+    /// for corners out of range or out of order, [`DgliError::RepeatedParticle`] if a
+    /// particle appears twice.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// // The border of a 3 x 4 grid, listed by hand, starting at its second corner.
+    /// let border = dgli::Border::from_indices(vec![3, 7, 11, 10, 9, 8, 4, 0, 1, 2], [0, 2, 5, 7])?;
+    /// assert_eq!(border.corners(), [0, 2, 5, 7]);
+    /// # Ok::<(), dgli::DgliError>(())
+    /// ```
+    pub fn from_indices(indices: Vec<u32>, corners: [usize; 4]) -> Result<Border> {
+        let len = indices.len();
+        if len < 4 {
+            return Err(DgliError::BorderTooShort { len });
+        }
+        let rel = corners.map(|q| (q + len - corners[0] % len) % len);
+        let ordered =
+            corners.iter().all(|&q| q < len) && rel[1] > 0 && rel[1] < rel[2] && rel[2] < rel[3];
+        if !ordered {
+            return Err(DgliError::BadCorners { corners, len });
+        }
+        let mut sorted: Vec<(u32, usize)> = indices.iter().copied().zip(0..).collect();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0].0 == w[1].0) {
+            return Err(DgliError::RepeatedParticle {
+                particle: w[0].0,
+                first: w[0].1,
+                second: w[1].1,
+            });
+        }
+        Ok(Border { indices, corners })
+    }
+
+    /// The particle indices in traversal order.
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+
+    /// Number of border vertices (= number of border edges).
+    pub fn len(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// Always `false`: a validated border has at least 4 vertices.
+    pub fn is_empty(&self) -> bool {
+        self.indices.is_empty()
+    }
+
+    /// Border positions of the 4 corners.
+    pub fn corners(&self) -> [usize; 4] {
+        self.corners
+    }
+
+    /// Number of edges on side `k` (from corner `k` to corner `k + 1`).
+    fn side_edges(&self, k: usize) -> usize {
+        let len = self.len();
+        (self.corners[(k + 1) % 4] + len - self.corners[k]) % len
+    }
+
+    /// The 8 corner segments with the given `offset` (spec §3.2; default 1), as
+    /// `[start, end]` particle indices oriented along the border, in border order.
+    ///
+    /// For each corner `k` at border position `q_k`: `S_2k` is the edge starting `offset`
+    /// vertices after the corner, `S_2k+1` the edge ending `offset` vertices before corner
+    /// `k + 1`. Offset 0 takes the corner-incident edges, whose same-corner pairs are singular
+    /// (spec §3.3); it is kept for experiments.
+    ///
+    /// # Errors
+    ///
+    /// [`DgliError::SideTooShort`] if a side has fewer than `2 * offset + 3` edges, the
+    /// minimum for its two segments not to share a vertex (for square grids with offset 1:
+    /// `n >= 6`).
+    pub fn segments(&self, offset: usize) -> Result<Segments> {
+        let len = self.len();
+        let needed = 2 * offset + 3;
+        if let Some(side) = (0..4).find(|&k| self.side_edges(k) < needed) {
+            return Err(DgliError::SideTooShort {
+                side,
+                edges: self.side_edges(side),
+                offset,
+                needed,
+            });
+        }
+        let at = |pos: usize| self.indices[pos % len];
+        let mut segments = [[0; 2]; 8];
+        for k in 0..4 {
+            let q = self.corners[k];
+            let next = q + self.side_edges(k);
+            segments[2 * k] = [at(q + offset), at(q + offset + 1)];
+            segments[2 * k + 1] = [at(next - 1 - offset), at(next - offset)];
+        }
+        Ok(segments)
+    }
+}
