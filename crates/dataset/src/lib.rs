@@ -1,1 +1,43 @@
-//! Recordings.
+//! Recordings of cloth manipulation: the data model, streaming XML IO (MCAP arrives
+//! with its own module), segmentation into grasp intervals.
+//!
+//! A recording is a [`Header`] (cloth, grasp points, task) plus a stream of [`Frame`]s
+//! (particle positions, two controllers, the 8 grasp points and who holds them).
+//! Readers are iterators that hold one frame at a time; writers stream and write
+//! files atomically.
+//!
+//! ```
+//! use dataset::{Frame, Header, ReadOptions, XmlReader, XmlWriter};
+//!
+//! let header = Header::napkin();
+//! let rest: Vec<[f32; 3]> = (0..400).map(|p| header.cloth.grid_rest_position(p)).collect();
+//! let mut w = XmlWriter::new(Vec::new(), &header)?;
+//! for i in 0..3 {
+//!     w.write_frame(&Frame::new(i, u64::from(i) * 100_000_000, rest.clone()))?;
+//! }
+//! let (summary, bytes) = w.finish_into_inner()?;
+//! assert_eq!(summary.frames, 3);
+//!
+//! let r = XmlReader::new(&bytes[..], "<memory>".into(), ReadOptions::default())?;
+//! let frames: Vec<Frame> = r.collect::<Result<_, _>>()?;
+//! assert_eq!(frames[2].positions, rest);
+//! # Ok::<(), dataset::DatasetError>(())
+//! ```
+
+mod atomic;
+mod error;
+mod model;
+mod recording;
+mod segment;
+mod xml;
+
+pub use atomic::{AtomicFile, Commit};
+pub use error::{DatasetError, Location, Result};
+pub use model::{
+    ClothInfo, Controller, Frame, GRASP_POINT_NAMES, GRASP_POINTS, GraspPointDef, GraspPointKind,
+    GraspPointState, Header, Holder, LEFT, RIGHT, SCHEMA_VERSION, TaskInfo, UpAxis,
+    grid_grasp_points, seconds_to_ns, writer_version,
+};
+pub use recording::{Format, FrameSource, Recording, open, read, write};
+pub use segment::{Interval, Segmenter};
+pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};

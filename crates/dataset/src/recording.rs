@@ -1,0 +1,124 @@
+//! Format-independent entry points: open any recording by its extension.
+
+use std::io::BufRead;
+use std::path::Path;
+
+use crate::error::{DatasetError, Result};
+use crate::model::{Frame, Header};
+use crate::xml::{ReadOptions, WriteSummary, XmlReader, XmlWriter};
+
+/// On-disk recording formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// XML format v1 (`.xml`).
+    Xml,
+    /// MCAP (`.mcap`).
+    Mcap,
+}
+
+impl Format {
+    /// The format named by a path's extension.
+    ///
+    /// # Errors
+    /// [`DatasetError::UnknownFormat`] for any other extension.
+    pub fn from_path(path: &Path) -> Result<Self> {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
+            Some("xml") => Ok(Format::Xml),
+            Some("mcap") => Ok(Format::Mcap),
+            _ => Err(DatasetError::UnknownFormat {
+                file: path.display().to_string().into(),
+            }),
+        }
+    }
+
+    /// True for paths with a recording extension.
+    pub fn is_recording(path: &Path) -> bool {
+        Self::from_path(path).is_ok()
+    }
+}
+
+/// A stream of frames with its header, whatever the file format.
+pub trait FrameSource: Iterator<Item = Result<Frame>> + Send {
+    /// The recording's header.
+    fn header(&self) -> &Header;
+    /// Things the reader had to assume or could not recognise.
+    fn notes(&self) -> Vec<String>;
+    /// Bytes consumed so far (for progress and throughput).
+    fn bytes_read(&self) -> u64;
+}
+
+impl<R: BufRead + Send> FrameSource for XmlReader<R> {
+    fn header(&self) -> &Header {
+        XmlReader::header(self)
+    }
+    fn notes(&self) -> Vec<String> {
+        XmlReader::notes(self).map(str::to_owned).collect()
+    }
+    fn bytes_read(&self) -> u64 {
+        XmlReader::bytes_read(self)
+    }
+}
+
+fn mcap_not_yet(path: &Path) -> DatasetError {
+    DatasetError::Mcap {
+        file: path.display().to_string().into(),
+        msg: "MCAP support is not built yet (issue: MCAP recordings)".into(),
+    }
+}
+
+/// Opens a recording for streaming, choosing the reader by extension.
+///
+/// # Errors
+/// If the file cannot be opened, has an unknown extension, or its header is invalid.
+pub fn open(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Box<dyn FrameSource>> {
+    let path = path.as_ref();
+    match Format::from_path(path)? {
+        Format::Xml => Ok(Box::new(XmlReader::open(path, opts.clone())?)),
+        Format::Mcap => Err(mcap_not_yet(path)),
+    }
+}
+
+/// A whole recording in memory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// The header.
+    pub header: Header,
+    /// All frames, in order.
+    pub frames: Vec<Frame>,
+}
+
+/// Reads a whole recording; the first invalid frame is an error.
+///
+/// # Errors
+/// Any read error, with file, line:column and frame.
+pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording> {
+    let mut src = open(path, opts)?;
+    let frames = src.by_ref().collect::<Result<Vec<_>>>()?;
+    Ok(Recording {
+        header: src.header().clone(),
+        frames,
+    })
+}
+
+/// Writes a whole recording atomically, choosing the format by extension.
+///
+/// # Errors
+/// If a frame is invalid or the file cannot be written (the target is then untouched).
+pub fn write(path: impl AsRef<Path>, rec: &Recording) -> Result<WriteSummary> {
+    let path = path.as_ref();
+    match Format::from_path(path)? {
+        Format::Xml => {
+            let mut w = XmlWriter::create(path, &rec.header)?;
+            for f in &rec.frames {
+                w.write_frame(f)?;
+            }
+            w.finish()
+        }
+        Format::Mcap => Err(mcap_not_yet(path)),
+    }
+}

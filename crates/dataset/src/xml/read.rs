@@ -1,0 +1,1620 @@
+//! Streaming XML reader: strict format v1 and a positional (legacy) mode.
+
+use std::collections::BTreeSet;
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::sync::Arc;
+
+use quick_xml::events::{BytesStart, Event};
+
+use super::dom::Node;
+use super::lines::LineCounter;
+use crate::error::{DatasetError, Location, Result};
+use crate::model::{
+    ClothInfo, Controller, Frame, GRASP_POINTS, GraspPointDef, GraspPointKind, GraspPointState,
+    Header, Holder, SCHEMA_VERSION, TaskInfo, UpAxis, grid_grasp_points, seconds_to_ns,
+};
+
+/// How the reader interprets the document.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ReadMode {
+    /// Strict for clothtool files, positional for anything else.
+    #[default]
+    Auto,
+    /// Only clothtool format v1; anything else is an error.
+    Strict,
+    /// The positional shape of the public dataset: frames are the children of the
+    /// root's third child, the vertices are `frame[11][0][0][i][0]@x,y,z`; the rest is
+    /// recognised where possible and reported through [`XmlReader::notes`].
+    Positional,
+}
+
+/// Reader options, including the size limits that protect against hostile input.
+#[derive(Debug, Clone)]
+pub struct ReadOptions {
+    /// Interpretation of the document.
+    pub mode: ReadMode,
+    /// Deepest element nesting accepted (the v1 format needs 7).
+    pub max_depth: u32,
+    /// Most particles accepted per frame.
+    pub max_particles: u32,
+    /// Frame rate assumed in positional mode when frames carry no recognisable time, Hz.
+    pub fallback_rate_hz: f64,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        ReadOptions {
+            mode: ReadMode::Auto,
+            max_depth: 64,
+            max_particles: 1 << 22,
+            fallback_rate_hz: 10.0,
+        }
+    }
+}
+
+/// Streams the frames of an XML recording. Memory does not grow with the frame count:
+/// one frame is decoded at a time into reused buffers.
+///
+/// A frame whose XML is well-formed but whose content is invalid (a NaN, a missing
+/// controller, a duplicate index) yields an error and reading continues with the next
+/// frame; malformed XML or a truncated file ends the stream after its error.
+pub struct XmlReader<R: BufRead> {
+    xml: quick_xml::Reader<LineCounter<R>>,
+    bufs: Vec<Vec<u8>>,
+    file: Arc<str>,
+    header: Header,
+    opts: ReadOptions,
+    positional: bool,
+    ordinal: u32,
+    expected_index: u32,
+    prev_t_ns: Option<u64>,
+    finished: bool,
+    pending: Option<Result<Frame>>,
+    notes: BTreeSet<String>,
+}
+
+/// The result of parsing one frame's XML: syntax errors end the stream, content
+/// errors only reject the frame.
+enum FrameError {
+    Fatal(DatasetError),
+    Content(DatasetError),
+}
+
+type FrameResult<T> = std::result::Result<T, FrameError>;
+
+impl XmlReader<BufReader<File>> {
+    /// Opens a file and reads its header.
+    ///
+    /// # Errors
+    /// If the file cannot be opened or its header is invalid.
+    pub fn open(path: impl AsRef<Path>, opts: ReadOptions) -> Result<Self> {
+        let path = path.as_ref();
+        let name: Arc<str> = path.display().to_string().into();
+        let f = File::open(path).map_err(|e| DatasetError::io(&name, e))?;
+        Self::new(BufReader::with_capacity(1 << 16, f), name, opts)
+    }
+}
+
+impl<R: BufRead> XmlReader<R> {
+    /// Starts reading `input`, naming it `file` in errors, and reads the header.
+    ///
+    /// # Errors
+    /// If the input is not UTF-8 XML, not a recording, or its header is invalid.
+    pub fn new(mut input: R, file: Arc<str>, opts: ReadOptions) -> Result<Self> {
+        let head = input.fill_buf().map_err(|e| DatasetError::io(&file, e))?;
+        let loc0 = Location {
+            file: file.clone(),
+            line: 1,
+            col: 1,
+            frame: None,
+        };
+        if head.starts_with(&[0xFE, 0xFF]) || head.starts_with(&[0xFF, 0xFE]) {
+            return Err(DatasetError::Xml {
+                loc: loc0,
+                msg: "wrong encoding: UTF-16 byte-order mark (recordings are UTF-8)".into(),
+            });
+        }
+        let bom = head.starts_with(&[0xEF, 0xBB, 0xBF]);
+        if bom {
+            input.consume(3);
+        }
+        let mut xml = quick_xml::Reader::from_reader(LineCounter::new(input));
+        xml.config_mut().trim_text(false);
+        let mut r = XmlReader {
+            xml,
+            bufs: Vec::new(),
+            file,
+            header: Header::napkin(),
+            opts,
+            positional: false,
+            ordinal: 0,
+            expected_index: 0,
+            prev_t_ns: None,
+            finished: false,
+            pending: None,
+            notes: BTreeSet::new(),
+        };
+        r.read_prologue()?;
+        Ok(r)
+    }
+
+    /// The recording's header (derived from the first frame in positional mode).
+    pub fn header(&self) -> &Header {
+        &self.header
+    }
+
+    /// True when the file is being read positionally.
+    pub fn is_positional(&self) -> bool {
+        self.positional
+    }
+
+    /// What positional mode could not recognise or had to assume, one line each.
+    pub fn notes(&self) -> impl Iterator<Item = &str> {
+        self.notes.iter().map(String::as_str)
+    }
+
+    /// Name of the input used in errors.
+    pub fn file(&self) -> &Arc<str> {
+        &self.file
+    }
+
+    /// Bytes of the input consumed so far.
+    pub fn bytes_read(&self) -> u64 {
+        self.xml.get_ref().consumed()
+    }
+
+    fn pos(&self) -> (u32, u32) {
+        self.xml.get_ref().position()
+    }
+
+    fn loc(&self, (line, col): (u32, u32), frame: Option<u32>) -> Location {
+        Location {
+            file: self.file.clone(),
+            line,
+            col,
+            frame,
+        }
+    }
+
+    fn err_at(&self, pos: (u32, u32), frame: Option<u32>, msg: impl Into<String>) -> DatasetError {
+        DatasetError::Xml {
+            loc: self.loc(pos, frame),
+            msg: msg.into(),
+        }
+    }
+
+    fn take_buf(&mut self) -> Vec<u8> {
+        self.bufs.pop().unwrap_or_default()
+    }
+
+    fn put_buf(&mut self, buf: Vec<u8>) {
+        self.bufs.push(buf);
+    }
+
+    /// Reads the next event into `buf`; maps parser errors to located errors.
+    fn next_event<'b>(
+        &mut self,
+        buf: &'b mut Vec<u8>,
+        frame: Option<u32>,
+    ) -> Result<(Event<'b>, (u32, u32))> {
+        buf.clear();
+        let pos = self.pos();
+        match self.xml.read_event_into(buf) {
+            Ok(ev) => Ok((ev, pos)),
+            Err(e) => {
+                let pos = self.pos();
+                Err(DatasetError::Xml {
+                    loc: Location {
+                        file: self.file.clone(),
+                        line: pos.0,
+                        col: pos.1,
+                        frame,
+                    },
+                    msg: format!("xml syntax: {e}"),
+                })
+            }
+        }
+    }
+
+    fn truncated(&self, pos: (u32, u32), frame: Option<u32>, inside: &str) -> DatasetError {
+        self.err_at(
+            pos,
+            frame,
+            format!("unexpected end of file inside <{inside}> (truncated file?)"),
+        )
+    }
+
+    fn read_prologue(&mut self) -> Result<()> {
+        let mut buf = self.take_buf();
+        // Declaration, then the root element.
+        let root = loop {
+            let (ev, pos) = self.next_event(&mut buf, None)?;
+            match ev {
+                Event::Decl(d) => {
+                    if let Some(Ok(enc)) = d.encoding() {
+                        let enc = enc.to_ascii_lowercase();
+                        if enc != "utf-8" && enc != "utf8" {
+                            return Err(self.err_at(
+                                pos,
+                                None,
+                                format!("wrong encoding: {enc} (recordings are UTF-8)"),
+                            ));
+                        }
+                    }
+                }
+                Event::Start(e) => {
+                    let node = Node::from_start(&e, pos).map_err(|m| self.err_at(pos, None, m))?;
+                    break node;
+                }
+                Event::Empty(_) => {
+                    return Err(self.err_at(pos, None, "empty root element: no frames"));
+                }
+                Event::Eof => return Err(self.err_at(pos, None, "empty file: no root element")),
+                Event::Text(t) if !t.bytes().all(|b| b.is_ascii_whitespace()) => {
+                    return Err(self.err_at(pos, None, "text before the root element"));
+                }
+                _ => {}
+            }
+        };
+        let ours = root.name == "recording" && root.attr("format") == Some("clothtool-recording");
+        if ours {
+            match root.attr("schema").map(str::parse::<u32>) {
+                Some(Ok(v)) if v > SCHEMA_VERSION => {
+                    return Err(DatasetError::SchemaVersion {
+                        file: self.file.clone(),
+                        found: v,
+                        supported: SCHEMA_VERSION,
+                    });
+                }
+                Some(Ok(0)) | Some(Err(_)) | None => {
+                    return Err(self.err_at(
+                        (root.line, root.col),
+                        None,
+                        "<recording> needs a schema=\"1\" attribute",
+                    ));
+                }
+                Some(Ok(_)) => {}
+            }
+        }
+        self.positional = match self.opts.mode {
+            ReadMode::Strict if !ours => {
+                return Err(self.err_at(
+                    (root.line, root.col),
+                    None,
+                    format!(
+                        "<{}> is not a clothtool recording (use positional mode for other files)",
+                        root.name
+                    ),
+                ));
+            }
+            ReadMode::Strict => false,
+            ReadMode::Auto => !ours,
+            ReadMode::Positional => true,
+        };
+        // Children 0 and 1 of the root, then the frame list (child 2).
+        let mut header_node = None;
+        let mut topology = None;
+        let mut index = 0usize;
+        loop {
+            let (ev, pos) = self.next_event(&mut buf, None)?;
+            match ev {
+                Event::Start(e) => {
+                    let is_frames = e.name().as_ref() == "frames";
+                    if (self.positional && index == 2) || (!self.positional && is_frames) {
+                        break;
+                    }
+                    let node = self.read_node(&e.into_owned(), pos, 1, None)?;
+                    match node.name.as_str() {
+                        "header" => header_node = Some(node),
+                        "topology" => topology = Some(node),
+                        _ => {}
+                    }
+                    index += 1;
+                }
+                Event::Empty(e) => {
+                    if self.positional && index == 2 || e.name().as_ref() == "frames" {
+                        return Err(self.err_at(pos, None, "the frame list is empty"));
+                    }
+                    index += 1;
+                }
+                Event::End(_) => {
+                    let what = if self.positional {
+                        "the root has fewer than 3 children: no frame list at root[2]"
+                    } else {
+                        "no <frames> element"
+                    };
+                    return Err(self.err_at(pos, None, what));
+                }
+                Event::Eof => return Err(self.truncated(pos, None, &root.name)),
+                _ => {}
+            }
+        }
+        match (header_node, self.positional) {
+            (Some(h), _) => {
+                self.header = self.parse_header(&h, topology.as_ref())?;
+            }
+            (None, false) => {
+                return Err(self.err_at((root.line, root.col), None, "no <header> element"));
+            }
+            (None, true) => {
+                // Derive the header from the first frame.
+                match self.read_frame_positional(true) {
+                    Ok(Some(f)) => self.pending = Some(Ok(f)),
+                    Ok(None) => {
+                        return Err(self.err_at(
+                            (root.line, root.col),
+                            None,
+                            "the frame list is empty",
+                        ));
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads the element whose start tag was just read into a tree.
+    fn read_node(
+        &mut self,
+        start: &BytesStart<'static>,
+        pos: (u32, u32),
+        depth: u32,
+        frame: Option<u32>,
+    ) -> Result<Node> {
+        let mut buf = self.take_buf();
+        if depth > self.opts.max_depth {
+            return Err(DatasetError::Limit {
+                loc: self.loc(pos, frame),
+                what: "element nesting depth",
+                limit: u64::from(self.opts.max_depth),
+            });
+        }
+        let mut node = Node::from_start(start, pos).map_err(|m| self.err_at(pos, frame, m))?;
+        loop {
+            let (ev, p) = self.next_event(&mut buf, frame)?;
+            match ev {
+                Event::Start(e) => {
+                    let e = e.into_owned();
+                    let child = self.read_node(&e, p, depth + 1, frame)?;
+                    node.children.push(child);
+                }
+                Event::Empty(e) => {
+                    if depth + 1 > self.opts.max_depth {
+                        return Err(DatasetError::Limit {
+                            loc: self.loc(p, frame),
+                            what: "element nesting depth",
+                            limit: u64::from(self.opts.max_depth),
+                        });
+                    }
+                    let child = Node::from_start(&e, p).map_err(|m| self.err_at(p, frame, m))?;
+                    node.children.push(child);
+                }
+                Event::Text(t) => {
+                    node.text.push_str(&t);
+                }
+                Event::GeneralRef(r) => {
+                    if let Ok(Some(ch)) = r.resolve_char_ref() {
+                        node.text.push(ch);
+                        continue;
+                    }
+                    let ch = match &*r {
+                        "lt" => "<",
+                        "gt" => ">",
+                        "amp" => "&",
+                        "quot" => "\"",
+                        "apos" => "'",
+                        _ => "",
+                    };
+                    node.text.push_str(ch);
+                }
+                Event::CData(c) => node.text.push_str(&c),
+                Event::End(_) => return Ok(node),
+                Event::Eof => return Err(self.truncated(p, frame, &node.name)),
+                _ => {}
+            }
+        }
+    }
+
+    /// Skips the rest of an element whose start tag was just read.
+    fn skip_element(&mut self, depth: u32, frame: Option<u32>, name: &str) -> Result<()> {
+        let mut buf = self.take_buf();
+        let mut level = 1u32;
+        while level > 0 {
+            let (ev, p) = self.next_event(&mut buf, frame)?;
+            match ev {
+                Event::Start(_) => {
+                    level += 1;
+                    if depth + level > self.opts.max_depth {
+                        return Err(DatasetError::Limit {
+                            loc: self.loc(p, frame),
+                            what: "element nesting depth",
+                            limit: u64::from(self.opts.max_depth),
+                        });
+                    }
+                }
+                Event::End(_) => level -= 1,
+                Event::Eof => return Err(self.truncated(p, frame, name)),
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn parse_header(&self, h: &Node, topology: Option<&Node>) -> Result<Header> {
+        let at = |n: &Node, msg: String| self.err_at((n.line, n.col), None, msg);
+        let cloth_node = h
+            .child("cloth")
+            .ok_or_else(|| at(h, "<header> has no <cloth>".into()))?;
+        let num = |n: &Node, key: &str| -> Result<f64> {
+            let v = n
+                .attr(key)
+                .ok_or_else(|| at(n, format!("<{}> needs a {key} attribute", n.name)))?;
+            let x: f64 = v
+                .trim()
+                .parse()
+                .map_err(|_| at(n, format!("{key}=\"{v}\" is not a number")))?;
+            if !x.is_finite() {
+                return Err(at(n, format!("{key}=\"{v}\" is not finite")));
+            }
+            Ok(x)
+        };
+        let int = |n: &Node, key: &str| -> Result<u32> {
+            let v = n
+                .attr(key)
+                .ok_or_else(|| at(n, format!("<{}> needs a {key} attribute", n.name)))?;
+            v.trim()
+                .parse()
+                .map_err(|_| at(n, format!("{key}=\"{v}\" is not a non-negative integer")))
+        };
+        let particle_count = int(cloth_node, "particles")?;
+        if particle_count == 0 {
+            return Err(at(cloth_node, "cloth has no particles".into()));
+        }
+        if particle_count > self.opts.max_particles {
+            return Err(DatasetError::Limit {
+                loc: self.loc((cloth_node.line, cloth_node.col), None),
+                what: "particle count",
+                limit: u64::from(self.opts.max_particles),
+            });
+        }
+        let rows = int(cloth_node, "rows")?;
+        let cols = int(cloth_node, "cols")?;
+        if rows * cols != 0 && u64::from(rows) * u64::from(cols) != u64::from(particle_count) {
+            return Err(at(
+                cloth_node,
+                format!("grid {rows} x {cols} does not match {particle_count} particles"),
+            ));
+        }
+        let mut triangles = Vec::new();
+        if let Some(t) = topology {
+            let mut it = t.text.split_ascii_whitespace();
+            loop {
+                let mut tri = [0u32; 3];
+                let mut got = 0;
+                for slot in &mut tri {
+                    match it.next() {
+                        Some(s) => {
+                            *slot = s.parse().map_err(|_| {
+                                at(t, format!("topology index {s:?} is not an integer"))
+                            })?;
+                            if *slot >= particle_count {
+                                return Err(at(
+                                    t,
+                                    format!(
+                                        "topology index {s} >= particle count {particle_count}"
+                                    ),
+                                ));
+                            }
+                            got += 1;
+                        }
+                        None => break,
+                    }
+                }
+                match got {
+                    0 => break,
+                    3 => triangles.push(tri),
+                    _ => return Err(at(t, "topology length is not a multiple of 3".into())),
+                }
+            }
+            if let Some(n) = t.attr("triangles")
+                && n.parse::<usize>().ok() != Some(triangles.len())
+            {
+                return Err(at(
+                    t,
+                    format!("topology says {n} triangles but holds {}", triangles.len()),
+                ));
+            }
+        }
+        let cloth = ClothInfo {
+            name: cloth_node.attr("name").unwrap_or("").to_owned(),
+            rows,
+            cols,
+            size_m: [num(cloth_node, "width")?, num(cloth_node, "height")?],
+            particle_count,
+            particle_radius_m: num(cloth_node, "radius")?,
+            triangles,
+        };
+        let (mut length_unit, mut time_unit, mut up_axis) =
+            ("m".to_owned(), "s".to_owned(), UpAxis::Z);
+        if let Some(u) = h.child("units") {
+            length_unit = u.attr("length").unwrap_or("m").to_owned();
+            time_unit = u.attr("time").unwrap_or("s").to_owned();
+            if let Some(up) = u.attr("up") {
+                up_axis = UpAxis::parse(up)
+                    .ok_or_else(|| at(u, format!("up=\"{up}\" is not x, y or z")))?;
+            }
+        }
+        if length_unit != "m" || time_unit != "s" {
+            return Err(at(
+                h,
+                format!("units {length_unit}/{time_unit} are not supported (expected m/s)"),
+            ));
+        }
+        let sample_rate_hz = match h.child("sampling") {
+            Some(s) => num(s, "rate_hz")?,
+            None => 10.0,
+        };
+        if sample_rate_hz <= 0.0 {
+            return Err(at(h, format!("sample rate {sample_rate_hz} Hz")));
+        }
+        let mut grasp_points = Vec::new();
+        if let Some(g) = h.child("grasp_points") {
+            for p in g.children.iter().filter(|c| c.name == "grasp_point") {
+                let name = p.attr("name").unwrap_or("").to_owned();
+                let kind = p
+                    .attr("kind")
+                    .and_then(GraspPointKind::parse)
+                    .ok_or_else(|| at(p, "grasp point kind must be corner or edge_mid".into()))?;
+                let mut particles = Vec::new();
+                for s in p.attr("particles").unwrap_or("").split_ascii_whitespace() {
+                    let i: u32 = s.parse().map_err(|_| {
+                        at(p, format!("grasp point particle {s:?} is not an integer"))
+                    })?;
+                    if i >= particle_count {
+                        return Err(at(
+                            p,
+                            format!("grasp point particle {i} >= {particle_count}"),
+                        ));
+                    }
+                    particles.push(i);
+                }
+                if particles.is_empty() {
+                    return Err(at(p, format!("grasp point {name} maps to no particle")));
+                }
+                grasp_points.push(GraspPointDef {
+                    name,
+                    kind,
+                    particles,
+                });
+            }
+            if grasp_points.len() != GRASP_POINTS {
+                return Err(at(
+                    g,
+                    format!(
+                        "{} grasp points (expected {GRASP_POINTS})",
+                        grasp_points.len()
+                    ),
+                ));
+            }
+        }
+        let mut task = TaskInfo::default();
+        if let Some(t) = h.child("task") {
+            task.sequence = t.attr("sequence").unwrap_or("").to_owned();
+            task.repetition = match t.attr("repetition") {
+                Some(_) => int(t, "repetition")?,
+                None => 0,
+            };
+            task.seed = match t.attr("seed") {
+                Some(s) => Some(
+                    s.parse()
+                        .map_err(|_| at(t, format!("seed=\"{s}\" is not an integer")))?,
+                ),
+                None => None,
+            };
+            for c in &t.children {
+                match c.name.as_str() {
+                    "state" => task.path.push(c.attr("label").unwrap_or("").to_owned()),
+                    "tag" => task.tags.push((
+                        c.attr("key").unwrap_or("").to_owned(),
+                        c.attr("value").unwrap_or("").to_owned(),
+                    )),
+                    _ => {}
+                }
+            }
+        }
+        Ok(Header {
+            schema_version: SCHEMA_VERSION,
+            writer: h
+                .attr("writer")
+                .map(str::to_owned)
+                .unwrap_or_else(|| "unknown".into()),
+            cloth,
+            up_axis,
+            length_unit,
+            time_unit,
+            sample_rate_hz,
+            grasp_points,
+            task,
+        })
+    }
+
+    /// Reads the next frame into `frame`, reusing its buffers. Returns `Ok(false)` at
+    /// the end of the recording.
+    ///
+    /// # Errors
+    /// Content errors reject this frame only (the next call reads the next frame);
+    /// syntax errors and truncation end the stream.
+    pub fn read_frame_into(&mut self, frame: &mut Frame) -> Result<bool> {
+        if let Some(p) = self.pending.take() {
+            return p.map(|f| {
+                *frame = f;
+                true
+            });
+        }
+        if self.finished {
+            return Ok(false);
+        }
+        let r = if self.positional {
+            match self.read_frame_positional(false) {
+                Ok(Some(f)) => {
+                    *frame = f;
+                    Ok(true)
+                }
+                Ok(None) => Ok(false),
+                Err(e) => Err(e),
+            }
+        } else {
+            match self.read_frame_strict(frame) {
+                Ok(more) => Ok(more),
+                Err(FrameError::Content(e)) => Err(e),
+                Err(FrameError::Fatal(e)) => {
+                    self.finished = true;
+                    Err(e)
+                }
+            }
+        };
+        if r.is_ok() && !self.finished {
+            self.ordinal += 1;
+        }
+        r
+    }
+
+    fn fatal(&mut self, e: DatasetError) -> FrameError {
+        self.finished = true;
+        FrameError::Fatal(e)
+    }
+
+    /// Finds the next `<frame>` start tag (strict mode) or the end of the frame list.
+    fn read_frame_strict(&mut self, frame: &mut Frame) -> FrameResult<bool> {
+        let mut buf = self.take_buf();
+        let ordinal = Some(self.ordinal);
+        loop {
+            let (ev, pos) = self
+                .next_event(&mut buf, ordinal)
+                .map_err(FrameError::Fatal)?;
+            match ev {
+                Event::Start(e) if e.name().as_ref() == "frame" => {
+                    let index = attr_u32(&e, "index");
+                    drop(e);
+                    self.put_buf(buf);
+                    return self.read_frame_body(frame, index, pos);
+                }
+                Event::Start(e) => {
+                    let name = e.name().as_ref().to_owned();
+                    self.skip_element(2, ordinal, &name)
+                        .map_err(FrameError::Fatal)?;
+                }
+                Event::Empty(e) if e.name().as_ref() == "frame" => {
+                    let e = self.err_at(pos, ordinal, "empty <frame/>");
+                    return Err(FrameError::Content(e));
+                }
+                Event::End(_) => {
+                    // </frames>: the rest must close the root.
+                    self.finish_document().map_err(FrameError::Fatal)?;
+                    self.finished = true;
+                    return Ok(false);
+                }
+                Event::Eof => {
+                    let e = self.truncated(pos, ordinal, "frames");
+                    return Err(self.fatal(e));
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn finish_document(&mut self) -> Result<()> {
+        let mut buf = self.take_buf();
+        loop {
+            let (ev, pos) = self.next_event(&mut buf, None)?;
+            match ev {
+                Event::Eof => {
+                    return Err(self.truncated(pos, None, "recording"));
+                }
+                Event::End(_) => break,
+                Event::Start(e) => {
+                    let name = e.name().as_ref().to_owned();
+                    self.skip_element(1, None, &name)?;
+                }
+                _ => {}
+            }
+        }
+        loop {
+            let (ev, pos) = self.next_event(&mut buf, None)?;
+            match ev {
+                Event::Eof => return Ok(()),
+                Event::Text(t) if t.bytes().all(|b| b.is_ascii_whitespace()) => {}
+                Event::Comment(_) | Event::PI(_) => {}
+                _ => return Err(self.err_at(pos, None, "content after the root element")),
+            }
+        }
+    }
+
+    /// Parses the children of `<frame>` (strict v1 names), leaving the reader after
+    /// `</frame>` even when the content is invalid.
+    fn read_frame_body(
+        &mut self,
+        frame: &mut Frame,
+        index: std::result::Result<Option<u32>, String>,
+        start: (u32, u32),
+    ) -> FrameResult<bool> {
+        let mut buf = self.take_buf();
+        let mut first: Option<DatasetError> = None;
+        let index = match index {
+            Ok(Some(i)) => i,
+            Ok(None) => {
+                first = Some(self.err_at(
+                    start,
+                    Some(self.ordinal),
+                    "<frame> needs an index attribute",
+                ));
+                self.ordinal
+            }
+            Err(m) => {
+                first = Some(self.err_at(start, Some(self.ordinal), m));
+                self.ordinal
+            }
+        };
+        let fr = Some(index);
+        let note = |first: &mut Option<DatasetError>, e: DatasetError| {
+            if first.is_none() {
+                *first = Some(e);
+            }
+        };
+        frame.index = index;
+        frame.positions.clear();
+        let mut t_ns: Option<u64> = None;
+        let mut seen_ctrl = [false; 2];
+        let mut seen_gp = [false; GRASP_POINTS];
+        let mut seen_cloth = false;
+        loop {
+            let (ev, pos) = self.next_event(&mut buf, fr).map_err(|e| self.fatal(e))?;
+            let (e, empty) = match ev {
+                Event::Start(e) => (e.into_owned(), false),
+                Event::Empty(e) => (e.into_owned(), true),
+                Event::End(_) => break,
+                Event::Eof => {
+                    let e = self.truncated(pos, fr, "frame");
+                    return Err(self.fatal(e));
+                }
+                _ => continue,
+            };
+            let at = |this: &Self, m: String| this.err_at(pos, fr, m);
+            match e.name().as_ref() {
+                "time" => match parse_time(&e) {
+                    Ok(t) => t_ns = Some(t),
+                    Err(m) => note(&mut first, at(self, m)),
+                },
+                "controller" => {
+                    let side = match attr_str(&e, "side").as_ref().map(Option::as_deref) {
+                        Ok(Some("left")) => Some(0),
+                        Ok(Some("right")) => Some(1),
+                        _ => None,
+                    };
+                    match side {
+                        Some(s) => {
+                            if seen_ctrl[s] {
+                                note(&mut first, at(self, "duplicate controller".into()));
+                            }
+                            seen_ctrl[s] = true;
+                            match parse_controller(&e) {
+                                Ok(c) => frame.controllers[s] = c,
+                                Err(m) => note(&mut first, at(self, m)),
+                            }
+                        }
+                        None => note(
+                            &mut first,
+                            at(
+                                self,
+                                "<controller> needs side=\"left\" or side=\"right\"".into(),
+                            ),
+                        ),
+                    }
+                }
+                "grasp_point" => match attr_u32(&e, "id") {
+                    Ok(Some(id)) if (id as usize) < GRASP_POINTS => {
+                        let id = id as usize;
+                        if seen_gp[id] {
+                            note(&mut first, at(self, format!("duplicate grasp point {id}")));
+                        }
+                        seen_gp[id] = true;
+                        match parse_grasp_point(&e) {
+                            Ok(g) => frame.grasp_points[id] = g,
+                            Err(m) => note(&mut first, at(self, m)),
+                        }
+                    }
+                    _ => note(
+                        &mut first,
+                        at(self, "<grasp_point> needs an id in 0..8".into()),
+                    ),
+                },
+                "cloth" if !empty => {
+                    seen_cloth = true;
+                    if let Err(e) = self.read_cloth(frame, fr)? {
+                        note(&mut first, e);
+                    }
+                    continue;
+                }
+                _ => {}
+            }
+            if !empty {
+                let name = e.name().as_ref().to_owned();
+                self.skip_element(3, fr, &name).map_err(|e| self.fatal(e))?;
+            }
+        }
+        // Completeness and sequence checks, at the frame's start tag.
+        let missing: Vec<String> = [
+            (t_ns.is_none() && first.is_none(), "<time>".to_owned()),
+            (!seen_ctrl[0], "<controller side=\"left\">".into()),
+            (!seen_ctrl[1], "<controller side=\"right\">".into()),
+            (!seen_cloth, "<cloth>".into()),
+        ]
+        .into_iter()
+        .filter(|(m, _)| *m)
+        .map(|(_, s)| s)
+        .chain(
+            seen_gp
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| !**s)
+                .map(|(i, _)| format!("<grasp_point id=\"{i}\">")),
+        )
+        .collect();
+        if !missing.is_empty() {
+            note(
+                &mut first,
+                self.err_at(start, fr, format!("missing {}", missing.join(", "))),
+            );
+        }
+        self.put_buf(buf);
+        let t = t_ns.unwrap_or(0);
+        frame.t_ns = t;
+        if let Some(e) = self.check_sequence(index, t, frame.positions.len(), start, seen_cloth) {
+            note(&mut first, e);
+        }
+        match first {
+            Some(e) => Err(FrameError::Content(e)),
+            None => Ok(true),
+        }
+    }
+
+    /// Index, time and vertex-count checks shared by both modes; advances the expected
+    /// index so one missing frame gives one error, not one per later frame.
+    fn check_sequence(
+        &mut self,
+        index: u32,
+        t_ns: u64,
+        vertices: usize,
+        start: (u32, u32),
+        check_vertices: bool,
+    ) -> Option<DatasetError> {
+        let fr = Some(index);
+        let mut err = None;
+        if index < self.expected_index {
+            err = Some(self.err_at(
+                start,
+                fr,
+                format!(
+                    "duplicate frame index {index} (expected {})",
+                    self.expected_index
+                ),
+            ));
+        } else if index > self.expected_index {
+            err = Some(self.err_at(
+                start,
+                fr,
+                format!(
+                    "missing frames {}..{} (frame index jumps from {} to {index})",
+                    self.expected_index,
+                    index,
+                    self.expected_index.wrapping_sub(1) as i64
+                ),
+            ));
+        }
+        if err.is_none()
+            && let Some(prev) = self.prev_t_ns
+            && t_ns <= prev
+        {
+            err = Some(self.err_at(
+                start,
+                fr,
+                format!("time is not increasing ({prev} ns -> {t_ns} ns)"),
+            ));
+        }
+        let want = self.header.cloth.particle_count as usize;
+        if err.is_none() && check_vertices && vertices != want {
+            err = Some(self.err_at(
+                start,
+                fr,
+                format!("{vertices} vertices, the header says {want}"),
+            ));
+        }
+        self.expected_index = self.expected_index.max(index.saturating_add(1));
+        self.prev_t_ns = Some(self.prev_t_ns.map_or(t_ns, |p| p.max(t_ns)));
+        err
+    }
+
+    /// Reads `<cloth><mesh><vertices><v><p x y z/></v>...` up to `</cloth>`.
+    /// Outer `Err` is fatal; inner `Err` is a content error of this frame.
+    fn read_cloth(
+        &mut self,
+        frame: &mut Frame,
+        fr: Option<u32>,
+    ) -> FrameResult<std::result::Result<(), DatasetError>> {
+        let mut buf = self.take_buf();
+        let mut first: Option<DatasetError> = None;
+        // depth relative to <cloth>: 1 = mesh, 2 = vertices, 3 = v, 4 = p
+        let mut path: Vec<bool> = Vec::with_capacity(8); // true = on the vertex path
+        let mut vertex_has_pos = false;
+        let max = self.opts.max_particles as usize;
+        loop {
+            let (ev, pos) = self.next_event(&mut buf, fr).map_err(|e| self.fatal(e))?;
+            match ev {
+                Event::Start(e) => {
+                    let depth = path.len() + 1;
+                    if depth as u32 + 4 > self.opts.max_depth {
+                        let e = DatasetError::Limit {
+                            loc: self.loc(pos, fr),
+                            what: "element nesting depth",
+                            limit: u64::from(self.opts.max_depth),
+                        };
+                        return Err(self.fatal(e));
+                    }
+                    let on = path.iter().all(|&b| b)
+                        && match (depth, e.name().as_ref()) {
+                            (1, "mesh") | (2, "vertices") | (3, "v") => true,
+                            (4, "p") => !vertex_has_pos,
+                            _ => false,
+                        };
+                    if on && depth == 3 {
+                        vertex_has_pos = false;
+                    }
+                    if on && depth == 4 {
+                        vertex_has_pos = true;
+                        self.push_vertex(&e, frame, pos, fr, max, &mut first)?;
+                    }
+                    path.push(on);
+                }
+                Event::Empty(e) => {
+                    let depth = path.len() + 1;
+                    let on = path.iter().all(|&b| b);
+                    if on && depth == 4 && e.name().as_ref() == "p" && !vertex_has_pos {
+                        vertex_has_pos = true;
+                        self.push_vertex(&e, frame, pos, fr, max, &mut first)?;
+                    } else if on && depth == 3 && e.name().as_ref() == "v" && first.is_none() {
+                        first = Some(self.err_at(
+                            pos,
+                            fr,
+                            format!("vertex {} has no <p> position", frame.positions.len()),
+                        ));
+                    }
+                }
+                Event::End(_) => match path.pop() {
+                    None => break,
+                    Some(on) => {
+                        if on && path.len() == 2 && !vertex_has_pos && first.is_none() {
+                            first = Some(self.err_at(
+                                pos,
+                                fr,
+                                format!("vertex {} has no <p> position", frame.positions.len()),
+                            ));
+                        }
+                    }
+                },
+                Event::Eof => {
+                    let e = self.truncated(pos, fr, "cloth");
+                    return Err(self.fatal(e));
+                }
+                _ => {}
+            }
+        }
+        self.put_buf(buf);
+        Ok(match first {
+            Some(e) => Err(e),
+            None => Ok(()),
+        })
+    }
+
+    fn push_vertex(
+        &mut self,
+        e: &BytesStart<'_>,
+        frame: &mut Frame,
+        pos: (u32, u32),
+        fr: Option<u32>,
+        max: usize,
+        first: &mut Option<DatasetError>,
+    ) -> FrameResult<()> {
+        if frame.positions.len() >= max {
+            let e = DatasetError::Limit {
+                loc: self.loc(pos, fr),
+                what: "particle count",
+                limit: max as u64,
+            };
+            return Err(self.fatal(e));
+        }
+        match parse_xyz(e, "x", "y", "z") {
+            Ok(Some(p)) => frame.positions.push(p),
+            Ok(None) => {
+                if first.is_none() {
+                    *first = Some(self.err_at(
+                        pos,
+                        fr,
+                        format!("vertex {} needs x, y and z", frame.positions.len()),
+                    ));
+                }
+                frame.positions.push([0.0; 3]);
+            }
+            Err(m) => {
+                if first.is_none() {
+                    *first = Some(self.err_at(
+                        pos,
+                        fr,
+                        format!("vertex {}: {m}", frame.positions.len()),
+                    ));
+                }
+                frame.positions.push([0.0; 3]);
+            }
+        }
+        Ok(())
+    }
+
+    /// Positional mode: reads the next child of the frame list as a tree and
+    /// interprets it by position. With `derive_header`, also builds the header.
+    fn read_frame_positional(&mut self, derive_header: bool) -> Result<Option<Frame>> {
+        let mut buf = self.take_buf();
+        let ordinal = Some(self.ordinal);
+        let node = loop {
+            let (ev, pos) = match self.next_event(&mut buf, ordinal) {
+                Ok(x) => x,
+                Err(e) => {
+                    self.finished = true;
+                    return Err(e);
+                }
+            };
+            match ev {
+                Event::Start(e) => {
+                    let e = e.into_owned();
+                    match self.read_node(&e, pos, 2, ordinal) {
+                        Ok(n) => break n,
+                        Err(err) => {
+                            self.finished = true;
+                            return Err(err);
+                        }
+                    }
+                }
+                Event::Empty(_) => {
+                    return Err(self.err_at(pos, ordinal, "empty frame element"));
+                }
+                Event::End(_) => {
+                    if let Err(e) = self.finish_document() {
+                        self.finished = true;
+                        return Err(e);
+                    }
+                    self.finished = true;
+                    return Ok(None);
+                }
+                Event::Eof => {
+                    self.finished = true;
+                    return Err(self.truncated(pos, ordinal, "frame list"));
+                }
+                _ => {}
+            }
+        };
+        let frame = self.interpret_positional(&node)?;
+        if derive_header {
+            self.header = self.derive_header(&frame);
+        }
+        let start = (node.line, node.col);
+        match self.check_sequence(frame.index, frame.t_ns, frame.positions.len(), start, true) {
+            Some(e) => Err(e),
+            None => Ok(Some(frame)),
+        }
+    }
+
+    fn derive_header(&mut self, first: &Frame) -> Header {
+        let n = first.positions.len() as u32;
+        let side = (f64::from(n)).sqrt().round() as u32;
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in &first.positions {
+            for k in 0..3 {
+                lo[k] = lo[k].min(f64::from(p[k]));
+                hi[k] = hi[k].max(f64::from(p[k]));
+            }
+        }
+        let spread: Vec<f64> = (0..3).map(|k| hi[k] - lo[k]).collect();
+        // The up axis is the axis of least spread in the first (flat) frame.
+        let up = if spread[1] < spread[2] && spread[1] < spread[0] {
+            UpAxis::Y
+        } else {
+            UpAxis::Z
+        };
+        let (w, h) = match up {
+            UpAxis::Z => (spread[0], spread[1]),
+            UpAxis::Y => (spread[0], spread[2]),
+        };
+        self.notes.insert(format!(
+            "header derived from the first frame: {n} particles, up axis {} (least spread)",
+            up.as_str()
+        ));
+        let mut header = if side >= 2 && side * side == n {
+            self.notes.insert(format!(
+                "assumed a {side} x {side} row-major grid with the standard grasp points"
+            ));
+            let mut h = Header::for_grid(ClothInfo::grid("unknown", side, side, w, h));
+            h.grasp_points = grid_grasp_points(side, side);
+            h
+        } else {
+            self.notes.insert(format!(
+                "{n} particles is not a square grid: no topology and no grasp points"
+            ));
+            let mut info = ClothInfo::grid("unknown", 2, 2, w, h);
+            info.rows = 0;
+            info.cols = 0;
+            info.particle_count = n;
+            info.triangles.clear();
+            let mut h = Header::for_grid(info);
+            h.grasp_points.clear();
+            h
+        };
+        header.up_axis = up;
+        header.writer = "unknown (positional read)".into();
+        header.sample_rate_hz = self.opts.fallback_rate_hz;
+        header
+    }
+
+    fn interpret_positional(&mut self, node: &Node) -> Result<Frame> {
+        let fr = Some(self.ordinal);
+        let at = |n: &Node, m: String| DatasetError::Xml {
+            loc: Location {
+                file: self.file.clone(),
+                line: n.line,
+                col: n.col,
+                frame: fr,
+            },
+            msg: m,
+        };
+        let kids = &node.children;
+        if kids.len() < 12 {
+            return Err(at(
+                node,
+                format!(
+                    "frame <{}> has {} child elements; the positional layout needs the cloth at child 11",
+                    node.name,
+                    kids.len()
+                ),
+            ));
+        }
+        let verts = kids[11]
+            .children
+            .first()
+            .and_then(|m| m.children.first())
+            .ok_or_else(|| at(&kids[11], "frame child 11 has no [0][0] vertex list".into()))?;
+        let mut positions = Vec::with_capacity(verts.children.len());
+        if verts.children.len() > self.opts.max_particles as usize {
+            return Err(DatasetError::Limit {
+                loc: self.loc((verts.line, verts.col), fr),
+                what: "particle count",
+                limit: u64::from(self.opts.max_particles),
+            });
+        }
+        for (i, v) in verts.children.iter().enumerate() {
+            let p = v
+                .children
+                .first()
+                .ok_or_else(|| at(v, format!("vertex {i} has no child carrying x, y, z")))?;
+            let mut xyz = [0f32; 3];
+            for (k, key) in ["x", "y", "z"].iter().enumerate() {
+                let s = p
+                    .attr(key)
+                    .ok_or_else(|| at(p, format!("vertex {i} has no {key} attribute")))?;
+                xyz[k] = parse_f32(s).map_err(|m| at(p, format!("vertex {i}: {key}: {m}")))?;
+            }
+            positions.push(xyz);
+        }
+        let index = match node.attr("index").map(str::parse::<u32>) {
+            Some(Ok(i)) => i,
+            Some(Err(_)) => return Err(at(node, "frame index is not an integer".into())),
+            None => self.ordinal,
+        };
+        let mut frame = Frame::new(index, 0, positions);
+        // Child 0: time.
+        let tnode = &kids[0];
+        frame.t_ns = match positional_time(tnode) {
+            Some(Ok(t)) => t,
+            Some(Err(m)) => return Err(at(tnode, m)),
+            None => {
+                self.notes.insert(format!(
+                    "frame child 0 <{}>: no time recognised; using index / {} Hz",
+                    tnode.name, self.opts.fallback_rate_hz
+                ));
+                seconds_to_ns(f64::from(index) / self.opts.fallback_rate_hz)
+            }
+        };
+        // Children 1, 2: controllers.
+        let mut have_ctrl = [false; 2];
+        for (slot, n) in kids[1..3].iter().enumerate() {
+            match positional_pose(n) {
+                Some((pos, rot)) => {
+                    let c = &mut frame.controllers[slot];
+                    c.position = pos;
+                    if let Some(q) = rot {
+                        c.orientation = q;
+                    } else {
+                        self.notes.insert(format!(
+                            "frame child {} <{}>: no controller orientation recognised",
+                            slot + 1,
+                            n.name
+                        ));
+                    }
+                    c.tracked = true;
+                    have_ctrl[slot] = true;
+                    match positional_scalar(n, &["trigger"]) {
+                        Some(t) => c.trigger = t,
+                        None => {
+                            self.notes.insert(format!(
+                                "frame child {} <{}>: no trigger value recognised",
+                                slot + 1,
+                                n.name
+                            ));
+                        }
+                    }
+                }
+                None => {
+                    self.notes.insert(format!(
+                        "frame child {} <{}>: no controller pose recognised",
+                        slot + 1,
+                        n.name
+                    ));
+                }
+            }
+        }
+        // Children 3..=10: grasp points.
+        for (g, n) in kids[3..11].iter().enumerate() {
+            let gp = &mut frame.grasp_points[g];
+            match positional_pose(n) {
+                Some((pos, rot)) => {
+                    gp.position = pos;
+                    if let Some(q) = rot {
+                        gp.orientation = q;
+                    }
+                }
+                None => {
+                    self.notes.insert(format!(
+                        "frame child {} <{}>: no grasp-point pose recognised",
+                        g + 3,
+                        n.name
+                    ));
+                }
+            }
+            match positional_holder(n) {
+                Some(PositionalHeld::Holder(h)) => gp.holder = h,
+                Some(PositionalHeld::Yes) => {
+                    // A plain "grasped" flag: attribute it to the nearer controller.
+                    let d = |c: &Controller| {
+                        (0..3)
+                            .map(|k| (c.position[k] - gp.position[k]).powi(2))
+                            .sum::<f32>()
+                    };
+                    gp.holder = if have_ctrl[0] && have_ctrl[1] {
+                        if d(&frame.controllers[0]) <= d(&frame.controllers[1]) {
+                            Holder::Left
+                        } else {
+                            Holder::Right
+                        }
+                    } else {
+                        Holder::Left
+                    };
+                    self.notes.insert(
+                        "grasped flags carry no controller: attributed to the nearer controller"
+                            .into(),
+                    );
+                }
+                Some(PositionalHeld::No) => gp.holder = Holder::None,
+                None => {
+                    self.notes.insert(format!(
+                        "frame child {} <{}>: no grasped flag recognised",
+                        g + 3,
+                        n.name
+                    ));
+                }
+            }
+        }
+        Ok(frame)
+    }
+}
+
+impl<R: BufRead> Iterator for XmlReader<R> {
+    type Item = Result<Frame>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let mut f = Frame::default();
+        match self.read_frame_into(&mut f) {
+            Ok(true) => Some(Ok(f)),
+            Ok(false) => None,
+            Err(e) => Some(Err(e)),
+        }
+    }
+}
+
+// ---- attribute helpers (strict fast path) ----
+
+type Attr<'a> = std::borrow::Cow<'a, str>;
+
+fn attr_raw<'a>(e: &'a BytesStart<'_>, key: &str) -> std::result::Result<Option<Attr<'a>>, String> {
+    for a in e.attributes() {
+        let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
+        if a.key.as_ref() == key {
+            return Ok(Some(a.value));
+        }
+    }
+    Ok(None)
+}
+
+fn attr_str(e: &BytesStart<'_>, key: &str) -> std::result::Result<Option<String>, String> {
+    Ok(attr_raw(e, key)?.map(Attr::into_owned))
+}
+
+fn attr_u32(e: &BytesStart<'_>, key: &str) -> std::result::Result<Option<u32>, String> {
+    match attr_raw(e, key)? {
+        None => Ok(None),
+        Some(v) => v
+            .trim()
+            .parse()
+            .map(Some)
+            .map_err(|_| format!("{key}=\"{v}\" is not a non-negative integer")),
+    }
+}
+
+fn parse_f32(s: &str) -> std::result::Result<f32, String> {
+    let x: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !x.is_finite() {
+        return Err(format!("{s:?} is not a finite 32-bit float"));
+    }
+    Ok(x)
+}
+
+/// Reads the three attributes named `kx`, `ky`, `kz`. `Ok(None)` if any is missing.
+fn parse_xyz(
+    e: &BytesStart<'_>,
+    kx: &str,
+    ky: &str,
+    kz: &str,
+) -> std::result::Result<Option<[f32; 3]>, String> {
+    let mut out = [0f32; 3];
+    let mut seen = 0u8;
+    for a in e.attributes() {
+        let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
+        let k = a.key.as_ref();
+        let slot = if k == kx {
+            0
+        } else if k == ky {
+            1
+        } else if k == kz {
+            2
+        } else {
+            continue;
+        };
+        out[slot] = parse_f32(&a.value).map_err(|m| format!("{k}: {m}"))?;
+        seen |= 1 << slot;
+    }
+    Ok((seen == 7).then_some(out))
+}
+
+fn parse_quat(e: &BytesStart<'_>) -> std::result::Result<[f32; 4], String> {
+    let mut q = [0f32, 0.0, 0.0, 1.0];
+    let mut seen = 0u8;
+    for a in e.attributes() {
+        let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
+        let slot = match a.key.as_ref() {
+            "qx" => 0,
+            "qy" => 1,
+            "qz" => 2,
+            "qw" => 3,
+            _ => continue,
+        };
+        q[slot] = parse_f32(&a.value).map_err(|m| format!("{}: {m}", a.key.as_ref()))?;
+        seen |= 1 << slot;
+    }
+    if seen != 15 {
+        return Err("orientation needs qx, qy, qz and qw".into());
+    }
+    Ok(q)
+}
+
+fn parse_bool(e: &BytesStart<'_>, key: &str) -> std::result::Result<bool, String> {
+    match attr_raw(e, key)?.as_deref() {
+        Some("1") | Some("true") => Ok(true),
+        Some("0") | Some("false") => Ok(false),
+        Some(v) => Err(format!("{key}=\"{v}\" is not 0 or 1")),
+        None => Err(format!("missing {key} attribute")),
+    }
+}
+
+fn parse_controller(e: &BytesStart<'_>) -> std::result::Result<Controller, String> {
+    let position = parse_xyz(e, "x", "y", "z")?.ok_or("controller needs x, y and z")?;
+    let orientation = parse_quat(e)?;
+    let trigger = match attr_raw(e, "trigger")? {
+        Some(v) => parse_f32(&v).map_err(|m| format!("trigger: {m}"))?,
+        None => return Err("controller needs a trigger attribute".into()),
+    };
+    if !(0.0..=1.0).contains(&trigger) {
+        return Err(format!("trigger {trigger} is outside 0..1"));
+    }
+    let axis = |k: &str| -> std::result::Result<f32, String> {
+        match attr_raw(e, k)? {
+            Some(v) => parse_f32(&v).map_err(|m| format!("{k}: {m}")),
+            None => Ok(0.0),
+        }
+    };
+    Ok(Controller {
+        position,
+        orientation,
+        trigger,
+        grip: parse_bool(e, "grip")?,
+        trackpad: parse_bool(e, "trackpad")?,
+        trackpad_axis: [axis("tx")?, axis("ty")?],
+        tracked: parse_bool(e, "tracked")?,
+    })
+}
+
+fn parse_grasp_point(e: &BytesStart<'_>) -> std::result::Result<GraspPointState, String> {
+    let position = parse_xyz(e, "x", "y", "z")?.ok_or("grasp point needs x, y and z")?;
+    let orientation = parse_quat(e)?;
+    let holder = match attr_raw(e, "held")? {
+        Some(v) => {
+            Holder::parse(&v).ok_or_else(|| format!("held=\"{v}\" is not none, left or right"))?
+        }
+        None => return Err("grasp point needs a held attribute".into()),
+    };
+    Ok(GraspPointState {
+        position,
+        orientation,
+        holder,
+    })
+}
+
+fn parse_time(e: &BytesStart<'_>) -> std::result::Result<u64, String> {
+    if let Some(v) = attr_raw(e, "ns")? {
+        return v
+            .trim()
+            .parse::<u64>()
+            .map_err(|_| format!("time ns=\"{v}\" is not a non-negative integer"));
+    }
+    if let Some(v) = attr_raw(e, "s")? {
+        let x: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| format!("time s=\"{v}\" is not a number"))?;
+        if !(x.is_finite() && (0.0..1.8e10).contains(&x)) {
+            return Err(format!("time s=\"{v}\" is out of range"));
+        }
+        return Ok(seconds_to_ns(x));
+    }
+    Err("<time> needs an ns or s attribute".into())
+}
+
+// ---- positional helpers ----
+
+fn positional_time(n: &Node) -> Option<std::result::Result<u64, String>> {
+    if let Some(ns) = n.attr("ns") {
+        return Some(
+            ns.trim()
+                .parse::<u64>()
+                .map_err(|_| format!("time ns=\"{ns}\" is not an integer")),
+        );
+    }
+    let text = n.text.trim();
+    let candidate = n
+        .attr_any(&["s", "t", "time", "seconds", "timestamp", "value"])
+        .map(|(_, v)| v)
+        .or((!text.is_empty()).then_some(text))
+        .or_else(|| (n.attrs.len() == 1).then(|| n.attrs[0].1.as_str()))?;
+    let x: f64 = candidate.trim().parse().ok()?;
+    if !(x.is_finite() && x >= 0.0 && x < 1.8e10) {
+        return Some(Err(format!("time {candidate:?} is out of range")));
+    }
+    Some(Ok(seconds_to_ns(x)))
+}
+
+fn xyz_of(n: &Node) -> Option<[f32; 3]> {
+    let mut out = [0f32; 3];
+    for (k, key) in ["x", "y", "z"].iter().enumerate() {
+        out[k] = parse_f32(n.attr_any(&[key])?.1.as_ref()).ok()?;
+    }
+    Some(out)
+}
+
+fn quat_of(n: &Node) -> Option<[f32; 4]> {
+    let mut q = [0f32; 4];
+    for (k, key) in ["qx", "qy", "qz", "qw"].iter().enumerate() {
+        q[k] = parse_f32(n.attr_any(&[key])?.1.as_ref()).ok()?;
+    }
+    Some(q)
+}
+
+fn quat_child(n: &Node) -> Option<[f32; 4]> {
+    let c = n.child_like(&["rot", "orient", "quat"])?;
+    let mut q = [0f32; 4];
+    for (k, key) in ["x", "y", "z", "w"].iter().enumerate() {
+        q[k] = parse_f32(c.attr_any(&[key])?.1.as_ref()).ok()?;
+    }
+    Some(q)
+}
+
+/// A position (attributes x, y, z on the element or a `position`-like child) and an
+/// orientation (qx..qw attributes or a `rotation`-like child with x, y, z, w).
+fn positional_pose(n: &Node) -> Option<([f32; 3], Option<[f32; 4]>)> {
+    let pos = xyz_of(n).or_else(|| n.child_like(&["pos"]).and_then(xyz_of))?;
+    let rot = quat_of(n).or_else(|| quat_child(n));
+    Some((pos, rot))
+}
+
+fn positional_scalar(n: &Node, names: &[&str]) -> Option<f32> {
+    if let Some((_, v)) = n.attr_any(names) {
+        return parse_f32(v.as_ref()).ok();
+    }
+    let c = n.child_like(names)?;
+    let v = c
+        .attr_any(&["value", "v"])
+        .map(|(_, v)| v)
+        .unwrap_or(c.text.trim());
+    parse_f32(v.as_ref()).ok()
+}
+
+enum PositionalHeld {
+    Holder(Holder),
+    Yes,
+    No,
+}
+
+fn positional_holder(n: &Node) -> Option<PositionalHeld> {
+    let keys = [
+        "held",
+        "grasped",
+        "isgrasped",
+        "is_grasped",
+        "holder",
+        "grabbed",
+    ];
+    let v = n.attr_any(&keys).map(|(_, v)| v.to_owned()).or_else(|| {
+        n.child_like(&["grasp", "held", "grab"]).map(|c| {
+            c.attr_any(&["value", "v"])
+                .map(|(_, v)| v.to_owned())
+                .unwrap_or_else(|| c.text.trim().to_owned())
+        })
+    })?;
+    Some(match v.to_ascii_lowercase().as_str() {
+        "left" | "l" => PositionalHeld::Holder(Holder::Left),
+        "right" | "r" => PositionalHeld::Holder(Holder::Right),
+        "none" | "false" | "0" | "no" => PositionalHeld::No,
+        "true" | "1" | "yes" => PositionalHeld::Yes,
+        _ => return None,
+    })
+}

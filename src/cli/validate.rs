@@ -1,0 +1,84 @@
+//! `clothtool validate`: every problem of every file, exit code 1 if any.
+
+use std::fmt::Write as _;
+
+use anyhow::Context as _;
+use clothtool::inspect::{self, Inspection};
+use dataset::ReadOptions;
+use rayon::prelude::*;
+
+use super::args::ValidateArgs;
+use super::{Context, Outcome, bar, print};
+
+pub fn run(ctx: &Context, args: ValidateArgs) -> anyhow::Result<Outcome> {
+    let files = clothtool::files::collect_recordings(&args.inputs).context("listing inputs")?;
+    if files.is_empty() {
+        anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
+    }
+    let opts = ReadOptions {
+        mode: args.mode.into(),
+        ..ReadOptions::default()
+    };
+    let pb = bar(ctx, files.len() as u64, "validating");
+    let results: Vec<Inspection> = files
+        .par_iter()
+        .map(|f| {
+            let r = inspect::inspect(f, &opts, args.max_problems.max(1), |_| {});
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    let text = if args.json {
+        render_json(&names, &results)?
+    } else {
+        render_text(&names, &results)
+    };
+    print(&text)?;
+    Ok(if results.iter().all(Inspection::is_valid) {
+        Outcome::Success
+    } else {
+        Outcome::Invalid
+    })
+}
+
+/// One line per valid file, the file then one line per problem for invalid ones.
+pub fn render_text(names: &[String], results: &[Inspection]) -> String {
+    let mut s = String::new();
+    let mut invalid = 0;
+    for (name, r) in names.iter().zip(results) {
+        let frames = r.info.as_ref().map_or(0, |i| i.frames);
+        if r.is_valid() {
+            let _ = writeln!(s, "ok       {name} ({frames} frames)");
+            continue;
+        }
+        invalid += 1;
+        let _ = writeln!(s, "INVALID  {name}");
+        for p in &r.problems {
+            let _ = writeln!(s, "  {p}");
+        }
+        if r.more_problems > 0 {
+            let _ = writeln!(s, "  ... and {} more problems", r.more_problems);
+        }
+    }
+    let _ = writeln!(s, "{} files, {invalid} invalid", names.len());
+    s
+}
+
+fn render_json(names: &[String], results: &[Inspection]) -> anyhow::Result<String> {
+    let items: Vec<serde_json::Value> = names
+        .iter()
+        .zip(results)
+        .map(|(name, r)| {
+            serde_json::json!({
+                "path": name,
+                "valid": r.is_valid(),
+                "frames": r.info.as_ref().map_or(0, |i| i.frames),
+                "problems": r.problems.iter().map(ToString::to_string).collect::<Vec<_>>(),
+                "more_problems": r.more_problems,
+            })
+        })
+        .collect();
+    Ok(serde_json::to_string_pretty(&items)? + "\n")
+}
