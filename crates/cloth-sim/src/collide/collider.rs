@@ -1,0 +1,270 @@
+//! Static rigid colliders with position-based friction.
+
+use crate::math::{V3, axpy, dot, norm2, scale, sub};
+
+/// Static and dynamic (kinetic) friction coefficients, applied to the velocity change of
+/// a contact (Coulomb: tangential change at most `coefficient * normal change`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Friction {
+    /// Tangential speed within `static_coefficient * normal speed change` is cancelled.
+    pub static_coefficient: f32,
+    /// Otherwise tangential speed drops by `dynamic_coefficient * normal speed change`.
+    pub dynamic_coefficient: f32,
+}
+
+impl Default for Friction {
+    fn default() -> Self {
+        Self {
+            static_coefficient: 0.6,
+            dynamic_coefficient: 0.4,
+        }
+    }
+}
+
+/// Collider geometry in the world frame (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Shape {
+    /// Everything below `z = height` is solid.
+    HalfSpace {
+        /// Height of the surface (m).
+        height: f32,
+    },
+    /// Axis-aligned box (a table: top face at `center.z + half_extents.z`).
+    Box {
+        /// Box centre (m).
+        center: [f32; 3],
+        /// Half sizes along x, y, z (m).
+        half_extents: [f32; 3],
+    },
+    /// Capsule around the segment `a`-`b` (a bar or rod).
+    Capsule {
+        /// Segment start (m).
+        a: [f32; 3],
+        /// Segment end (m).
+        b: [f32; 3],
+        /// Radius (m).
+        radius: f32,
+    },
+}
+
+/// A static collider.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Collider {
+    /// Geometry.
+    pub shape: Shape,
+    /// Friction against the cloth.
+    pub friction: Friction,
+}
+
+impl Collider {
+    /// A table box with its top face at `top_z`, centred at `(x, y)`, half sizes `hx, hy`
+    /// and 0.4 m deep, default friction.
+    pub fn table(center_xy: [f32; 2], half_xy: [f32; 2], top_z: f32) -> Self {
+        Self {
+            shape: Shape::Box {
+                center: [center_xy[0], center_xy[1], top_z - 0.4],
+                half_extents: [half_xy[0], half_xy[1], 0.4],
+            },
+            friction: Friction::default(),
+        }
+    }
+
+    /// An infinite floor at `height`, default friction.
+    pub fn floor(height: f32) -> Self {
+        Self {
+            shape: Shape::HalfSpace { height },
+            friction: Friction::default(),
+        }
+    }
+
+    /// Signed distance of `p` to the surface and the outward normal.
+    #[inline]
+    pub(crate) fn distance(&self, p: V3) -> (f32, V3) {
+        match self.shape {
+            Shape::HalfSpace { height } => (p[2] - height, [0.0, 0.0, 1.0]),
+            Shape::Box {
+                center,
+                half_extents,
+            } => box_distance(p, center, half_extents),
+            Shape::Capsule { a, b, radius } => {
+                let ab = sub(b, a);
+                let l2 = norm2(ab);
+                let t = if l2 > 0.0 {
+                    (dot(sub(p, a), ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let mut q = a;
+                axpy(&mut q, t, ab);
+                let d = sub(p, q);
+                let l = norm2(d).sqrt();
+                if l > 1e-12 {
+                    (l - radius, scale(d, 1.0 / l))
+                } else {
+                    (-radius, [0.0, 0.0, 1.0])
+                }
+            }
+        }
+    }
+}
+
+fn box_distance(p: V3, c: V3, h: V3) -> (f32, V3) {
+    let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+    let q = [d[0].abs() - h[0], d[1].abs() - h[1], d[2].abs() - h[2]];
+    if q[0] <= 0.0 && q[1] <= 0.0 && q[2] <= 0.0 {
+        // Inside: leave through the nearest face.
+        let mut k = 2;
+        if q[0] > q[k] {
+            k = 0;
+        }
+        if q[1] > q[k] {
+            k = 1;
+        }
+        let mut n = [0.0; 3];
+        n[k] = if d[k] >= 0.0 { 1.0 } else { -1.0 };
+        (q[k], n)
+    } else {
+        let o = [q[0].max(0.0), q[1].max(0.0), q[2].max(0.0)];
+        let l = norm2(o).sqrt();
+        let n = [
+            o[0] * d[0].signum() / l,
+            o[1] * d[1].signum() / l,
+            o[2] * d[2].signum() / l,
+        ];
+        (l, n)
+    }
+}
+
+/// Per-particle contact of the current substep: total push-out depth (m), the normal of
+/// the last push and its friction. Friction is applied to the velocity in the finalize
+/// stage, so it resists sliding without undoing constraint corrections (position-level
+/// static friction would lock in whatever stretch one Gauss-Seidel sweep leaves).
+#[derive(Debug, Default, Clone)]
+pub(crate) struct Contacts {
+    pub depth: Vec<f32>,
+    pub normal: Vec<V3>,
+    pub friction: Vec<Friction>,
+}
+
+impl Contacts {
+    pub fn new(n: usize) -> Self {
+        Self {
+            depth: vec![0.0; n],
+            normal: vec![[0.0; 3]; n],
+            friction: vec![Friction::default(); n],
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.depth.iter_mut().for_each(|d| *d = 0.0);
+    }
+
+    #[inline]
+    fn record(&mut self, i: usize, pen: f32, n: V3, f: Friction) {
+        self.depth[i] += pen;
+        self.normal[i] = n;
+        self.friction[i] = f;
+    }
+
+    /// Coulomb friction on the velocities of the particles that touched a collider during
+    /// the substep: the normal velocity change `depth / h` bounds the tangential one.
+    pub fn apply_friction(&self, v: &mut [V3], h: f32) {
+        let inv_h = 1.0 / h;
+        for (i, vi) in v.iter_mut().enumerate() {
+            let d = self.depth[i];
+            if d <= 0.0 {
+                continue;
+            }
+            let n = self.normal[i];
+            let vn = dot(*vi, n);
+            let mut vt = *vi;
+            axpy(&mut vt, -vn, n);
+            let s = norm2(vt).sqrt();
+            if s == 0.0 {
+                continue;
+            }
+            let dvn = d * inv_h;
+            let Friction {
+                static_coefficient: mu_s,
+                dynamic_coefficient: mu_k,
+            } = self.friction[i];
+            let k = if s <= mu_s * dvn {
+                1.0
+            } else {
+                (mu_k * dvn / s).min(1.0)
+            };
+            axpy(vi, -k, vt);
+        }
+    }
+}
+
+/// Pushes particles out of every collider to `radius`, recording the contacts.
+pub(crate) fn project_colliders(
+    colliders: &[Collider],
+    x: &mut [V3],
+    w: &[f32],
+    radius: f32,
+    contacts: &mut Contacts,
+) {
+    for col in colliders {
+        if let Shape::HalfSpace { height } = col.shape {
+            // The common table case, kept branch-light.
+            let floor = height + radius;
+            for i in 0..x.len() {
+                let pen = floor - x[i][2];
+                if pen > 0.0 && w[i] > 0.0 {
+                    x[i][2] = floor;
+                    contacts.record(i, pen, [0.0, 0.0, 1.0], col.friction);
+                }
+            }
+            continue;
+        }
+        for i in 0..x.len() {
+            if w[i] == 0.0 {
+                continue;
+            }
+            let (d, n) = col.distance(x[i]);
+            let pen = radius - d;
+            if pen > 0.0 {
+                axpy(&mut x[i], pen, n);
+                contacts.record(i, pen, n, col.friction);
+            }
+        }
+    }
+}
+
+/// Particles within `radius + margin` of any collider.
+pub(crate) fn count_contacts(colliders: &[Collider], x: &[V3], reach: f32) -> u32 {
+    x.iter()
+        .filter(|&&p| colliders.iter().any(|c| c.distance(p).0 < reach))
+        .count() as u32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_and_capsule_distances() {
+        let t = Collider::table([0.0, 0.0], [0.5, 0.5], 0.0);
+        let (d, n) = t.distance([0.1, 0.0, 0.01]);
+        assert!((d - 0.01).abs() < 1e-6 && n == [0.0, 0.0, 1.0]);
+        let (d, n) = t.distance([0.1, 0.0, -0.01]);
+        assert!((d + 0.01).abs() < 1e-6 && n == [0.0, 0.0, 1.0]);
+        let (d, _) = t.distance([0.6, 0.0, 0.0]);
+        assert!((d - 0.1).abs() < 1e-6);
+        let bar = Collider {
+            shape: Shape::Capsule {
+                a: [-1.0, 0.0, 1.0],
+                b: [1.0, 0.0, 1.0],
+                radius: 0.02,
+            },
+            friction: Friction::default(),
+        };
+        let (d, n) = bar.distance([0.3, 0.0, 1.1]);
+        assert!((d - 0.08).abs() < 1e-6 && (n[2] - 1.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,8 @@
+//! Colliders (table, bar) and cloth self-collision.
+
+mod collider;
+pub(crate) mod grid;
+pub(crate) mod self_collision;
+
+pub use collider::{Collider, Friction, Shape};
+pub(crate) use collider::{Contacts, count_contacts, project_colliders};

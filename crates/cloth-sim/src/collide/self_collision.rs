@@ -1,0 +1,268 @@
+//! Particle-triangle self-collision that preserves layer order.
+//!
+//! Candidates (a particle near a triangle it is not a vertex of) are gathered once per
+//! frame with a margin that covers the frame's motion. Each candidate remembers on which
+//! side of the triangle the particle was at gathering time, and every substep keeps the
+//! particle at least `thickness` on that side, so a flap that starts above a layer stays
+//! above it even if one substep would carry it through.
+
+use super::grid::Grid;
+use crate::math::{V3, add, axpy, cross, dot, norm, norm2, scale, sub};
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Candidate {
+    p: u32,
+    t: [u32; 3],
+    side: f32,
+}
+
+#[derive(Debug, Default)]
+pub(crate) struct SelfCollision {
+    pub grid: Grid,
+    pub candidates: Vec<Candidate>,
+    /// Contacts that were active in the last projection pass.
+    pub active: u32,
+}
+
+/// Barycentric coordinates of tolerance: projections this far outside a triangle still
+/// count, so a particle over a shared edge is caught by both triangles.
+const BARY_TOLERANCE: f32 = 0.02;
+
+impl SelfCollision {
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            grid: Grid::with_capacity(n),
+            candidates: Vec::with_capacity(4 * n),
+            active: 0,
+        }
+    }
+
+    /// Rebuilds the candidate list. `reach` bounds the particle-triangle distance of
+    /// interest (thickness + margin + motion in one frame), `cell` is the grid cell size.
+    pub fn gather(&mut self, x: &[V3], v: &[V3], tris: &[[u32; 3]], reach: f32, cell: f32) {
+        self.candidates.clear();
+        if !self.grid.build(x, cell.max(reach)) {
+            return;
+        }
+        let reach2 = reach * reach;
+        for t in tris {
+            let [a, b, c] = t.map(|i| x[i as usize]);
+            let lo = [0, 1, 2].map(|k| a[k].min(b[k]).min(c[k]) - reach);
+            let hi = [0, 1, 2].map(|k| a[k].max(b[k]).max(c[k]) + reach);
+            let n = cross(sub(b, a), sub(c, a));
+            let cands = &mut self.candidates;
+            self.grid.for_each_in_box(lo, hi, |p| {
+                if p == t[0] || p == t[1] || p == t[2] {
+                    return;
+                }
+                let xp = x[p as usize];
+                if (0..3).any(|k| xp[k] < lo[k] || xp[k] > hi[k]) {
+                    return;
+                }
+                let q = closest_on_triangle(xp, a, b, c);
+                if norm2(sub(xp, q)) >= reach2 {
+                    return;
+                }
+                let d = dot(sub(xp, a), n);
+                let side = if d.abs() > 1e-12 {
+                    d.signum()
+                } else {
+                    // In the plane: it came from the side opposite to its motion.
+                    let [va, vb, vc] = t.map(|i| v[i as usize]);
+                    let vt = scale(add(add(va, vb), vc), 1.0 / 3.0);
+                    let rel = dot(sub(v[p as usize], vt), n);
+                    if rel > 0.0 { -1.0 } else { 1.0 }
+                };
+                cands.push(Candidate { p, t: *t, side });
+            });
+        }
+    }
+
+    /// One Gauss-Seidel pass over the candidates (hard constraints, so no multipliers).
+    ///
+    /// A particle found more than `max_depth` on the wrong side is left alone: it either
+    /// passed through during a violent frame or was classified on the wrong side, and
+    /// dragging it back through the sheet would fight the stretch constraints.
+    pub fn project(
+        &mut self,
+        x: &mut [V3],
+        prev: &[V3],
+        w: &[f32],
+        thickness: f32,
+        max_depth: f32,
+        mu: f32,
+    ) {
+        let mut active = 0;
+        for c in &self.candidates {
+            let (ip, [ia, ib, ic]) = (c.p as usize, c.t.map(|i| i as usize));
+            let (p, a, b, cc) = (x[ip], x[ia], x[ib], x[ic]);
+            let e0 = sub(b, a);
+            let e1 = sub(cc, a);
+            let nn = cross(e0, e1);
+            let len = norm(nn);
+            if len.is_nan() || len <= 0.0 {
+                continue;
+            }
+            let n = scale(nn, c.side / len);
+            let ap = sub(p, a);
+            let d = dot(ap, n);
+            if d >= thickness || d < -max_depth {
+                continue;
+            }
+            // Barycentric coordinates of the projection onto the plane.
+            let q = sub(ap, scale(n, d));
+            let (d00, d01, d11) = (dot(e0, e0), dot(e0, e1), dot(e1, e1));
+            let (d20, d21) = (dot(q, e0), dot(q, e1));
+            let den = d00 * d11 - d01 * d01;
+            let bv = (d11 * d20 - d01 * d21) / den;
+            let bw = (d00 * d21 - d01 * d20) / den;
+            let bu = 1.0 - bv - bw;
+            if bu < -BARY_TOLERANCE || bv < -BARY_TOLERANCE || bw < -BARY_TOLERANCE {
+                continue;
+            }
+            let (bu, bv, bw) = (bu.max(0.0), bv.max(0.0), bw.max(0.0));
+            let s = bu + bv + bw;
+            let (bu, bv, bw) = (bu / s, bv / s, bw / s);
+            let (wp, wa, wb, wc) = (w[ip], w[ia], w[ib], w[ic]);
+            let denom = wp + wa * bu * bu + wb * bv * bv + wc * bw * bw;
+            if denom <= 0.0 {
+                continue;
+            }
+            active += 1;
+            let pen = thickness - d;
+            let k = pen / denom;
+            axpy(&mut x[ip], wp * k, n);
+            axpy(&mut x[ia], -wa * bu * k, n);
+            axpy(&mut x[ib], -wb * bv * k, n);
+            axpy(&mut x[ic], -wc * bw * k, n);
+            if mu > 0.0 {
+                // Relative slip of the particle over the triangle during this substep.
+                let mut rel = sub(x[ip], prev[ip]);
+                axpy(&mut rel, -bu, sub(x[ia], prev[ia]));
+                axpy(&mut rel, -bv, sub(x[ib], prev[ib]));
+                axpy(&mut rel, -bw, sub(x[ic], prev[ic]));
+                let rn = dot(rel, n);
+                axpy(&mut rel, -rn, n);
+                let sl = norm(rel);
+                if sl > 0.0 {
+                    let f = (mu * pen / sl).min(1.0) / denom;
+                    axpy(&mut x[ip], -wp * f, rel);
+                    axpy(&mut x[ia], wa * bu * f, rel);
+                    axpy(&mut x[ib], wb * bv * f, rel);
+                    axpy(&mut x[ic], wc * bw * f, rel);
+                }
+            }
+        }
+        self.active = active;
+    }
+}
+
+/// Closest point to `p` on triangle `abc` (Ericson, Real-Time Collision Detection 5.1.5).
+pub(crate) fn closest_on_triangle(p: V3, a: V3, b: V3, c: V3) -> V3 {
+    let ab = sub(b, a);
+    let ac = sub(c, a);
+    let ap = sub(p, a);
+    let d1 = dot(ab, ap);
+    let d2 = dot(ac, ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = sub(p, b);
+    let d3 = dot(ab, bp);
+    let d4 = dot(ac, bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return add(a, scale(ab, v));
+    }
+    let cp = sub(p, c);
+    let d5 = dot(ab, cp);
+    let d6 = dot(ac, cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return add(a, scale(ac, w));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return add(b, scale(sub(c, b), w));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let v = vb * denom;
+    let w = vc * denom;
+    add(a, add(scale(ab, v), scale(ac, w)))
+}
+
+/// Smallest distance between particles that are not mesh neighbours, among pairs closer
+/// than `reach`; `f32::INFINITY` if there is none. Uses `grid`, rebuilt here.
+pub(crate) fn min_gap(
+    grid: &mut Grid,
+    x: &[V3],
+    reach: f32,
+    are_neighbours: impl Fn(u32, u32) -> bool,
+) -> f32 {
+    if !grid.build(x, reach) {
+        return f32::NAN;
+    }
+    let mut best = f32::INFINITY;
+    for (i, &p) in x.iter().enumerate() {
+        let lo = [p[0] - reach, p[1] - reach, p[2] - reach];
+        let hi = [p[0] + reach, p[1] + reach, p[2] + reach];
+        grid.for_each_in_box(lo, hi, |j| {
+            if (j as usize) <= i {
+                return;
+            }
+            let d2 = norm2(sub(x[j as usize], p));
+            if d2 < reach * reach && d2.sqrt() < best && !are_neighbours(i as u32, j) {
+                best = d2.sqrt();
+            }
+        });
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closest_point_regions() {
+        let (a, b, c) = ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+        let q = closest_on_triangle([0.2, 0.2, 1.0], a, b, c);
+        assert!(norm(sub(q, [0.2, 0.2, 0.0])) < 1e-6, "{q:?}");
+        assert_eq!(closest_on_triangle([-1.0, -1.0, 0.0], a, b, c), a);
+        assert_eq!(
+            closest_on_triangle([0.5, -1.0, 0.0], a, b, c),
+            [0.5, 0.0, 0.0]
+        );
+    }
+
+    #[test]
+    fn keeps_particle_on_its_side() {
+        let tris = [[0u32, 1, 2]];
+        // Particle starts above the triangle, then a substep carries it below.
+        let mut x = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.2, 0.2, 0.002],
+        ];
+        let v = vec![[0.0; 3]; 4];
+        let mut sc = SelfCollision::with_capacity(4);
+        sc.gather(&x, &v, &tris, 0.01, 0.5);
+        assert_eq!(sc.candidates.len(), 1);
+        let prev = x.clone();
+        x[3][2] = -0.004;
+        let w = [1.0, 1.0, 1.0, 1.0];
+        sc.project(&mut x, &prev, &w, 0.003, 0.01, 0.0);
+        let plane = 0.6 * x[0][2] + 0.2 * x[1][2] + 0.2 * x[2][2];
+        assert!(x[3][2] - plane > 0.0029, "particle ended at {:?}", x[3]);
+    }
+}

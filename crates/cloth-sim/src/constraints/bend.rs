@@ -1,0 +1,125 @@
+//! Isometric bending (Bergou et al. 2006, "A quadratic bending model for inextensible
+//! surfaces") as an XPBD constraint on each interior edge and its two opposite vertices.
+//!
+//! `C = |K0 x0 + K1 x1 + K2 x2 + K3 x3| - |K x̄|` with cotangent weights `K` from the rest
+//! shape; the vector `K x` is the discrete curvature normal across the edge, zero for a
+//! flat rest patch. Its gradient is `K_i n`, so a projection costs one square root.
+
+use super::Constraint;
+use crate::math::{V3, axpy, cross, dot, norm, scale, sub};
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Bend {
+    p: [u32; 4],
+    k: [f32; 4],
+    rest: f32,
+    compliance: f32,
+}
+
+fn cot(a: V3, b: V3) -> f32 {
+    let c = dot(a, b);
+    let s = norm(cross(a, b));
+    c / s.max(1e-12)
+}
+
+impl Bend {
+    /// `e0`-`e1` is the shared edge, `o0` and `o1` the opposite vertices; `x` rest positions.
+    pub fn new(e0: u32, e1: u32, o0: u32, o1: u32, x: &[V3], compliance: f32) -> Self {
+        let [x0, x1, x2, x3] = [e0, e1, o0, o1].map(|i| x[i as usize]);
+        let a0 = sub(x1, x0);
+        let a1 = sub(x2, x0);
+        let a2 = sub(x3, x0);
+        let a3 = sub(x2, x1);
+        let a4 = sub(x3, x1);
+        let c01 = cot(a0, a1);
+        let c02 = cot(a0, a2);
+        let c03 = cot(scale(a0, -1.0), a3);
+        let c04 = cot(scale(a0, -1.0), a4);
+        let k = [c03 + c04, c01 + c02, -c01 - c03, -c02 - c04];
+        let mut v = [0.0; 3];
+        for (ki, xi) in k.iter().zip([x0, x1, x2, x3]) {
+            axpy(&mut v, *ki, xi);
+        }
+        let rest = norm(v);
+        let rest = if rest < 1e-6 * norm(a0) { 0.0 } else { rest };
+        Self {
+            p: [e0, e1, o0, o1],
+            k,
+            rest,
+            compliance,
+        }
+    }
+}
+
+impl Constraint for Bend {
+    type Delta = [V3; 4];
+
+    #[inline]
+    fn particles(&self) -> &[u32] {
+        &self.p
+    }
+
+    #[inline]
+    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> [V3; 4] {
+        let idx = self.p.map(|i| i as usize);
+        let mut v = [0.0; 3];
+        for i in 0..4 {
+            axpy(&mut v, self.k[i], x[idx[i]]);
+        }
+        let l = norm(v);
+        let c = l - self.rest;
+        if l < 1e-9 {
+            return [[0.0; 3]; 4];
+        }
+        let n = scale(v, 1.0 / l);
+        let at = self.compliance * alpha_scale;
+        let mut den = at;
+        for i in 0..4 {
+            den += w[idx[i]] * self.k[i] * self.k[i];
+        }
+        if den <= 0.0 {
+            return [[0.0; 3]; 4];
+        }
+        let dl = (-c - at * *lambda) / den;
+        *lambda += dl;
+        let mut d = [[0.0; 3]; 4];
+        for i in 0..4 {
+            d[i] = scale(n, w[idx[i]] * self.k[i] * dl);
+        }
+        d
+    }
+
+    #[inline]
+    fn apply(&self, d: &[V3; 4], x: &mut [V3]) {
+        for i in 0..4 {
+            axpy(&mut x[self.p[i] as usize], 1.0, d[i]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flat_patch_is_at_rest_and_fold_is_not() {
+        let x = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.4, 1.0, 0.0],
+            [0.6, -1.0, 0.0],
+        ];
+        let b = Bend::new(0, 1, 2, 3, &x, 0.0);
+        assert_eq!(b.rest, 0.0);
+        let mut l = 0.0;
+        let d = b.solve(&mut l, &x, &[1.0; 4], 1.0);
+        assert!(d.iter().all(|v| v.iter().all(|c| c.abs() < 1e-6)));
+        let mut bent = x.clone();
+        bent[3] = [0.6, -0.7, 0.7];
+        let d = b.solve(&mut l, &bent, &[1.0; 4], 1.0);
+        assert!(d.iter().any(|v| norm(*v) > 1e-3));
+        // Corrections conserve momentum (weights sum to zero).
+        let s: f32 = (0..4).map(|i| d[i][2]).sum();
+        assert!(s.abs() < 1e-5);
+    }
+}

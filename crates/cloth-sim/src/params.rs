@@ -1,0 +1,283 @@
+//! Solver, material, contact and grasp parameters. Units are stated per field.
+
+use crate::error::{Result, check};
+
+/// Everything [`crate::Solver`] needs besides the mesh and the world. `Default` gives the
+/// reference setup: 60 Hz frames, 4 substeps x 1 iteration, near-inextensible cloth.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct SimParams {
+    /// Frame duration in seconds (one [`crate::Solver::step`]).
+    pub dt: f32,
+    /// Substeps per frame; XPBD multipliers are reset at every substep.
+    pub substeps: u32,
+    /// Gauss-Seidel iterations per substep.
+    pub iterations: u32,
+    /// Gravity in m/s² (world frame, z up).
+    pub gravity: [f32; 3],
+    /// Global velocity damping in 1/s (velocity scaled by `1 - damping * h` per substep).
+    pub damping: f32,
+    /// Free particles slower than this (m/s) at the end of a substep have their velocity
+    /// zeroed (sleeping), which stops resting cloth from creeping; 0 disables.
+    pub sleep_threshold: f32,
+    /// Cloth material.
+    pub material: Material,
+    /// Air drag and lift.
+    pub aero: Aero,
+    /// Collision and self-collision settings.
+    pub contact: ContactParams,
+    /// Controller grasp settings.
+    pub grasp: GraspParams,
+    /// Optional, costlier diagnostics.
+    pub diagnostics: Diagnostics,
+    /// Colours with at least this many constraints are projected with rayon when the
+    /// `parallel` feature is on (results are identical either way).
+    pub parallel_min_batch: u32,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self {
+            dt: 1.0 / 60.0,
+            substeps: 4,
+            iterations: 1,
+            gravity: [0.0, 0.0, -9.81],
+            damping: 0.2,
+            sleep_threshold: 0.002,
+            material: Material::default(),
+            aero: Aero::default(),
+            contact: ContactParams::default(),
+            grasp: GraspParams::default(),
+            diagnostics: Diagnostics::default(),
+            parallel_min_batch: 2048,
+        }
+    }
+}
+
+/// Constraint compliances (inverse stiffness, m/N) and limits.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct Material {
+    /// Compliance of the mesh edges (m/N); 0 is inextensible.
+    pub stretch_compliance: f32,
+    /// Compliance of the cross diagonals of quads (m/N).
+    pub shear_compliance: f32,
+    /// Compliance of the isometric bending constraints (m/N).
+    pub bend_compliance: f32,
+    /// Fraction of the rest length an edge may shorten without resistance (0..1).
+    pub max_compression: f32,
+    /// Long-range attachments to kinematic particles: a particle may be at most
+    /// `tether_scale` times its rest distance from its nearest kinematic particle.
+    /// `None` disables them.
+    pub tether_scale: Option<f32>,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            stretch_compliance: 0.0,
+            shear_compliance: 1e-4,
+            bend_compliance: 100.0,
+            max_compression: 0.0,
+            tether_scale: Some(1.0),
+        }
+    }
+}
+
+/// Per-triangle aerodynamics, evaluated once per frame from the frame-start velocities.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct Aero {
+    /// Drag coefficient (dimensionless) on the velocity component normal to a triangle.
+    pub drag: f32,
+    /// Lift coefficient (dimensionless).
+    pub lift: f32,
+    /// Air density in kg/m³.
+    pub air_density: f32,
+    /// Wind velocity in m/s.
+    pub wind: [f32; 3],
+}
+
+impl Default for Aero {
+    fn default() -> Self {
+        Self {
+            drag: 0.5,
+            lift: 0.1,
+            air_density: 1.2,
+            wind: [0.0; 3],
+        }
+    }
+}
+
+/// Collision settings shared by all colliders and self-collision.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct ContactParams {
+    /// Cloth thickness in metres: particles keep `thickness / 2` from colliders and
+    /// `thickness` from non-adjacent cloth triangles.
+    pub thickness: f32,
+    /// Extra distance (m) at which contacts are counted and self-collision candidates are
+    /// gathered (once per frame).
+    pub margin: f32,
+    /// Particle-triangle self-collision with layer-order preservation.
+    pub self_collision: bool,
+    /// Friction coefficient between cloth layers.
+    pub self_friction: f32,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        Self {
+            thickness: 0.003,
+            margin: 0.005,
+            self_collision: true,
+            self_friction: 0.3,
+        }
+    }
+}
+
+/// How controllers pick and hold particles.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct GraspParams {
+    /// Trigger value (0..1) above which a released controller grasps.
+    pub grasp_threshold: f32,
+    /// Trigger value below which a grasping controller releases (< `grasp_threshold`).
+    pub release_threshold: f32,
+    /// P grasp: the nearest particle within this distance (m) of the tool point.
+    pub point_radius: f32,
+    /// P grasp: also take every particle within this distance (m) of the nearest one
+    /// (0 takes just the nearest).
+    pub point_cluster_radius: f32,
+    /// L grasp: half length (m) of the segment along the controller x-axis.
+    pub line_half_length: f32,
+    /// L grasp: particles within this distance (m) of the segment are taken.
+    pub line_radius: f32,
+    /// Tool point in the controller frame (m).
+    pub tool_offset: [f32; 3],
+}
+
+impl Default for GraspParams {
+    fn default() -> Self {
+        Self {
+            grasp_threshold: 0.5,
+            release_threshold: 0.3,
+            point_radius: 0.04,
+            point_cluster_radius: 0.0,
+            line_half_length: 0.05,
+            line_radius: 0.02,
+            tool_offset: [0.0; 3],
+        }
+    }
+}
+
+/// Diagnostics that cost extra time per step.
+#[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct Diagnostics {
+    /// Compute [`crate::StepReport::min_gap`] (a spatial-hash pass at the end of the step).
+    pub min_gap: bool,
+}
+
+impl SimParams {
+    /// Checks ranges; called by [`crate::Solver::new`].
+    ///
+    /// # Errors
+    /// [`crate::SimError::InvalidParam`] naming the first bad field.
+    pub fn validate(&self) -> Result<()> {
+        let fin = |x: f32| x.is_finite();
+        check(fin(self.dt) && self.dt > 0.0, "dt", self.dt as f64)?;
+        check(
+            (1..=1000).contains(&self.substeps),
+            "substeps",
+            self.substeps as f64,
+        )?;
+        check(
+            (1..=1000).contains(&self.iterations),
+            "iterations",
+            self.iterations as f64,
+        )?;
+        for g in self.gravity {
+            check(fin(g), "gravity", g as f64)?;
+        }
+        check(
+            fin(self.damping) && self.damping >= 0.0,
+            "damping",
+            self.damping as f64,
+        )?;
+        let st = self.sleep_threshold;
+        check(fin(st) && st >= 0.0, "sleep_threshold", st as f64)?;
+        let m = &self.material;
+        for (name, v) in [
+            ("material.stretch_compliance", m.stretch_compliance),
+            ("material.shear_compliance", m.shear_compliance),
+            ("material.bend_compliance", m.bend_compliance),
+        ] {
+            check(fin(v) && v >= 0.0, name, v as f64)?;
+        }
+        let mc = m.max_compression;
+        check(
+            fin(mc) && (0.0..1.0).contains(&mc),
+            "material.max_compression",
+            mc as f64,
+        )?;
+        if let Some(s) = m.tether_scale {
+            check(fin(s) && s >= 1.0, "material.tether_scale", s as f64)?;
+        }
+        let a = &self.aero;
+        check(fin(a.drag) && a.drag >= 0.0, "aero.drag", a.drag as f64)?;
+        check(fin(a.lift) && a.lift >= 0.0, "aero.lift", a.lift as f64)?;
+        check(
+            fin(a.air_density) && a.air_density >= 0.0,
+            "aero.air_density",
+            a.air_density as f64,
+        )?;
+        for w in a.wind {
+            check(fin(w), "aero.wind", w as f64)?;
+        }
+        let c = &self.contact;
+        check(
+            fin(c.thickness) && c.thickness > 0.0,
+            "contact.thickness",
+            c.thickness as f64,
+        )?;
+        check(
+            fin(c.margin) && c.margin >= 0.0,
+            "contact.margin",
+            c.margin as f64,
+        )?;
+        let sf = c.self_friction;
+        check(fin(sf) && sf >= 0.0, "contact.self_friction", sf as f64)?;
+        let g = &self.grasp;
+        let gt = g.grasp_threshold;
+        check(
+            fin(gt) && gt > 0.0 && gt <= 1.0,
+            "grasp.grasp_threshold",
+            gt as f64,
+        )?;
+        let rt = g.release_threshold;
+        check(
+            fin(rt) && rt >= 0.0 && rt < gt,
+            "grasp.release_threshold",
+            rt as f64,
+        )?;
+        for (name, v) in [
+            ("grasp.point_radius", g.point_radius),
+            ("grasp.point_cluster_radius", g.point_cluster_radius),
+            ("grasp.line_half_length", g.line_half_length),
+            ("grasp.line_radius", g.line_radius),
+        ] {
+            check(fin(v) && v >= 0.0, name, v as f64)?;
+        }
+        for t in g.tool_offset {
+            check(fin(t), "grasp.tool_offset", t as f64)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,335 @@
+//! The XPBD solver: built once per scene, then stepped once per frame.
+
+mod finalize;
+mod predict;
+mod project;
+
+use crate::collide::self_collision::SelfCollision;
+use crate::collide::{Collider, Contacts};
+use crate::constraints::Colored;
+use crate::constraints::bend::Bend;
+use crate::constraints::pin::Attach;
+use crate::constraints::stretch::Distance;
+use crate::drive::{Drive, Hand};
+use crate::error::Result;
+use crate::grasp::{self, GraspRegistry};
+use crate::math::{V3, norm, norm2, sub};
+use crate::mesh::ClothMesh;
+use crate::params::SimParams;
+use crate::scene::Scene;
+use crate::state::ClothState;
+
+/// What happened during one [`Solver::step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Index of the step (0 for the first step taken from a state).
+    pub step: u64,
+    /// Lowest particle index whose position or velocity is NaN or infinite after the
+    /// step. The state is then unusable; the caller decides what to do.
+    pub first_non_finite: Option<u32>,
+    /// Largest tensile strain `|x_a - x_b| / rest - 1` over the mesh edges (0 if none
+    /// is stretched).
+    pub max_strain: f32,
+    /// Mean tensile strain over the mesh edges.
+    pub mean_strain: f32,
+    /// Kinetic energy in joules.
+    pub kinetic_energy: f32,
+    /// Largest particle speed in m/s.
+    pub max_speed: f32,
+    /// Particles within `thickness / 2 + margin` of a collider.
+    pub contact_count: u32,
+    /// Particle-triangle self-contacts active in the last substep.
+    pub self_contact_count: u32,
+    /// Smallest distance between particles that are not mesh neighbours, if
+    /// `diagnostics.min_gap` is on (`INFINITY` when no pair is within 2 cm).
+    pub min_gap: Option<f32>,
+    /// Which controller holds each grasp point.
+    pub grasp: GraspRegistry,
+}
+
+/// XPBD cloth solver for one scene. Validated at construction; [`Solver::step`] cannot
+/// fail.
+///
+/// # Examples
+/// ```
+/// use cloth_sim::{Drive, Scene, Solver};
+/// let scene = Scene::drop();
+/// let mut solver = Solver::new(&scene)?;
+/// let mut state = scene.initial_state();
+/// for _ in 0..30 {
+///     let report = solver.step(&mut state, &Drive::idle());
+///     assert!(report.first_non_finite.is_none());
+/// }
+/// assert!(state.positions()[0][2] < 0.3);
+/// # Ok::<(), cloth_sim::SimError>(())
+/// ```
+#[derive(Debug)]
+pub struct Solver {
+    params: SimParams,
+    mesh: ClothMesh,
+    colliders: Vec<Collider>,
+    masses: Vec<f32>,
+    base_w: Vec<f32>,
+    w: Vec<f32>,
+    /// Mesh edges `(a, b, rest)` for the strain report.
+    edge_rest: Vec<(u32, u32, f32)>,
+    distance: Colored<Distance>,
+    bend: Colored<Bend>,
+    attach: Colored<Attach>,
+    /// Compliant pins (the static ones are kinematic particles instead).
+    pins: Vec<Attach>,
+    prev: Vec<V3>,
+    accel: Vec<V3>,
+    self_collision: SelfCollision,
+    contacts: Contacts,
+    mean_edge: f32,
+}
+
+impl Solver {
+    /// Builds the constraints (stretch on mesh edges, shear on quad diagonals, bending on
+    /// interior edges, pins, optional tethers) and colours them into particle-disjoint
+    /// batches.
+    ///
+    /// # Errors
+    /// [`crate::SimError::InvalidParam`] for bad params, pins or colliders.
+    pub fn new(scene: &Scene) -> Result<Self> {
+        scene.params.validate()?;
+        scene.validate()?;
+        let params = scene.params.clone();
+        let mesh = scene.mesh.clone();
+        let n = mesh.particle_count();
+        let rest = mesh.positions();
+        let m = &params.material;
+        let masses = mesh.masses().to_vec();
+        let mut base_w: Vec<f32> = masses
+            .iter()
+            .map(|&m| if m > 0.0 { 1.0 / m } else { 0.0 })
+            .collect();
+        for pin in scene.pins.iter().filter(|p| p.compliance == 0.0) {
+            base_w[pin.particle as usize] = 0.0;
+        }
+
+        let mut distance = Vec::new();
+        let mut edge_rest = Vec::with_capacity(mesh.edges().len());
+        for e in mesh.edges() {
+            let l = norm(sub(rest[e[0] as usize], rest[e[1] as usize]));
+            edge_rest.push((e[0], e[1], l));
+            distance.push(Distance::new(
+                e[0],
+                e[1],
+                l,
+                l * (1.0 - m.max_compression),
+                m.stretch_compliance,
+            ));
+        }
+        let mut bend = Vec::new();
+        for (e, o) in mesh.edges().iter().zip(mesh.edge_opposite()) {
+            if o[1] == u32::MAX {
+                continue;
+            }
+            let shared = norm(sub(rest[e[0] as usize], rest[e[1] as usize]));
+            let cross = norm(sub(rest[o[0] as usize], rest[o[1] as usize]));
+            // The other diagonal of a quad split along `e`: a shear spring.
+            if cross < 1.5 * shared && !mesh.are_neighbours(o[0], o[1]) {
+                distance.push(Distance::new(o[0], o[1], cross, cross, m.shear_compliance));
+            }
+            bend.push(Bend::new(e[0], e[1], o[0], o[1], rest, m.bend_compliance));
+        }
+
+        let placed = scene.pose.place(rest);
+        let pins: Vec<Attach> = scene
+            .pins
+            .iter()
+            .filter(|p| p.compliance > 0.0)
+            .map(|pin| {
+                Attach::pin(
+                    pin.particle,
+                    pin.target.unwrap_or(placed[pin.particle as usize]),
+                    pin.compliance,
+                )
+            })
+            .collect();
+        let mean_edge = edge_rest.iter().map(|e| e.2).sum::<f32>() / edge_rest.len().max(1) as f32;
+        let mut solver = Self {
+            distance: Colored::new(distance, n),
+            bend: Colored::new(bend, n),
+            attach: Colored::new(Vec::new(), n),
+            pins,
+            w: base_w.clone(),
+            base_w,
+            masses,
+            edge_rest,
+            prev: vec![[0.0; 3]; n],
+            accel: vec![[0.0; 3]; n],
+            self_collision: SelfCollision::with_capacity(n),
+            contacts: Contacts::new(n),
+            mean_edge: if mean_edge > 0.0 { mean_edge } else { 0.01 },
+            colliders: scene.colliders.clone(),
+            mesh,
+            params,
+        };
+        solver.rebuild_attachments(&[]);
+        Ok(solver)
+    }
+
+    /// Pins plus tethers from every free particle to its nearest anchors (kinematic
+    /// particles: static pins and the currently held particles). For a flat, nearly
+    /// inextensible cloth the straight rest distance bounds the distance in any pose, so
+    /// tethers are exact limits that stop the stretch a single Gauss-Seidel sweep leaves
+    /// near kinematic particles. Runs at build time and whenever the grasp set changes.
+    fn rebuild_attachments(&mut self, held: &[u32]) {
+        // One tether per nearest anchor, up to this many per particle: two pinned corners
+        // each need their own, or the cloth stretches where their regions meet.
+        const MAX_TETHERS: usize = 4;
+        let n = self.masses.len();
+        let mut attach = self.pins.clone();
+        if let Some(scale) = self.params.material.tether_scale {
+            let rest = self.mesh.positions();
+            let mut anchors: Vec<usize> = (0..n).filter(|&i| self.base_w[i] == 0.0).collect();
+            anchors.extend(held.iter().map(|&p| p as usize));
+            anchors.sort_unstable();
+            anchors.dedup();
+            let k = MAX_TETHERS.min(anchors.len());
+            let mut near: Vec<(f32, usize)> = Vec::with_capacity(anchors.len());
+            let is_anchor = |i: usize| anchors.binary_search(&i).is_ok();
+            for round in 0..k {
+                for i in (0..n).filter(|&i| !is_anchor(i)) {
+                    near.clear();
+                    near.extend(anchors.iter().map(|&a| (norm2(sub(rest[i], rest[a])), a)));
+                    near.select_nth_unstable_by(round, |x, y| {
+                        x.0.total_cmp(&y.0).then(x.1.cmp(&y.1))
+                    });
+                    let (d2, a) = near[round];
+                    attach.push(Attach::tether(i as u32, a as u32, d2.sqrt() * scale));
+                }
+            }
+        }
+        self.attach = Colored::new(attach, n);
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+
+    /// The mesh the solver was built for.
+    pub fn mesh(&self) -> &ClothMesh {
+        &self.mesh
+    }
+
+    /// Number of constraint colours (distance, bending, attachments).
+    pub fn color_counts(&self) -> [usize; 3] {
+        [
+            self.distance.ranges.len(),
+            self.bend.ranges.len(),
+            self.attach.ranges.len(),
+        ]
+    }
+
+    /// Advances `state` by `params.dt` seconds: grasp update, per-frame aerodynamics and
+    /// self-collision candidates, then per substep predict, project, finalize.
+    ///
+    /// # Panics
+    /// If `state` was made for a mesh with a different particle count.
+    pub fn step(&mut self, state: &mut ClothState, drive: &Drive) -> StepReport {
+        assert_eq!(
+            state.x.len(),
+            self.masses.len(),
+            "state and solver meshes differ"
+        );
+        let p = &self.params;
+        let substeps = p.substeps as usize;
+        let h = p.dt / p.substeps as f32;
+
+        if grasp::update(state, drive, &p.grasp, &self.base_w) {
+            let held: Vec<u32> = state.holds.iter().map(|h| h.particle).collect();
+            self.rebuild_attachments(&held);
+        }
+        let p = &self.params;
+        self.w.copy_from_slice(&self.base_w);
+        for hold in &state.holds {
+            self.w[hold.particle as usize] = 0.0;
+        }
+        let poses: [predict::FramePoses; 2] = Hand::BOTH.map(|hand| {
+            let end = grasp::pose_of(drive, hand);
+            (state.last_pose[hand.index()].unwrap_or(end), end)
+        });
+
+        predict::aerodynamics(
+            &mut self.accel,
+            &state.x,
+            &state.v,
+            self.mesh.triangles(),
+            &self.masses,
+            &self.w,
+            &p.aero,
+        );
+        if p.contact.self_collision {
+            let vmax = state
+                .v
+                .iter()
+                .map(|v| norm2(*v))
+                .fold(0.0f32, f32::max)
+                .sqrt();
+            let motion = (2.0 * vmax * p.dt).min(self.mean_edge);
+            let reach = p.contact.thickness + p.contact.margin + motion;
+            self.self_collision.gather(
+                &state.x,
+                &state.v,
+                self.mesh.triangles(),
+                reach,
+                self.mean_edge,
+            );
+        }
+
+        for s in 0..substeps {
+            let t = (s + 1) as f32 / substeps as f32;
+            predict::run(
+                &mut state.x,
+                &mut state.v,
+                &mut self.prev,
+                &self.w,
+                &self.accel,
+                p,
+                h,
+            );
+            predict::move_held(&mut state.x, &state.holds, &poses, t);
+            self.distance.reset();
+            self.bend.reset();
+            self.attach.reset();
+            self.contacts.clear();
+            for _ in 0..p.iterations {
+                project::run(
+                    &mut project::Batches {
+                        distance: &mut self.distance,
+                        bend: &mut self.bend,
+                        attach: &mut self.attach,
+                        self_collision: &mut self.self_collision,
+                        contacts: &mut self.contacts,
+                    },
+                    &self.colliders,
+                    &mut state.x,
+                    &self.prev,
+                    &self.w,
+                    p,
+                    h,
+                );
+            }
+            finalize::run(
+                &state.x,
+                &mut state.v,
+                &self.prev,
+                &self.w,
+                &self.contacts,
+                p.sleep_threshold,
+                h,
+            );
+        }
+        for hand in Hand::BOTH {
+            state.last_pose[hand.index()] = Some(poses[hand.index()].1);
+        }
+        let step = state.steps;
+        state.steps += 1;
+        finalize::report(self, state, step)
+    }
+}

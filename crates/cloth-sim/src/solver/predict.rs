@@ -1,0 +1,103 @@
+//! Substep prediction: external forces, damping, explicit position update, and moving
+//! held particles with their controllers.
+
+use crate::math::{
+    Quat, V3, add, axpy, cross, dot, lerp, norm, quat_nlerp, quat_rotate, scale, sub,
+};
+use crate::params::{Aero, SimParams};
+use crate::state::Hold;
+
+/// A controller pose at the start and end of the frame.
+pub(super) type FramePoses = ((V3, Quat), (V3, Quat));
+
+/// `v += h (g + a)`, damping, `prev = x`, `x += h v` for free particles; kinematic
+/// particles only record `prev`.
+pub(super) fn run(
+    x: &mut [V3],
+    v: &mut [V3],
+    prev: &mut [V3],
+    w: &[f32],
+    accel: &[V3],
+    p: &SimParams,
+    h: f32,
+) {
+    let g = p.gravity;
+    let damp = (1.0 - p.damping * h).max(0.0);
+    for i in 0..x.len() {
+        prev[i] = x[i];
+        if w[i] == 0.0 {
+            continue;
+        }
+        let a = accel[i];
+        let vi = &mut v[i];
+        for k in 0..3 {
+            vi[k] = (vi[k] + h * (g[k] + a[k])) * damp;
+            x[i][k] += h * vi[k];
+        }
+    }
+}
+
+/// Places held particles on their controller at fraction `t` of the frame.
+pub(super) fn move_held(x: &mut [V3], holds: &[Hold], poses: &[FramePoses; 2], t: f32) {
+    if holds.is_empty() {
+        return;
+    }
+    let at = poses.map(|((c0, q0), (c1, q1))| (lerp(c0, c1, t), quat_nlerp(q0, q1, t)));
+    for hold in holds {
+        let (c, q) = at[hold.hand as usize - 1];
+        x[hold.particle as usize] = add(c, quat_rotate(q, hold.offset));
+    }
+}
+
+/// Per-triangle drag and lift from the frame-start velocities, spread over the
+/// triangle's vertices as accelerations (constant over the frame's substeps).
+pub(super) fn aerodynamics(
+    accel: &mut [V3],
+    x: &[V3],
+    v: &[V3],
+    tris: &[[u32; 3]],
+    masses: &[f32],
+    w: &[f32],
+    aero: &Aero,
+) {
+    accel.iter_mut().for_each(|a| *a = [0.0; 3]);
+    if (aero.drag == 0.0 && aero.lift == 0.0) || aero.air_density == 0.0 {
+        return;
+    }
+    let half_rho = 0.5 * aero.air_density;
+    for t in tris {
+        let [a, b, c] = t.map(|i| i as usize);
+        let n2 = cross(sub(x[b], x[a]), sub(x[c], x[a]));
+        let len = norm(n2);
+        if len.is_nan() || len <= 0.0 {
+            continue;
+        }
+        let area = 0.5 * len;
+        let n = scale(n2, 1.0 / len);
+        let vt = scale(add(add(v[a], v[b]), v[c]), 1.0 / 3.0);
+        let rel = sub(vt, aero.wind);
+        let speed = norm(rel);
+        if speed.is_nan() || speed <= 1e-6 {
+            continue;
+        }
+        let vn = dot(rel, n);
+        // Drag opposes the normal velocity component.
+        let mut f = scale(n, -half_rho * aero.drag * area * speed * vn);
+        // Lift: perpendicular to the relative velocity, in the plane of n and v, with
+        // magnitude ∝ cos θ sin θ (flat plate).
+        let np = if vn >= 0.0 { n } else { scale(n, -1.0) };
+        let r = scale(rel, 1.0 / speed);
+        let cos = dot(np, r);
+        let dir = sub(scale(r, cos), np);
+        axpy(
+            &mut f,
+            half_rho * aero.lift * area * speed * speed * cos,
+            dir,
+        );
+        for &i in &[a, b, c] {
+            if w[i] > 0.0 && masses[i] > 0.0 {
+                axpy(&mut accel[i], 1.0 / (3.0 * masses[i]), f);
+            }
+        }
+    }
+}
