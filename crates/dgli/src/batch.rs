@@ -4,7 +4,7 @@
 use crate::border::Segments;
 use crate::coords::{COORDS, PAIRS};
 use crate::error::{DgliError, Result};
-use crate::kernel::{self, Endpoints};
+use crate::kernel::{self, Group, LANES};
 use crate::pair::{DgliOptions, dgli_pair};
 use rayon::prelude::*;
 
@@ -217,36 +217,54 @@ fn run_portable<T: Coordinate>(
     out: &mut [f64],
 ) {
     let method = options.dgli.method;
-    for (frame, out) in positions
-        .chunks_exact(stride)
-        .zip(out.chunks_exact_mut(COORDS))
-    {
-        let out: &mut [f64; COORDS] = out.try_into().expect("chunks of COORDS values");
-        let point = |p: u32| {
-            let p = p as usize * 3;
-            [
-                frame[p].to_f64(),
-                frame[p + 1].to_f64(),
-                frame[p + 2].to_f64(),
-            ]
-        };
-        let ends = Endpoints {
-            start: segments.map(|[s, _]| point(s)),
-            end: segments.map(|[_, e]| point(e)),
-        };
-        match options.kernel {
-            Kernel::Simd => kernel::frame(&ends, method, out),
-            Kernel::Scalar => {
-                for (k, &(i, j)) in PAIRS.iter().enumerate() {
-                    let (a, b) = (ends.start[i], ends.end[i]);
-                    out[k] = dgli_pair(a, b, ends.start[j], ends.end[j], method);
+    let frames = positions.len() / stride;
+    let point = |frame: usize, p: u32| {
+        let p = frame * stride + p as usize * 3;
+        [
+            positions[p].to_f64(),
+            positions[p + 1].to_f64(),
+            positions[p + 2].to_f64(),
+        ]
+    };
+    match options.kernel {
+        Kernel::Simd => {
+            let mut group = Group {
+                p: [[[[0.0; LANES]; 3]; 2]; 8],
+            };
+            let mut values = [[0.0; COORDS]; LANES];
+            for first in (0..frames).step_by(LANES) {
+                let count = LANES.min(frames - first);
+                // Short last group: repeat its last frame in the spare lanes (lanes are
+                // independent, so this changes nothing for the real frames).
+                for l in 0..LANES {
+                    let frame = first + l.min(count - 1);
+                    for (s, ends) in segments.iter().enumerate() {
+                        for (e, &p) in ends.iter().enumerate() {
+                            for (axis, x) in group.p[s][e].iter_mut().zip(point(frame, p)) {
+                                axis[l] = x;
+                            }
+                        }
+                    }
+                }
+                kernel::group(&group, method, &mut values);
+                for (l, v) in values.iter().take(count).enumerate() {
+                    out[(first + l) * COORDS..][..COORDS].copy_from_slice(v);
                 }
             }
         }
-        if options.dgli.normalized {
-            for v in out.iter_mut() {
-                *v = options.dgli.finish(*v);
+        Kernel::Scalar => {
+            for (frame, out) in out.chunks_exact_mut(COORDS).enumerate() {
+                let ends = segments.map(|[s, e]| (point(frame, s), point(frame, e)));
+                for (k, &(i, j)) in PAIRS.iter().enumerate() {
+                    let ((a, b), (c, d)) = (ends[i], ends[j]);
+                    out[k] = dgli_pair(a, b, c, d, method);
+                }
             }
+        }
+    }
+    if options.dgli.normalized {
+        for v in out.iter_mut() {
+            *v = options.dgli.finish(*v);
         }
     }
 }

@@ -1,28 +1,26 @@
 //! The vectorised kernel of the batch API.
 //!
-//! One frame at a time: gather the 16 segment endpoints, lay out the 28 pairs as
-//! structure-of-arrays lanes, and evaluate all pairs in one straight-line loop that the
-//! compiler vectorises (2 lanes with SSE2, 4 with AVX2; the AVX2 copy is chosen at run time).
-//! The loop body is branch-free: `if` expressions become selects, `atan2` is a polynomial
-//! ([`atan2`]), and only IEEE-exact operations (+ − × ÷ √) are used, with no fused
-//! multiply-add, so every instruction set gives bit-identical results.
+//! Frames are processed in groups of [`LANES`], one frame per vector lane: the 16 segment
+//! endpoints of each frame are gathered into a [`Group`] (48 values per frame), per-segment
+//! lengths are computed once, and each of the 28 pairs is then evaluated for all lanes by a
+//! loop over the lanes that the compiler vectorises (2 lanes with SSE2, 4 with AVX2; the
+//! AVX2 copy is chosen at run time by the batch code). The lane body is branch-free: `if`
+//! expressions become selects, `atan2` is a polynomial ([`atan2`]), and only IEEE-exact
+//! operations (+ − × ÷ √) are used, with no fused multiply-add, so every instruction set
+//! gives bit-identical results, and a frame's result never depends on the other frames of
+//! its group.
 //!
-//! Pairs closer than τ, and non-finite input, are flagged by the loop and recomputed with the
-//! scalar reference [`dgli_pair`], which applies the pair classes. The analytic lane performs
-//! exactly the reference's operations, so its values equal the reference bit for bit; the
-//! forward-difference lane differs from it only by the atan2 polynomial (see [`atan2`]).
+//! A cheap conservative test flags pairs whose segments might be within τ (and non-finite
+//! input); flagged (pair, frame) values are recomputed by the scalar reference
+//! [`dgli_pair`], which applies the pair classes exactly. The analytic lane performs exactly
+//! the reference's operations, so its values equal the reference bit for bit; the
+//! forward-difference lane uses the polynomial atan2 once per Ω and agrees with the reference
+//! to ~1e-10 per metre.
 
 use crate::coords::{COORDS, PAIRS};
 use crate::pair::{Method, TAU_REL, analytic_fan, dgli_pair};
-use crate::vec3::{Point, cross, dot, lift, norm, segment_distance_sq, sub};
+use crate::vec3::{Point, cross, dot, lift, norm, sub};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
-
-/// The 16 endpoints of one frame's 8 segments.
-#[derive(Clone, Copy)]
-pub(crate) struct Endpoints {
-    pub(crate) start: [Point; 8],
-    pub(crate) end: [Point; 8],
-}
 
 #[inline(always)]
 fn max(a: f64, b: f64) -> f64 {
@@ -94,17 +92,28 @@ pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     if y < 0.0 { -r } else { r }
 }
 
-/// Ω of one pair from its difference vectors with the degenerate rules of spec §1.3, as
-/// [`gli`](crate::gli) computes it but with selects and [`atan2`].
+/// The fan of one pair as a complex number z with arg z = −Ω/2, or z = 1 (Ω = 0) for the
+/// degenerate cases of spec §1.3, which are tested as [`gli`](crate::gli) does (with
+/// precomputed segment lengths `l1`, `l2` and triple product).
+///
+/// atan2(N1, Δ1) + atan2(N2, Δ2) = arg((Δ1 + iN1)(Δ2 + iN2)): exact modulo 2π, and the sum is
+/// −Ω/2 ∈ (−π, π). Returning z instead of Ω lets the forward difference take a single
+/// atan2 of z' · conj(z) (see [`ForwardDifference`]).
 #[inline(always)]
-fn gli_lane(r12: Point, r34: Point, r13: Point, r14: Point, r23: Point, r24: Point) -> f64 {
-    let (l1, l2) = (norm(r12), norm(r34));
+fn fan_lane(
+    r13: Point,
+    r14: Point,
+    r23: Point,
+    r24: Point,
+    triple: f64,
+    l1: f64,
+    l2: f64,
+) -> [f64; 2] {
     let (n13, n14, n23, n24) = (norm(r13), norm(r14), norm(r23), norm(r24));
-    let r = max(max(max(n13, n14), n23), n24);
+    let r = max(max(n13, n14), max(n23, n24));
     let s = max(max(l1, l2), r);
     let tau = TAU_REL * s;
-    let shortest = min(min(min(n13, n14), n23), n24);
-    let triple = dot(cross(r34, r12), r13);
+    let shortest = min(min(n13, n14), min(n23, n24));
     let degenerate = (s == 0.0)
         | (l1 <= tau)
         | (l2 <= tau)
@@ -118,97 +127,189 @@ fn gli_lane(r12: Point, r34: Point, r13: Point, r14: Point, r23: Point, r24: Poi
     let d1 = na * nb * nc + ab * nc + ac * nb + bc * na;
     let n2 = dot(a, cross(c, d));
     let d2 = na * nc * nd + ac * nd + ad * nc + cd * na;
-    let omega = -2.0 * (atan2(n1, d1) + atan2(n2, d2));
-    if degenerate { 0.0 } else { omega }
+    let re = if degenerate { 1.0 } else { d1 * d2 - n1 * n2 };
+    let im = if degenerate { 0.0 } else { n1 * d2 + n2 * d1 };
+    [re, im]
 }
 
-/// `true` if the pair is certainly regular: the segments are farther apart than τ and all
-/// inputs are finite (a NaN makes the comparison false).
+/// Conservative "certainly regular" test: the midpoints are farther apart than the half
+/// lengths plus a 1e-9 relative margin, so d_min > τ = 1e-12 s whatever the rounding of the
+/// reference's segment distance. `false` for NaN or infinite input. Pairs failing it (close
+/// or touching segments) go to the scalar reference, which classifies them exactly.
 #[inline(always)]
-fn regular(a: Point, c: Point, r12: Point, r34: Point, s: f64) -> bool {
-    let tau = TAU_REL * s;
-    segment_distance_sq(r12, r34, sub(a, c)) > tau * tau
+fn certainly_regular(r13: Point, r24: Point, len_ab: f64, len_cd: f64) -> bool {
+    let m = [r13[0] + r24[0], r13[1] + r24[1], r13[2] + r24[2]]; // 2 (mid CD − mid AB)
+    let m2 = dot(m, m);
+    let l = len_ab + len_cd;
+    (m2 > l * l * (1.0 + 4e-9)) & (m2 <= f64::MAX) & (l <= f64::MAX)
 }
 
-/// Forward difference of one pair (valid when the flag is `true`).
-#[inline(always)]
-fn fd_lane(a: Point, b: Point, c: Point, d: Point, eps: f64) -> (f64, bool) {
-    let (r12, r34) = (sub(b, a), sub(d, c));
-    let (r13, r14, r23, r24) = (sub(c, a), sub(d, a), sub(c, b), sub(d, b));
-    let q = [r12, r34, r13, r14, r23, r24].map(|v| dot(v, v));
-    let s = max(max(max(q[0], q[1]), max(q[2], q[3])), max(q[4], q[5])).sqrt();
-    let ok = regular(a, c, r12, r34, s);
-    let base = gli_lane(r12, r34, r13, r14, r23, r24);
-    let (bl, dl) = (lift(b, eps), lift(d, eps));
-    let lifted = gli_lane(
-        sub(bl, a),
-        sub(dl, c),
-        r13,
-        sub(dl, a),
-        sub(c, bl),
-        sub(dl, bl),
-    );
-    ((lifted - base) / eps, ok)
+/// Per-segment data shared by the 7 pairs a segment takes part in.
+#[derive(Clone, Copy, Default)]
+struct Segment {
+    /// |B − A|.
+    len: f64,
+    /// |B + ε e3 − A| (forward difference only).
+    lifted_len: f64,
 }
 
-/// Exact derivative of one pair (valid when the flag is `true`); same operations as the
-/// scalar reference.
-#[inline(always)]
-fn analytic_lane(a: Point, b: Point, c: Point, d: Point) -> (f64, bool) {
-    let (r12, r34) = (sub(b, a), sub(d, c));
-    let (r13, r14, r23, r24) = (sub(c, a), sub(d, a), sub(c, b), sub(d, b));
-    let q = [r12, r34, r13, r14, r23, r24].map(|v| dot(v, v));
-    // √ is monotone and correctly rounded, so √max = max √: the reference's s exactly.
-    let s = max(max(max(q[0], q[1]), max(q[2], q[3])), max(q[4], q[5])).sqrt();
-    let ok = regular(a, c, r12, r34, s);
-    (analytic_fan(r13, r14, r24, r23), ok)
+/// One pair's value and its "certainly regular" flag. A trait rather than a closure so the
+/// evaluation is force-inlined into the lane loop, which then vectorises.
+trait Lane {
+    fn segment(&self, a: Point, b: Point) -> Segment;
+    fn eval(&self, a: Point, b: Point, c: Point, d: Point, ab: Segment, cd: Segment)
+    -> (f64, bool);
 }
 
-/// Evaluates all 28 pairs of one frame with `lane`, then repairs flagged pairs.
+struct ForwardDifference {
+    eps: f64,
+}
+
+/// Ω' − Ω = −2 arg(z' · conj(z)) with z, z' the fans of the base and the lifted pair: one
+/// atan2 per pair, and no cancellation between two O(1) angles. The difference is small
+/// (|ε · dGLI| < π) unless the lift swaps which segment is on top (spec §2.3, breakdown);
+/// such lanes, and lanes where z' · conj(z) under- or overflows, are flagged for the
+/// reference, which then gives the ±4π/ε jump.
+impl Lane for ForwardDifference {
+    #[inline(always)]
+    fn segment(&self, a: Point, b: Point) -> Segment {
+        Segment {
+            len: norm(sub(b, a)),
+            lifted_len: norm(sub(lift(b, self.eps), a)),
+        }
+    }
+
+    #[inline(always)]
+    fn eval(
+        &self,
+        a: Point,
+        b: Point,
+        c: Point,
+        d: Point,
+        ab: Segment,
+        cd: Segment,
+    ) -> (f64, bool) {
+        let (r12, r34) = (sub(b, a), sub(d, c));
+        let (r13, r14, r23, r24) = (sub(c, a), sub(d, a), sub(c, b), sub(d, b));
+        let ok = certainly_regular(r13, r24, ab.len, cd.len);
+        let [x, y] = fan_lane(
+            r13,
+            r14,
+            r23,
+            r24,
+            dot(cross(r34, r12), r13),
+            ab.len,
+            cd.len,
+        );
+        let (b, d) = (lift(b, self.eps), lift(d, self.eps));
+        let (r12, r34) = (sub(b, a), sub(d, c));
+        let (r14, r23, r24) = (sub(d, a), sub(c, b), sub(d, b));
+        let triple = dot(cross(r34, r12), r13);
+        let [u, v] = fan_lane(r13, r14, r23, r24, triple, ab.lifted_len, cd.lifted_len);
+        // w = (u + iv)(x − iy)
+        let (re, im) = (u * x + v * y, v * x - u * y);
+        let size = re.abs() + im.abs();
+        let ok = ok & (re > 0.0) & (size > 1e-280) & (size < 1e280);
+        (-2.0 * atan2(im, re) / self.eps, ok)
+    }
+}
+
+struct Analytic;
+
+impl Lane for Analytic {
+    #[inline(always)]
+    fn segment(&self, a: Point, b: Point) -> Segment {
+        Segment {
+            len: norm(sub(b, a)),
+            lifted_len: 0.0,
+        }
+    }
+
+    /// Same operations as the scalar reference, so equal to it bit for bit.
+    #[inline(always)]
+    fn eval(
+        &self,
+        a: Point,
+        b: Point,
+        c: Point,
+        d: Point,
+        ab: Segment,
+        cd: Segment,
+    ) -> (f64, bool) {
+        let (r13, r14, r23, r24) = (sub(c, a), sub(d, a), sub(c, b), sub(d, b));
+        let ok = certainly_regular(r13, r24, ab.len, cd.len);
+        (analytic_fan(r13, r14, r24, r23), ok)
+    }
+}
+
+/// Frames per group: the vector lanes.
+pub(crate) const LANES: usize = 4;
+
+/// The 16 segment endpoints of `LANES` frames, lane = frame:
+/// `p[segment][0 = start, 1 = end][axis][lane]`.
+#[derive(Clone, Copy)]
+pub(crate) struct Group {
+    pub(crate) p: [[[[f64; LANES]; 3]; 2]; 8],
+}
+
+impl Group {
+    #[inline(always)]
+    fn point(&self, segment: usize, end: usize, lane: usize) -> Point {
+        let q = &self.p[segment][end];
+        [q[0][lane], q[1][lane], q[2][lane]]
+    }
+}
+
+/// The 28 raw (not normalised) coordinates of the `LANES` frames of `group`.
 #[inline(always)]
-fn pairs(
-    ends: &Endpoints,
-    method: Method,
-    out: &mut [f64; COORDS],
-    lane: impl Fn(Point, Point, Point, Point) -> (f64, bool),
-) {
-    // Structure of arrays: lane k holds pair k = (i, j), A B from S_i and C D from S_j.
-    let mut p = [[[0.0; COORDS]; 3]; 4];
-    for (k, &(i, j)) in PAIRS.iter().enumerate() {
-        let corners = [ends.start[i], ends.end[i], ends.start[j], ends.end[j]];
-        for (lanes, point) in p.iter_mut().zip(corners) {
-            for (lane, x) in lanes.iter_mut().zip(point) {
-                lane[k] = x;
+pub(crate) fn group(group: &Group, method: Method, out: &mut [[f64; COORDS]; LANES]) {
+    match method {
+        Method::ForwardDifference { eps } => {
+            pairs(group, method, out, ForwardDifference { eps });
+        }
+        Method::Analytic => pairs(group, method, out, Analytic),
+        Method::Legacy => {
+            for (lane, out) in out.iter_mut().enumerate() {
+                for (k, &(i, j)) in PAIRS.iter().enumerate() {
+                    let (a, b) = (group.point(i, 0, lane), group.point(i, 1, lane));
+                    let (c, d) = (group.point(j, 0, lane), group.point(j, 1, lane));
+                    out[k] = dgli_pair(a, b, c, d, method);
+                }
             }
         }
     }
-    let mut flagged = [false; COORDS];
-    for k in 0..COORDS {
-        let point = |m: usize| [p[m][0][k], p[m][1][k], p[m][2][k]];
-        let (value, ok) = lane(point(0), point(1), point(2), point(3));
-        out[k] = value;
-        flagged[k] = !ok;
-    }
-    for (k, &(i, j)) in PAIRS.iter().enumerate() {
-        if flagged[k] {
-            let (a, b, c, d) = (ends.start[i], ends.end[i], ends.start[j], ends.end[j]);
-            out[k] = dgli_pair(a, b, c, d, method);
-        }
-    }
 }
 
-/// The 28 raw (not normalised) coordinates of one frame.
+/// Evaluates all pairs of a group, one pair at a time across the lanes, then repairs the
+/// flagged (pair, lane) values with the scalar reference.
 #[inline(always)]
-pub(crate) fn frame(ends: &Endpoints, method: Method, out: &mut [f64; COORDS]) {
-    match method {
-        Method::ForwardDifference { eps } => {
-            pairs(ends, method, out, |a, b, c, d| fd_lane(a, b, c, d, eps));
+fn pairs(group: &Group, method: Method, out: &mut [[f64; COORDS]; LANES], lane: impl Lane) {
+    let mut segments = [[Segment::default(); LANES]; 8];
+    for (s, segment) in segments.iter_mut().enumerate() {
+        for (l, segment) in segment.iter_mut().enumerate() {
+            *segment = lane.segment(group.point(s, 0, l), group.point(s, 1, l));
         }
-        Method::Analytic => pairs(ends, method, out, analytic_lane),
-        Method::Legacy => {
-            for (k, &(i, j)) in PAIRS.iter().enumerate() {
-                let (a, b, c, d) = (ends.start[i], ends.end[i], ends.start[j], ends.end[j]);
-                out[k] = dgli_pair(a, b, c, d, method);
+    }
+    let mut flagged = [[false; LANES]; COORDS];
+    for (k, &(i, j)) in PAIRS.iter().enumerate() {
+        let mut values = [0.0; LANES];
+        let mut ok = [false; LANES];
+        for l in 0..LANES {
+            let (a, b) = (group.point(i, 0, l), group.point(i, 1, l));
+            let (c, d) = (group.point(j, 0, l), group.point(j, 1, l));
+            (values[l], ok[l]) = lane.eval(a, b, c, d, segments[i][l], segments[j][l]);
+        }
+        for l in 0..LANES {
+            out[l][k] = values[l];
+            flagged[k][l] = !ok[l];
+        }
+    }
+    for (k, &(i, j)) in PAIRS.iter().enumerate() {
+        for l in 0..LANES {
+            if flagged[k][l] {
+                let (a, b) = (group.point(i, 0, l), group.point(i, 1, l));
+                let (c, d) = (group.point(j, 0, l), group.point(j, 1, l));
+                out[l][k] = dgli_pair(a, b, c, d, method);
             }
         }
     }
