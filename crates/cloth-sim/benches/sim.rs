@@ -44,7 +44,8 @@ fn bench(c: &mut Criterion) {
     for n in [20u32, 64] {
         for (ss, it) in [(4u32, 1u32), (10, 10)] {
             for sc in [true, false] {
-                for threads in [1, all] {
+                let counts: &[usize] = if all > 1 { &[1, all] } else { &[1] };
+                for &threads in counts {
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(threads)
                         .build()
