@@ -205,6 +205,12 @@ impl<R: BufRead> XmlReader<R> {
             Ok(ev) => Ok((ev, pos)),
             Err(e) => {
                 let pos = self.pos();
+                let at_end = self.xml.get_mut().fill_buf().is_ok_and(<[u8]>::is_empty);
+                let msg = if at_end {
+                    format!("unexpected end of file (truncated file?): {e}")
+                } else {
+                    format!("xml syntax: {e}")
+                };
                 Err(DatasetError::Xml {
                     loc: Location {
                         file: self.file.clone(),
@@ -212,7 +218,7 @@ impl<R: BufRead> XmlReader<R> {
                         col: pos.1,
                         frame,
                     },
-                    msg: format!("xml syntax: {e}"),
+                    msg,
                 })
             }
         }
@@ -334,6 +340,9 @@ impl<R: BufRead> XmlReader<R> {
         match (header_node, self.positional) {
             (Some(h), _) => {
                 self.header = self.parse_header(&h, topology.as_ref())?;
+                if let Some(w) = root.attr("writer") {
+                    self.header.writer = w.to_owned();
+                }
             }
             (None, false) => {
                 return Err(self.err_at((root.line, root.col), None, "no <header> element"));
@@ -649,6 +658,7 @@ impl<R: BufRead> XmlReader<R> {
     /// syntax errors and truncation end the stream.
     pub fn read_frame_into(&mut self, frame: &mut Frame) -> Result<bool> {
         if let Some(p) = self.pending.take() {
+            self.ordinal += 1;
             return p.map(|f| {
                 *frame = f;
                 true
@@ -970,8 +980,15 @@ impl<R: BufRead> XmlReader<R> {
         let mut path: Vec<bool> = Vec::with_capacity(8); // true = on the vertex path
         let mut vertex_has_pos = false;
         let max = self.opts.max_particles as usize;
+        let mut after_tag = true;
         loop {
+            // quick-xml leaves the `<` that ends a text event for its next call, so
+            // the fast path may only take over right after a tag.
+            if after_tag && path.len() == 2 && path.iter().all(|&b| b) {
+                self.fast_vertices(frame, max);
+            }
             let (ev, pos) = self.next_event(&mut buf, fr).map_err(|e| self.fatal(e))?;
+            after_tag = matches!(ev, Event::Start(_) | Event::End(_) | Event::Empty(_));
             match ev {
                 Event::Start(e) => {
                     let depth = path.len() + 1;
@@ -1036,6 +1053,38 @@ impl<R: BufRead> XmlReader<R> {
             Some(e) => Err(e),
             None => Ok(()),
         })
+    }
+
+    /// Fast path inside `<vertices>`: consumes complete, valid canonical vertices
+    /// (`<v><p x=".." y=".." z=".."/></v>`, any attribute order, whitespace, extra
+    /// attributes) straight from the input buffer. It stops, consuming nothing of it, at
+    /// anything else (a vertex split by the buffer end, an invalid value, comments,
+    /// unknown elements, `</vertices>`), which the event loop then handles with full
+    /// error reporting. Both paths accept exactly the same vertices.
+    fn fast_vertices(&mut self, frame: &mut Frame, max: usize) {
+        loop {
+            let used = {
+                let Ok(b) = self.xml.get_mut().fill_buf() else {
+                    return;
+                };
+                let mut used = 0;
+                while frame.positions.len() < max {
+                    match scan_vertex(&b[used..]) {
+                        Some((n, xyz)) => {
+                            frame.positions.push(xyz);
+                            used += n;
+                        }
+                        None => break,
+                    }
+                }
+                used
+            };
+            if used == 0 {
+                return;
+            }
+            // One consume per buffer: the line counter scans the batch once.
+            self.xml.get_mut().consume(used);
+        }
     }
 
     fn push_vertex(
@@ -1520,6 +1569,95 @@ fn parse_time(e: &BytesStart<'_>) -> std::result::Result<u64, String> {
     Err("<time> needs an ns or s attribute".into())
 }
 
+// ---- vertex fast path ----
+
+fn skip_ws(b: &[u8], mut i: usize) -> usize {
+    while i < b.len() && matches!(b[i], b' ' | b'\n' | b'\r' | b'\t') {
+        i += 1;
+    }
+    i
+}
+
+fn is_name_byte(c: u8) -> bool {
+    c.is_ascii_alphanumeric() || matches!(c, b'_' | b'-' | b'.' | b':')
+}
+
+/// Parses one complete, valid canonical vertex at the start of `b` (after optional
+/// whitespace). Returns the bytes it spans and the position, or `None` when `b` does
+/// not start with one (the caller then uses the general parser).
+fn scan_vertex(b: &[u8]) -> Option<(usize, [f32; 3])> {
+    let mut i = skip_ws(b, 0);
+    if b.get(i..i + 3)? != b"<v>" {
+        return None;
+    }
+    i = skip_ws(b, i + 3);
+    if b.get(i..i + 2)? != b"<p" {
+        return None;
+    }
+    i += 2;
+    let mut xyz = [0f32; 3];
+    let mut seen = 0u8;
+    loop {
+        let j = skip_ws(b, i);
+        if b.get(j..j + 2)? == b"/>" {
+            i = j + 2;
+            break;
+        }
+        if j == i {
+            return None; // attributes must be separated by whitespace
+        }
+        let name_start = j;
+        let mut k = j;
+        while k < b.len() && is_name_byte(b[k]) {
+            k += 1;
+        }
+        if k == name_start || *b.get(k)? != b'=' {
+            return None;
+        }
+        let name = &b[name_start..k];
+        let quote = *b.get(k + 1)?;
+        if quote != b'"' && quote != b'\'' {
+            return None;
+        }
+        let vstart = k + 2;
+        let vlen = b.get(vstart..)?.iter().position(|&c| c == quote)?;
+        let value = &b[vstart..vstart + vlen];
+        if value.iter().any(|&c| c == b'&' || c == b'<') {
+            return None;
+        }
+        let slot = match name {
+            b"x" => 0,
+            b"y" => 1,
+            b"z" => 2,
+            _ => 3,
+        };
+        if slot < 3 {
+            if seen & (1 << slot) != 0 {
+                return None;
+            }
+            // Correctly rounded like `str::parse`, straight from bytes; anything it
+            // rejects (whitespace, odd syntax) goes to the general parser.
+            let v: f32 = fast_float2::parse(value).ok()?;
+            if !v.is_finite() {
+                return None;
+            }
+            xyz[slot] = v;
+            seen |= 1 << slot;
+        } else if std::str::from_utf8(value).is_err() {
+            return None;
+        }
+        i = vstart + vlen + 1;
+    }
+    if seen != 7 {
+        return None;
+    }
+    i = skip_ws(b, i);
+    if b.get(i..i + 4)? != b"</v>" {
+        return None;
+    }
+    Some((i + 4, xyz))
+}
+
 // ---- positional helpers ----
 
 fn positional_time(n: &Node) -> Option<std::result::Result<u64, String>> {
@@ -1537,7 +1675,7 @@ fn positional_time(n: &Node) -> Option<std::result::Result<u64, String>> {
         .or((!text.is_empty()).then_some(text))
         .or_else(|| (n.attrs.len() == 1).then(|| n.attrs[0].1.as_str()))?;
     let x: f64 = candidate.trim().parse().ok()?;
-    if !(x.is_finite() && x >= 0.0 && x < 1.8e10) {
+    if !(x.is_finite() && (0.0..1.8e10).contains(&x)) {
         return Some(Err(format!("time {candidate:?} is out of range")));
     }
     Some(Ok(seconds_to_ns(x)))
@@ -1546,7 +1684,7 @@ fn positional_time(n: &Node) -> Option<std::result::Result<u64, String>> {
 fn xyz_of(n: &Node) -> Option<[f32; 3]> {
     let mut out = [0f32; 3];
     for (k, key) in ["x", "y", "z"].iter().enumerate() {
-        out[k] = parse_f32(n.attr_any(&[key])?.1.as_ref()).ok()?;
+        out[k] = parse_f32(n.attr_any(&[key])?.1).ok()?;
     }
     Some(out)
 }
@@ -1554,7 +1692,7 @@ fn xyz_of(n: &Node) -> Option<[f32; 3]> {
 fn quat_of(n: &Node) -> Option<[f32; 4]> {
     let mut q = [0f32; 4];
     for (k, key) in ["qx", "qy", "qz", "qw"].iter().enumerate() {
-        q[k] = parse_f32(n.attr_any(&[key])?.1.as_ref()).ok()?;
+        q[k] = parse_f32(n.attr_any(&[key])?.1).ok()?;
     }
     Some(q)
 }
@@ -1563,7 +1701,7 @@ fn quat_child(n: &Node) -> Option<[f32; 4]> {
     let c = n.child_like(&["rot", "orient", "quat"])?;
     let mut q = [0f32; 4];
     for (k, key) in ["x", "y", "z", "w"].iter().enumerate() {
-        q[k] = parse_f32(c.attr_any(&[key])?.1.as_ref()).ok()?;
+        q[k] = parse_f32(c.attr_any(&[key])?.1).ok()?;
     }
     Some(q)
 }
@@ -1578,14 +1716,14 @@ fn positional_pose(n: &Node) -> Option<([f32; 3], Option<[f32; 4]>)> {
 
 fn positional_scalar(n: &Node, names: &[&str]) -> Option<f32> {
     if let Some((_, v)) = n.attr_any(names) {
-        return parse_f32(v.as_ref()).ok();
+        return parse_f32(v).ok();
     }
     let c = n.child_like(names)?;
     let v = c
         .attr_any(&["value", "v"])
         .map(|(_, v)| v)
         .unwrap_or(c.text.trim());
-    parse_f32(v.as_ref()).ok()
+    parse_f32(v).ok()
 }
 
 enum PositionalHeld {
