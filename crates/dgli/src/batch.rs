@@ -268,3 +268,47 @@ fn run_portable<T: Coordinate>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Border, Method};
+
+    /// The AVX2 copy and the baseline (SSE2) copy of the kernel give the same bits.
+    #[test]
+    fn instruction_sets_agree_bit_for_bit() {
+        let n = 12;
+        let mut seed = 9u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let positions: Vec<f64> = (0..37 * n * n)
+            .flat_map(|p| {
+                let (r, c) = (((p % (n * n)) / n) as f64, (p % n) as f64);
+                [
+                    0.05 * c + 0.01 * next(),
+                    0.05 * r + 0.01 * next(),
+                    0.02 * next(),
+                ]
+            })
+            .collect();
+        let segments = Border::grid(n, n)
+            .expect("grid")
+            .segments(1)
+            .expect("segments");
+        for method in [Method::FD, Method::Analytic] {
+            let options = BatchOptions::from(method);
+            let mut baseline = vec![0.0; 37 * COORDS];
+            run_portable(&positions, n * n * 3, &segments, &options, &mut baseline);
+            let mut dispatched = vec![0.0; 37 * COORDS];
+            run(&positions, n * n * 3, &segments, &options, &mut dispatched);
+            assert!(
+                baseline
+                    .iter()
+                    .zip(&dispatched)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+    }
+}

@@ -163,3 +163,151 @@ impl Border {
         Ok(segments)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn square_grid_matches_the_spec() {
+        let border = Border::grid(20, 20).expect("grid");
+        assert_eq!(border.len(), 76);
+        assert_eq!(border.corners(), [0, 19, 38, 57]);
+        let corners = border.corners().map(|q| border.indices()[q]);
+        assert_eq!(corners, [0, 19, 399, 380]);
+        let expected = [
+            [1, 2],
+            [17, 18],
+            [39, 59],
+            [359, 379],
+            [398, 397],
+            [382, 381],
+            [360, 340],
+            [40, 20],
+        ];
+        assert_eq!(border.segments(1).expect("offset 1"), expected);
+    }
+
+    #[test]
+    fn rectangular_grid_order_and_segments() {
+        // 6 rows x 8 columns, p = r * 8 + c.
+        let border = Border::grid(6, 8).expect("grid");
+        assert_eq!(border.len(), 2 * 5 + 2 * 7);
+        #[rustfmt::skip]
+        let expected = [
+            0, 1, 2, 3, 4, 5, 6,          // row 0
+            7, 15, 23, 31, 39,            // column 7
+            47, 46, 45, 44, 43, 42, 41,   // row 5
+            40, 32, 24, 16, 8,            // column 0
+        ];
+        assert_eq!(border.indices(), expected);
+        assert_eq!(border.corners(), [0, 7, 12, 19]);
+        let segments = border.segments(1).expect("offset 1");
+        assert_eq!(
+            segments,
+            [
+                [1, 2],
+                [5, 6],
+                [15, 23],
+                [31, 39],
+                [46, 45],
+                [42, 41],
+                [32, 24],
+                [16, 8]
+            ]
+        );
+        // Offset 0: the corner-incident edges.
+        assert_eq!(border.segments(0).expect("offset 0")[0], [0, 1]);
+        assert_eq!(border.segments(0).expect("offset 0")[7], [8, 0]);
+        // Offset 2 needs 7 edges per side, the short sides have 5.
+        assert_eq!(
+            border.segments(2),
+            Err(DgliError::SideTooShort {
+                side: 1,
+                edges: 5,
+                offset: 2,
+                needed: 7
+            })
+        );
+    }
+
+    #[test]
+    fn from_indices_rotated_start_gives_the_same_segments_rotated() {
+        let grid = Border::grid(7, 9).expect("grid");
+        let (idx, q) = (grid.indices(), grid.corners());
+        // Start the list at corner 1; corner 1 becomes corner 0.
+        let rotated: Vec<u32> = idx[q[1]..].iter().chain(&idx[..q[1]]).copied().collect();
+        let len = idx.len();
+        let corners = [0, q[2] - q[1], q[3] - q[1], len - q[1]];
+        let border = Border::from_indices(rotated, corners).expect("valid");
+        let (a, b) = (grid.segments(1).expect("a"), border.segments(1).expect("b"));
+        for i in 0..8 {
+            assert_eq!(b[i], a[(i + 2) % 8]);
+        }
+        // Corners given from another start, cyclically.
+        let same = Border::from_indices(idx.to_vec(), [q[1], q[2], q[3], q[0]]).expect("cyclic");
+        assert_eq!(same.segments(1).expect("c")[0], a[2]);
+    }
+
+    #[test]
+    fn validation_errors() {
+        assert_eq!(
+            Border::from_indices(vec![1, 2, 3], [0, 1, 2, 2]),
+            Err(DgliError::BorderTooShort { len: 3 })
+        );
+        assert_eq!(
+            Border::from_indices(vec![1, 2, 3, 4, 5], [0, 2, 1, 3]),
+            Err(DgliError::BadCorners {
+                corners: [0, 2, 1, 3],
+                len: 5
+            })
+        );
+        assert_eq!(
+            Border::from_indices(vec![1, 2, 3, 4, 5], [0, 1, 2, 5]),
+            Err(DgliError::BadCorners {
+                corners: [0, 1, 2, 5],
+                len: 5
+            })
+        );
+        assert_eq!(
+            Border::from_indices(vec![1, 2, 3, 4, 5], [1, 1, 2, 3]),
+            Err(DgliError::BadCorners {
+                corners: [1, 1, 2, 3],
+                len: 5
+            })
+        );
+        assert_eq!(
+            Border::from_indices(vec![7, 2, 3, 7, 5], [0, 1, 2, 3]),
+            Err(DgliError::RepeatedParticle {
+                particle: 7,
+                first: 0,
+                second: 3
+            })
+        );
+        assert_eq!(
+            Border::grid(1, 5),
+            Err(DgliError::GridTooSmall { rows: 1, cols: 5 })
+        );
+        assert_eq!(
+            Border::grid(1 << 20, 1 << 13),
+            Err(DgliError::GridTooLarge {
+                rows: 1 << 20,
+                cols: 1 << 13
+            })
+        );
+        let small = Border::grid(5, 5).expect("grid");
+        assert!(matches!(
+            small.segments(1),
+            Err(DgliError::SideTooShort {
+                edges: 4,
+                needed: 5,
+                ..
+            })
+        ));
+        assert!(Border::grid(6, 6).expect("grid").segments(1).is_ok());
+        assert_eq!(
+            DgliError::BorderTooShort { len: 3 }.to_string(),
+            "border has 3 vertices, at least 4 are needed"
+        );
+    }
+}

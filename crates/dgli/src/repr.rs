@@ -148,3 +148,103 @@ fn distance_sq_2d(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let (ex, ey) = (px - t * dx, py - t * dy);
     ex * ex + ey * ey
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(n: usize, centre: [f64; 2], side: f64) -> Vec<[f64; 3]> {
+        let h = side / (n - 1) as f64;
+        (0..n * n)
+            .map(|p| {
+                let (r, c) = ((p / n) as f64, (p % n) as f64);
+                [
+                    centre[0] - side / 2.0 + c * h,
+                    centre[1] - side / 2.0 + r * h,
+                    0.01 * r,
+                ]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn normalized_border_is_relative_to_the_first_vertex() {
+        let border = Border::grid(4, 4).expect("grid");
+        let p = square(4, [3.0, -2.0], 0.3);
+        let v = normalized_border(&p, &border);
+        assert_eq!(v.len(), 3 * 12);
+        assert_eq!(v[..3], [0.0, 0.0, 0.0]);
+        for (m, &q) in border.indices().iter().enumerate() {
+            for k in 0..3 {
+                assert!((v[3 * m + k] - (p[q as usize][k] - p[0][k])).abs() < 1e-12);
+            }
+        }
+        // Translation invariant.
+        let shifted: Vec<[f64; 3]> = p
+            .iter()
+            .map(|x| [x[0] + 1.0, x[1] - 5.0, x[2] + 0.5])
+            .collect();
+        let w = normalized_border(&shifted, &border);
+        assert!(v.iter().zip(&w).all(|(a, b)| (a - b).abs() < 1e-12));
+    }
+
+    #[test]
+    fn border_image_draws_the_outline_only() {
+        let border = Border::grid(10, 10).expect("grid");
+        let options = ImageOptions::default();
+        // Side 0.5 m centred: edges at ±0.25 m, i.e. pixel rows/columns 16 and 48 in 64.
+        let image = border_image(&square(10, [0.0, 0.0], 0.5), &border, &options);
+        assert_eq!(image.len(), 64 * 64);
+        assert!(image.iter().all(|&x| x <= 1));
+        let at = |r: usize, c: usize| image[r * 64 + c];
+        for i in 17..47 {
+            // The outline is on the pixel boundaries 16 and 48: both neighbours are set.
+            assert_eq!((at(15, i), at(16, i), at(47, i), at(48, i)), (1, 1, 1, 1));
+            assert_eq!((at(i, 15), at(i, 16), at(i, 47), at(i, 48)), (1, 1, 1, 1));
+            assert_eq!((at(14, i), at(32, i), at(i, 32), at(49, i)), (0, 0, 0, 0));
+        }
+        // 4 lines of 2 x 32 pixels (centres within 0.5 px of the edge, end caps reach no
+        // further centre); the two lines through each corner share 1 pixel.
+        assert_eq!(image.iter().filter(|&&x| x == 1).count(), 4 * 2 * 32 - 4);
+    }
+
+    #[test]
+    fn border_image_orientation_clipping_and_width() {
+        let border = Border::grid(2, 2).expect("grid");
+        // A small square in the window's upper-left quadrant shows up in the upper-left.
+        let p = [
+            [-0.4, 0.3, 0.0],
+            [-0.3, 0.3, 0.0],
+            [-0.4, 0.4, 0.0],
+            [-0.3, 0.4, 0.0],
+        ];
+        let image = border_image(&p, &border, &ImageOptions::default());
+        let set: Vec<usize> = (0..64 * 64).filter(|&i| image[i] == 1).collect();
+        assert!(!set.is_empty() && set.iter().all(|&i| i / 64 < 32 && i % 64 < 32));
+        // Entirely outside the window: empty image.
+        let far: Vec<[f64; 3]> = p.iter().map(|x| [x[0] + 10.0, x[1], x[2]]).collect();
+        assert!(
+            border_image(&far, &border, &ImageOptions::default())
+                .iter()
+                .all(|&x| x == 0)
+        );
+        // A wider line sets more pixels; a degenerate window gives zeros.
+        let wide = ImageOptions {
+            line_width: 3.0,
+            ..ImageOptions::default()
+        };
+        let count = |img: Vec<u8>| img.iter().filter(|&&x| x == 1).count();
+        assert!(count(border_image(&p, &border, &wide)) > set.len());
+        let empty = ImageOptions {
+            x_range: [1.0, 1.0],
+            ..ImageOptions::default()
+        };
+        assert_eq!(count(border_image(&p, &border, &empty)), 0);
+        let small = ImageOptions {
+            width: 8,
+            height: 4,
+            ..ImageOptions::default()
+        };
+        assert_eq!(border_image(&p, &border, &small).len(), 32);
+    }
+}
