@@ -9,7 +9,8 @@ use dgli::{BatchOptions, Border, Kernel, Method, coords_batch_f32};
 use std::hint::black_box;
 
 const N: usize = 20;
-const FRAMES: usize = 4096;
+/// One recording of the issue-3 end-to-end case: 600 frames (2.9 MB of f32, fits L3).
+const FRAMES: usize = 600;
 
 /// A tiny LCG (fixed seed): uniform in [0, 1).
 struct Lcg(u64);

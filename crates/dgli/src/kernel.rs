@@ -92,41 +92,26 @@ pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     if y < 0.0 { -r } else { r }
 }
 
-/// The fan of one pair as a complex number z with arg z = −Ω/2, or z = 1 (Ω = 0) for the
-/// degenerate cases of spec §1.3, which are tested as [`gli`](crate::gli) does (with
-/// precomputed segment lengths `l1`, `l2` and triple product).
-///
-/// atan2(N1, Δ1) + atan2(N2, Δ2) = arg((Δ1 + iN1)(Δ2 + iN2)): exact modulo 2π, and the sum is
-/// −Ω/2 ∈ (−π, π). Returning z instead of Ω lets the forward difference take a single
-/// atan2 of z' · conj(z) (see [`ForwardDifference`]).
+/// Whether Ω = 0 by the degenerate rules 1-4 of spec §1.3, as [`gli`](crate::gli) tests
+/// them, with `|N1|` for the triple product (they are equal: ((D−C)×(B−A))·(C−A) = −N1).
 #[inline(always)]
-fn fan_lane(
-    r13: Point,
-    r14: Point,
-    r23: Point,
-    r24: Point,
-    triple: f64,
-    l1: f64,
-    l2: f64,
-) -> [f64; 2] {
-    let (n13, n14, n23, n24) = (norm(r13), norm(r14), norm(r23), norm(r24));
-    let r = max(max(n13, n14), max(n23, n24));
+fn degenerate(n: [f64; 4], l1: f64, l2: f64, n1: f64) -> bool {
+    let r = max(max(n[0], n[1]), max(n[2], n[3]));
     let s = max(max(l1, l2), r);
     let tau = TAU_REL * s;
-    let shortest = min(min(n13, n14), min(n23, n24));
-    let degenerate = (s == 0.0)
+    let shortest = min(min(n[0], n[1]), min(n[2], n[3]));
+    (s == 0.0)
         | (l1 <= tau)
         | (l2 <= tau)
         | (shortest <= tau)
-        | (triple.abs() <= 8.0 * f64::EPSILON * l1 * l2 * r);
-    // The fan of spec §1.3 with a = r13, b = r14, c = r24, d = r23.
-    let (a, b, c, d) = (r13, r14, r24, r23);
-    let (na, nb, nc, nd) = (n13, n14, n24, n23);
-    let (ab, ac, ad, bc, cd) = (dot(a, b), dot(a, c), dot(a, d), dot(b, c), dot(c, d));
-    let n1 = dot(a, cross(b, c));
-    let d1 = na * nb * nc + ab * nc + ac * nb + bc * na;
-    let n2 = dot(a, cross(c, d));
-    let d2 = na * nc * nd + ac * nd + ad * nc + cd * na;
+        | (n1.abs() <= 8.0 * f64::EPSILON * l1 * l2 * r)
+}
+
+/// The fan product z = (Δ1 + iN1)(Δ2 + iN2), whose argument is −Ω/2, or 1 (Ω = 0) when
+/// degenerate. atan2(N1, Δ1) + atan2(N2, Δ2) = arg z exactly modulo 2π, and the sum is
+/// −Ω/2 ∈ (−π, π).
+#[inline(always)]
+fn fan_product(n1: f64, d1: f64, n2: f64, d2: f64, degenerate: bool) -> [f64; 2] {
     let re = if degenerate { 1.0 } else { d1 * d2 - n1 * n2 };
     let im = if degenerate { 0.0 } else { n1 * d2 + n2 * d1 };
     [re, im]
@@ -189,28 +174,37 @@ impl Lane for ForwardDifference {
         ab: Segment,
         cd: Segment,
     ) -> (f64, bool) {
-        let (r12, r34) = (sub(b, a), sub(d, c));
         let (r13, r14, r23, r24) = (sub(c, a), sub(d, a), sub(c, b), sub(d, b));
         let ok = certainly_regular(r13, r24, ab.len, cd.len);
-        let [x, y] = fan_lane(
-            r13,
-            r14,
-            r23,
-            r24,
-            dot(cross(r34, r12), r13),
-            ab.len,
-            cd.len,
-        );
-        let (b, d) = (lift(b, self.eps), lift(d, self.eps));
-        let (r12, r34) = (sub(b, a), sub(d, c));
-        let (r14, r23, r24) = (sub(d, a), sub(c, b), sub(d, b));
-        let triple = dot(cross(r34, r12), r13);
-        let [u, v] = fan_lane(r13, r14, r23, r24, triple, ab.lifted_len, cd.lifted_len);
-        // w = (u + iv)(x − iy)
+        let eps = self.eps;
+        // Base fan of spec §1.3 with a = r13, b = r14, c = r24, d = r23.
+        let (a, b, c, d) = (r13, r14, r24, r23);
+        let (na, nb, nc, nd) = (norm(a), norm(b), norm(c), norm(d));
+        let (ab_, ac, ad, bc, cd_) = (dot(a, b), dot(a, c), dot(a, d), dot(b, c), dot(c, d));
+        let n1 = dot(a, cross(b, c));
+        let n2 = dot(a, cross(c, d));
+        let d1 = na * nb * nc + ab_ * nc + ac * nb + bc * na;
+        let d2 = na * nc * nd + ac * nd + ad * nc + cd_ * na;
+        let base = degenerate([na, nb, nc, nd], ab.len, cd.len, n1);
+        let [x, y] = fan_product(n1, d1, n2, d2, base);
+        // Lifted fan: b += ε e3, d −= ε e3, a and c unchanged, so the dot and triple
+        // products change by ε times a component (the same updates as in spec §2.2).
+        let (bz, dz) = (b[2] + eps, d[2] - eps);
+        let nb = (b[0] * b[0] + b[1] * b[1] + bz * bz).sqrt();
+        let nd = (d[0] * d[0] + d[1] * d[1] + dz * dz).sqrt();
+        let (ab_, ad) = (ab_ + eps * a[2], ad - eps * a[2]);
+        let (bc, cd_) = (bc + eps * c[2], cd_ - eps * c[2]);
+        let n_prime = eps * (c[0] * a[1] - c[1] * a[0]);
+        let (n1, n2) = (n1 + n_prime, n2 + n_prime);
+        let d1 = na * nb * nc + ab_ * nc + ac * nb + bc * na;
+        let d2 = na * nc * nd + ac * nd + ad * nc + cd_ * na;
+        let lifted = degenerate([na, nb, nc, nd], ab.lifted_len, cd.lifted_len, n1);
+        let [u, v] = fan_product(n1, d1, n2, d2, lifted);
+        // w = z' conj(z), arg w = (Ω − Ω') / 2.
         let (re, im) = (u * x + v * y, v * x - u * y);
         let size = re.abs() + im.abs();
         let ok = ok & (re > 0.0) & (size > 1e-280) & (size < 1e280);
-        (-2.0 * atan2(im, re) / self.eps, ok)
+        (atan2(im, re) * (-2.0 / eps), ok)
     }
 }
 
