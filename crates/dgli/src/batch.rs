@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 /// Frames per rayon task. Each frame is computed on its own, so this changes scheduling only,
 /// never results.
-const FRAMES_PER_TASK: usize = 256;
+const FRAMES_PER_TASK: usize = 64;
 
 mod sealed {
     pub trait Sealed {}
@@ -44,7 +44,9 @@ impl Coordinate for f64 {
 pub enum Kernel {
     /// The vectorised kernel (AVX2 when the CPU has it, else SSE2/baseline), the default.
     /// Analytic values equal [`Kernel::Scalar`]'s bit for bit; forward-difference values
-    /// agree with them to about 1e-10 per metre (a polynomial atan2 replaces `f64::atan2`).
+    /// agree with them to about 1e-11 per metre (one polynomial atan2 per pair replaces the
+    /// reference's four `f64::atan2`). Close or touching pairs, and non-finite input, are
+    /// computed by the scalar reference inside this kernel too.
     #[default]
     Simd,
     /// The scalar reference: [`dgli_pair`] for every pair, as [`coords`](crate::coords).

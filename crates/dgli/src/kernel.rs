@@ -13,9 +13,10 @@
 //! A cheap conservative test flags pairs whose segments might be within τ (and non-finite
 //! input); flagged (pair, frame) values are recomputed by the scalar reference
 //! [`dgli_pair`], which applies the pair classes exactly. The analytic lane performs exactly
-//! the reference's operations, so its values equal the reference bit for bit; the
-//! forward-difference lane uses the polynomial atan2 once per Ω and agrees with the reference
-//! to ~1e-10 per metre.
+//! the reference's operations, so its values equal the reference bit for bit. The
+//! forward-difference lane builds the lifted fan from the base one by ε-updates and takes a
+//! single polynomial atan2 of z'·conj(z) per pair (see [`ForwardDifference`]); it agrees
+//! with the reference to ~1e-11 per metre (tested at 1e-9).
 
 use crate::coords::{COORDS, PAIRS};
 use crate::pair::{Method, TAU_REL, analytic_fan, dgli_pair};

@@ -29,6 +29,13 @@ pub enum Method {
     /// The public CloSE Python code's value, for comparisons only: arcsin form, B and D lifted
     /// twice (a forward difference at 1.5 ε with ε = 1e-5), no pair classes, and NaN replaced
     /// by [`LEGACY_SENTINEL`] (spec §2.4).
+    ///
+    /// The operations follow numpy's (`cross`, `norm`, unclipped `arcsin`, `sign`), so the
+    /// structural NaNs (zero cross products: A = C, B = D contacts, zero-length segments) are
+    /// reproduced. NaNs caused by an arcsin argument rounding to 1 + ulp depend on numpy's
+    /// and BLAS's exact rounding and may differ: on the public grids this mode gives −10 at
+    /// (4,1) and (5,0) of the half fold, as the spec reports, but at one collinear pair of the
+    /// rotated flat square instead of three.
     Legacy,
 }
 

@@ -142,7 +142,7 @@ fn legacy_batch_matches_legacy_pairs() {
 
 #[test]
 fn results_are_bit_identical_for_any_thread_count() {
-    let positions = frames(1029); // several rayon tasks of 256 frames, and a ragged end
+    let positions = frames(1029); // many rayon tasks, a ragged last task and lane group
     for method in [Method::FD, Method::Analytic] {
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()

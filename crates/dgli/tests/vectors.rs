@@ -273,3 +273,30 @@ fn grid_relations_hold_for_computed_values() {
         }
     }
 }
+
+/// Spec §2.4: the public code returns −10 at coordinates (4,1) and (5,0) of the exact half
+/// fold; legacy mode reproduces that, and only legacy mode ever returns −10.
+#[test]
+fn legacy_sentinel_on_the_half_fold() {
+    let g = grids()
+        .into_iter()
+        .find(|g| g.id == "grid_half_folded")
+        .expect("half fold vector");
+    let segments = Border::grid(g.n, g.n)
+        .expect("grid")
+        .segments(1)
+        .expect("segments");
+    let legacy = coords(&g.positions, &segments, Method::Legacy);
+    let sentinels: Vec<(usize, usize)> = (0..28)
+        .filter(|&k| legacy[k] == dgli::LEGACY_SENTINEL)
+        .map(|k| dgli::PAIRS[k])
+        .collect();
+    assert_eq!(sentinels, [(4, 1), (5, 0)]);
+    for method in [Method::FD, Method::Analytic] {
+        let v = coords(&g.positions, &segments, method);
+        assert!(
+            v.iter()
+                .all(|x| x.is_finite() && *x != dgli::LEGACY_SENTINEL)
+        );
+    }
+}
