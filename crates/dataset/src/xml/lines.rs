@@ -57,7 +57,7 @@ impl<R: BufRead> BufRead for LineCounter<R> {
         // `fill_buf` on already-buffered data returns the same slice without IO.
         if let Ok(avail) = self.inner.fill_buf() {
             let taken = &avail[..amt.min(avail.len())];
-            let newlines = taken.iter().filter(|&&b| b == b'\n').count();
+            let newlines = count_newlines(taken);
             if newlines > 0 {
                 self.line = self
                     .line
@@ -74,8 +74,29 @@ impl<R: BufRead> BufRead for LineCounter<R> {
     }
 }
 
+/// Counts `\n` bytes; u8 accumulators over 255-byte chunks let the loop vectorise
+/// 16 bytes at a time (a plain `filter().count()` widens every byte to u64).
+fn count_newlines(b: &[u8]) -> usize {
+    b.chunks(255)
+        .map(|c| {
+            c.iter()
+                .fold(0u8, |acc, &x| acc.wrapping_add(u8::from(x == b'\n'))) as usize
+        })
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn counts_newlines_across_chunks() {
+        let mut v = vec![b'a'; 1000];
+        for i in (0..1000).step_by(7) {
+            v[i] = b'\n';
+        }
+        assert_eq!(super::count_newlines(&v), 143);
+        assert_eq!(super::count_newlines(&[b'\n'; 600]), 600);
+    }
+
     use super::*;
 
     #[test]

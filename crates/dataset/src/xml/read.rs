@@ -1400,7 +1400,10 @@ impl<R: BufRead> Iterator for XmlReader<R> {
     type Item = Result<Frame>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        let mut f = Frame::default();
+        let mut f = Frame {
+            positions: Vec::with_capacity(self.header.cloth.particle_count as usize),
+            ..Frame::default()
+        };
         match self.read_frame_into(&mut f) {
             Ok(true) => Some(Ok(f)),
             Ok(false) => None,
@@ -1409,33 +1412,82 @@ impl<R: BufRead> Iterator for XmlReader<R> {
     }
 }
 
-// ---- attribute helpers (strict fast path) ----
+// ---- attribute helpers (strict path) ----
 
 type Attr<'a> = std::borrow::Cow<'a, str>;
 
-fn attr_raw<'a>(e: &'a BytesStart<'_>, key: &str) -> std::result::Result<Option<Attr<'a>>, String> {
-    for a in e.attributes() {
-        let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
-        if a.key.as_ref() == key {
-            return Ok(Some(a.value));
+/// An element's attributes, decoded once (duplicates rejected by quick-xml).
+struct Attrs<'a>(Vec<(&'a str, Attr<'a>)>);
+
+impl<'a> Attrs<'a> {
+    fn of(e: &'a BytesStart<'_>) -> std::result::Result<Self, String> {
+        let mut v = Vec::with_capacity(16);
+        for a in e.attributes() {
+            let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
+            v.push((a.key.0, a.value));
+        }
+        Ok(Attrs(v))
+    }
+
+    fn get(&self, key: &str) -> Option<&str> {
+        self.0
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, v)| v.as_ref())
+    }
+
+    fn f32(&self, key: &str) -> std::result::Result<Option<f32>, String> {
+        self.get(key)
+            .map(|v| parse_f32(v).map_err(|m| format!("{key}: {m}")))
+            .transpose()
+    }
+
+    fn u32(&self, key: &str) -> std::result::Result<Option<u32>, String> {
+        self.get(key)
+            .map(|v| {
+                v.trim()
+                    .parse()
+                    .map_err(|_| format!("{key}=\"{v}\" is not a non-negative integer"))
+            })
+            .transpose()
+    }
+
+    /// `Ok(None)` if any of the three is missing.
+    fn xyz(&self, keys: [&str; 3]) -> std::result::Result<Option<[f32; 3]>, String> {
+        let mut out = [0f32; 3];
+        for (slot, k) in out.iter_mut().zip(keys) {
+            match self.f32(k)? {
+                Some(v) => *slot = v,
+                None => return Ok(None),
+            }
+        }
+        Ok(Some(out))
+    }
+
+    fn quat(&self) -> std::result::Result<[f32; 4], String> {
+        let mut q = [0f32; 4];
+        for (slot, k) in q.iter_mut().zip(["qx", "qy", "qz", "qw"]) {
+            *slot = self.f32(k)?.ok_or("orientation needs qx, qy, qz and qw")?;
+        }
+        Ok(q)
+    }
+
+    fn bool(&self, key: &str) -> std::result::Result<bool, String> {
+        match self.get(key) {
+            Some("1") | Some("true") => Ok(true),
+            Some("0") | Some("false") => Ok(false),
+            Some(v) => Err(format!("{key}=\"{v}\" is not 0 or 1")),
+            None => Err(format!("missing {key} attribute")),
         }
     }
-    Ok(None)
 }
 
 fn attr_str(e: &BytesStart<'_>, key: &str) -> std::result::Result<Option<String>, String> {
-    Ok(attr_raw(e, key)?.map(Attr::into_owned))
+    Ok(Attrs::of(e)?.get(key).map(str::to_owned))
 }
 
 fn attr_u32(e: &BytesStart<'_>, key: &str) -> std::result::Result<Option<u32>, String> {
-    match attr_raw(e, key)? {
-        None => Ok(None),
-        Some(v) => v
-            .trim()
-            .parse()
-            .map(Some)
-            .map_err(|_| format!("{key}=\"{v}\" is not a non-negative integer")),
-    }
+    Attrs::of(e)?.u32(key)
 }
 
 fn parse_f32(s: &str) -> std::result::Result<f32, String> {
@@ -1456,89 +1508,41 @@ fn parse_xyz(
     ky: &str,
     kz: &str,
 ) -> std::result::Result<Option<[f32; 3]>, String> {
-    let mut out = [0f32; 3];
-    let mut seen = 0u8;
-    for a in e.attributes() {
-        let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
-        let k = a.key.as_ref();
-        let slot = if k == kx {
-            0
-        } else if k == ky {
-            1
-        } else if k == kz {
-            2
-        } else {
-            continue;
-        };
-        out[slot] = parse_f32(&a.value).map_err(|m| format!("{k}: {m}"))?;
-        seen |= 1 << slot;
-    }
-    Ok((seen == 7).then_some(out))
-}
-
-fn parse_quat(e: &BytesStart<'_>) -> std::result::Result<[f32; 4], String> {
-    let mut q = [0f32, 0.0, 0.0, 1.0];
-    let mut seen = 0u8;
-    for a in e.attributes() {
-        let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
-        let slot = match a.key.as_ref() {
-            "qx" => 0,
-            "qy" => 1,
-            "qz" => 2,
-            "qw" => 3,
-            _ => continue,
-        };
-        q[slot] = parse_f32(&a.value).map_err(|m| format!("{}: {m}", a.key.as_ref()))?;
-        seen |= 1 << slot;
-    }
-    if seen != 15 {
-        return Err("orientation needs qx, qy, qz and qw".into());
-    }
-    Ok(q)
-}
-
-fn parse_bool(e: &BytesStart<'_>, key: &str) -> std::result::Result<bool, String> {
-    match attr_raw(e, key)?.as_deref() {
-        Some("1") | Some("true") => Ok(true),
-        Some("0") | Some("false") => Ok(false),
-        Some(v) => Err(format!("{key}=\"{v}\" is not 0 or 1")),
-        None => Err(format!("missing {key} attribute")),
-    }
+    Attrs::of(e)?.xyz([kx, ky, kz])
 }
 
 fn parse_controller(e: &BytesStart<'_>) -> std::result::Result<Controller, String> {
-    let position = parse_xyz(e, "x", "y", "z")?.ok_or("controller needs x, y and z")?;
-    let orientation = parse_quat(e)?;
-    let trigger = match attr_raw(e, "trigger")? {
-        Some(v) => parse_f32(&v).map_err(|m| format!("trigger: {m}"))?,
-        None => return Err("controller needs a trigger attribute".into()),
-    };
+    let a = Attrs::of(e)?;
+    let position = a
+        .xyz(["x", "y", "z"])?
+        .ok_or("controller needs x, y and z")?;
+    let orientation = a.quat()?;
+    let trigger = a
+        .f32("trigger")?
+        .ok_or("controller needs a trigger attribute")?;
     if !(0.0..=1.0).contains(&trigger) {
         return Err(format!("trigger {trigger} is outside 0..1"));
     }
-    let axis = |k: &str| -> std::result::Result<f32, String> {
-        match attr_raw(e, k)? {
-            Some(v) => parse_f32(&v).map_err(|m| format!("{k}: {m}")),
-            None => Ok(0.0),
-        }
-    };
     Ok(Controller {
         position,
         orientation,
         trigger,
-        grip: parse_bool(e, "grip")?,
-        trackpad: parse_bool(e, "trackpad")?,
-        trackpad_axis: [axis("tx")?, axis("ty")?],
-        tracked: parse_bool(e, "tracked")?,
+        grip: a.bool("grip")?,
+        trackpad: a.bool("trackpad")?,
+        trackpad_axis: [a.f32("tx")?.unwrap_or(0.0), a.f32("ty")?.unwrap_or(0.0)],
+        tracked: a.bool("tracked")?,
     })
 }
 
 fn parse_grasp_point(e: &BytesStart<'_>) -> std::result::Result<GraspPointState, String> {
-    let position = parse_xyz(e, "x", "y", "z")?.ok_or("grasp point needs x, y and z")?;
-    let orientation = parse_quat(e)?;
-    let holder = match attr_raw(e, "held")? {
+    let a = Attrs::of(e)?;
+    let position = a
+        .xyz(["x", "y", "z"])?
+        .ok_or("grasp point needs x, y and z")?;
+    let orientation = a.quat()?;
+    let holder = match a.get("held") {
         Some(v) => {
-            Holder::parse(&v).ok_or_else(|| format!("held=\"{v}\" is not none, left or right"))?
+            Holder::parse(v).ok_or_else(|| format!("held=\"{v}\" is not none, left or right"))?
         }
         None => return Err("grasp point needs a held attribute".into()),
     };
@@ -1550,13 +1554,14 @@ fn parse_grasp_point(e: &BytesStart<'_>) -> std::result::Result<GraspPointState,
 }
 
 fn parse_time(e: &BytesStart<'_>) -> std::result::Result<u64, String> {
-    if let Some(v) = attr_raw(e, "ns")? {
+    let a = Attrs::of(e)?;
+    if let Some(v) = a.get("ns") {
         return v
             .trim()
             .parse::<u64>()
             .map_err(|_| format!("time ns=\"{v}\" is not a non-negative integer"));
     }
-    if let Some(v) = attr_raw(e, "s")? {
+    if let Some(v) = a.get("s") {
         let x: f64 = v
             .trim()
             .parse()
@@ -1586,7 +1591,155 @@ fn is_name_byte(c: u8) -> bool {
 /// whitespace). Returns the bytes it spans and the position, or `None` when `b` does
 /// not start with one (the caller then uses the general parser).
 fn scan_vertex(b: &[u8]) -> Option<(usize, [f32; 3])> {
-    let mut i = skip_ws(b, 0);
+    let i = skip_ws(b, 0);
+    if let Some(hit) = scan_canonical(b, i) {
+        return Some(hit);
+    }
+    scan_general(b, i)
+}
+
+/// The exact layout the writer emits: `<v><p x="X" y="Y" z="Z"/></v>`.
+fn scan_canonical(b: &[u8], i: usize) -> Option<(usize, [f32; 3])> {
+    // Constant-length literals compile to inline compares, not memcmp calls.
+    fn lit<const N: usize>(b: &[u8], i: usize, want: &[u8; N]) -> Option<usize> {
+        (b.get(i..i + N)? == want).then_some(i + N)
+    }
+    let i = lit(b, i, b"<v><p x=\"")?;
+    let (x, n) = parse_decimal_f32(b.get(i..)?)?;
+    let i = lit(b, i + n, b"\" y=\"")?;
+    let (y, n) = parse_decimal_f32(b.get(i..)?)?;
+    let i = lit(b, i + n, b"\" z=\"")?;
+    let (z, n) = parse_decimal_f32(b.get(i..)?)?;
+    let i = lit(b, i + n, b"\"/></v>")?;
+    Some((i, [x, y, z]))
+}
+
+/// Parses a plain decimal (`-?digits[.digits][e[+-]digits]`, at most 19 significant
+/// digits) that ends at a `"`, correctly rounded to f32. Returns the value and the
+/// bytes consumed (not including the quote), or `None` for anything else, including
+/// the rare inputs whose rounding it cannot prove (the caller then uses the general
+/// parser, so results are always those of `str::parse::<f32>`).
+///
+/// Method: the mantissa `m` (< 2^64, exact) and power of ten `k` give `m * 10^k`.
+/// When `m < 2^53` and `|k| <= 22` both are exact f64s, so one f64 multiply or divide
+/// is the correctly rounded f64 of the true value. Narrowing that to f32 is correct
+/// unless the f64 lies exactly halfway between two f32s (then the true value may be
+/// on either side); that pattern, and results outside the normal f32 range, fall back.
+fn parse_decimal_f32(b: &[u8]) -> Option<(f32, usize)> {
+    const POW10: [f64; 23] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+    ];
+    let mut i = 0;
+    let neg = b.first() == Some(&b'-');
+    if neg {
+        i += 1;
+    }
+    let mut m: u64 = 0;
+    let mut digits = 0u32;
+    let mut k: i32 = 0;
+    let int_len = read_digits(b, &mut i, &mut m, &mut digits);
+    let mut frac_len = 0;
+    if b.get(i) == Some(&b'.') {
+        i += 1;
+        frac_len = read_digits(b, &mut i, &mut m, &mut digits);
+        k -= frac_len as i32;
+    }
+    if int_len + frac_len == 0 || digits > 19 {
+        return None;
+    }
+    if matches!(b.get(i), Some(b'e' | b'E')) {
+        i += 1;
+        let eneg = match b.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let estart = i;
+        let mut e: i32 = 0;
+        while let Some(&c) = b.get(i) {
+            if !c.is_ascii_digit() || i - estart > 4 {
+                break;
+            }
+            e = e * 10 + i32::from(c - b'0');
+            i += 1;
+        }
+        if i == estart {
+            return None;
+        }
+        k += if eneg { -e } else { e };
+    }
+    if b.get(i) != Some(&b'"') || m >= 1 << 53 {
+        return None;
+    }
+    let mf = m as f64;
+    let d = if m == 0 {
+        0.0
+    } else if (0..=22).contains(&k) {
+        mf * POW10[k as usize]
+    } else if (-22..0).contains(&k) {
+        mf / POW10[(-k) as usize]
+    } else {
+        return None;
+    };
+    if d != 0.0 {
+        // Outside the normal f32 range, or exactly halfway between two f32s.
+        if !(f64::from(f32::MIN_POSITIVE)..=f64::from(f32::MAX)).contains(&d)
+            || d.to_bits() & 0x1FFF_FFFF == 0x1000_0000
+        {
+            return None;
+        }
+    }
+    let v = d as f32;
+    Some((if neg { -v } else { v }, i))
+}
+
+/// Appends the decimal digits at `b[*i..]` to `m`, eight at a time where possible
+/// (SWAR), and returns how many it read. `digits` over-counts significant digits
+/// (never under-counts), which only sends more inputs to the general parser.
+fn read_digits(b: &[u8], i: &mut usize, m: &mut u64, digits: &mut u32) -> usize {
+    let start = *i;
+    while *digits <= 11 {
+        let Some(chunk) = b.get(*i..*i + 8) else {
+            break;
+        };
+        let v = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+        let all_digits = ((v & 0xF0F0_F0F0_F0F0_F0F0)
+            | (((v.wrapping_add(0x0606_0606_0606_0606)) & 0xF0F0_F0F0_F0F0_F0F0) >> 4))
+            == 0x3333_3333_3333_3333;
+        if !all_digits {
+            break;
+        }
+        let v = v - 0x3030_3030_3030_3030;
+        let v = v.wrapping_mul(10) + (v >> 8);
+        let v = ((v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32))
+            + ((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32)))
+            >> 32;
+        *m = m.wrapping_mul(100_000_000).wrapping_add(v);
+        if *m != 0 {
+            *digits += 8;
+        }
+        *i += 8;
+    }
+    while let Some(&c) = b.get(*i) {
+        if !c.is_ascii_digit() || *digits >= 20 {
+            break;
+        }
+        *m = m.wrapping_mul(10).wrapping_add(u64::from(c - b'0'));
+        *digits += u32::from(*m != 0);
+        *i += 1;
+    }
+    *i - start
+}
+
+/// Any attribute order, extra attributes, whitespace, either quote.
+fn scan_general(b: &[u8], mut i: usize) -> Option<(usize, [f32; 3])> {
     if b.get(i..i + 3)? != b"<v>" {
         return None;
     }
@@ -1755,4 +1908,72 @@ fn positional_holder(n: &Node) -> Option<PositionalHeld> {
         "true" | "1" | "yes" => PositionalHeld::Yes,
         _ => return None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_decimal_f32;
+
+    fn check(text: &str) {
+        let quoted = format!("{text}\"");
+        let want: f32 = text.parse().expect("valid");
+        if let Some((got, n)) = parse_decimal_f32(quoted.as_bytes()) {
+            assert_eq!(got.to_bits(), want.to_bits(), "{text}");
+            assert_eq!(n, text.len());
+        }
+    }
+
+    #[test]
+    fn fast_decimal_parse_matches_std_on_shortest_f32_output() {
+        // Every 4099th f32 bit pattern, as the writer prints it (ryu, shortest).
+        let mut buf = ryu::Buffer::new();
+        let mut hits = 0;
+        for bits in (0..=u32::MAX).step_by(4099) {
+            let v = f32::from_bits(bits);
+            if !v.is_finite() {
+                continue;
+            }
+            let text = buf.format_finite(v);
+            check(text);
+            hits += u32::from(parse_decimal_f32(format!("{text}\"").as_bytes()).is_some());
+        }
+        assert!(
+            hits > 100_000,
+            "the fast path must cover most values: {hits}"
+        );
+    }
+
+    #[test]
+    fn fast_decimal_parse_matches_std_on_long_and_odd_decimals() {
+        for text in [
+            "0",
+            "-0",
+            "0.0",
+            "-0.0",
+            "1",
+            "1.5",
+            "0.1",
+            "0.2",
+            "0.3",
+            "16777217",
+            "16777219",
+            "0.026315789473684211",
+            "3.4028235e38",
+            "1.1754944e-38",
+            "1e-45",
+            "123456789012345678",
+            "1.00000005960464477539",
+            "0.000000059604644775390625",
+            "2.5e-3",
+            "7E2",
+        ] {
+            check(text);
+        }
+        for bad in ["", "-", ".", "e5", "1e", "1.2.3", "+1", "nan", "inf", "1x"] {
+            assert!(
+                parse_decimal_f32(format!("{bad}\"").as_bytes()).is_none(),
+                "{bad}"
+            );
+        }
+    }
 }
