@@ -33,7 +33,9 @@ fn benches(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("xml");
     g.throughput(Throughput::Bytes(size));
-    g.bench_function("read_600x400_bytes", |b| b.iter(|| black_box(read_all(&bytes))));
+    g.bench_function("read_600x400_bytes", |b| {
+        b.iter(|| black_box(read_all(&bytes)))
+    });
     g.bench_function("read_600x400_file", |b| {
         b.iter(|| {
             let r = XmlReader::open(&path, ReadOptions::default()).expect("open");
@@ -50,7 +52,9 @@ fn benches(c: &mut Criterion) {
         })
     });
     g.throughput(Throughput::Elements(u64::from(FRAMES)));
-    g.bench_function("read_600x400_frames", |b| b.iter(|| black_box(read_all(&bytes))));
+    g.bench_function("read_600x400_frames", |b| {
+        b.iter(|| black_box(read_all(&bytes)))
+    });
     g.finish();
 }
 

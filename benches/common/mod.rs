@@ -17,7 +17,8 @@ pub fn wavy_recording(frames: u32, side: u32) -> Recording {
             let positions = (0..n)
                 .map(|p| {
                     let r = header.cloth.grid_rest_position(p);
-                    let z = 0.02 * ((f64::from(r[0]) * 12.0 + t).sin() * (f64::from(r[1]) * 9.0 - t).cos());
+                    let z = 0.02
+                        * ((f64::from(r[0]) * 12.0 + t).sin() * (f64::from(r[1]) * 9.0 - t).cos());
                     [r[0], r[1], (0.0015 + z.abs()) as f32]
                 })
                 .collect();

@@ -1,7 +1,5 @@
 //! Command-line arguments (clap derive).
 
-use std::path::PathBuf;
-
 use clap::{Parser, Subcommand};
 
 /// clothtool: record, simulate and label cloth-manipulation demonstrations.
@@ -18,14 +16,26 @@ pub struct Args {
     pub command: Command,
 }
 
+// Each command's argument struct lives in its own file, beside its `run`.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Summarise recordings: frames, duration, particles, grasp intervals, size.
-    Info(InfoArgs),
+    Info(super::info::InfoArgs),
     /// Check recordings frame by frame; exit code 1 if any file is invalid.
-    Validate(ValidateArgs),
+    Validate(super::validate::ValidateArgs),
     /// Run the main job on built-in defaults and write its outputs to a folder.
-    Demo(DemoArgs),
+    Demo(super::demo::DemoArgs),
+    /// Compute the 28 dGLI coordinates (or another representation) of every frame.
+    #[command(name = "extract-dgli")]
+    ExtractDgli(super::extract_dgli::ExtractDgliArgs),
+    /// Evaluate a dGLI test-vector file with this implementation.
+    Dgli(super::dgli::DgliArgs),
+    /// Convert recordings between XML and MCAP.
+    Convert(super::convert::ConvertArgs),
+    /// Simulate a scene, optionally driven by a controller trace, and record it.
+    Simulate(super::simulate::SimulateArgs),
+    /// Render a recording to PNG frames or an animated GIF.
+    Render(super::render::RenderArgs),
 }
 
 /// How to read the input files.
@@ -48,40 +58,4 @@ impl From<ModeArg> for dataset::ReadMode {
             ModeArg::Positional => dataset::ReadMode::Positional,
         }
     }
-}
-
-#[derive(Debug, clap::Args)]
-pub struct InfoArgs {
-    /// Recording files or directories (searched recursively for .xml and .mcap).
-    #[arg(required = true)]
-    pub inputs: Vec<PathBuf>,
-    /// Print JSON (one array with an object per file) instead of text.
-    #[arg(long)]
-    pub json: bool,
-    /// How to read XML files.
-    #[arg(long, value_enum, default_value_t)]
-    pub mode: ModeArg,
-}
-
-#[derive(Debug, clap::Args)]
-pub struct ValidateArgs {
-    /// Recording files or directories (searched recursively for .xml and .mcap).
-    #[arg(required = true)]
-    pub inputs: Vec<PathBuf>,
-    /// Print JSON instead of text.
-    #[arg(long)]
-    pub json: bool,
-    /// How to read XML files.
-    #[arg(long, value_enum, default_value_t)]
-    pub mode: ModeArg,
-    /// Most problems listed per file (the rest are counted).
-    #[arg(long, default_value_t = 100)]
-    pub max_problems: usize,
-}
-
-#[derive(Debug, clap::Args)]
-pub struct DemoArgs {
-    /// Output folder (created if missing).
-    #[arg(long, default_value = "clothtool-demo")]
-    pub out: PathBuf,
 }

@@ -3,13 +3,21 @@
 //! Today: a procedurally animated corner fold of the reference napkin, written with the
 //! real XML writer, then read back and validated with the real reader.
 
+use std::path::PathBuf;
+
 use anyhow::Context as _;
 use clothtool::inspect;
 use clothtool::procedural::{CornerFoldParams, corner_fold};
 use dataset::{ReadOptions, XmlWriter};
 
-use super::args::DemoArgs;
 use super::{Context, Outcome, print};
+
+#[derive(Debug, clap::Args)]
+pub struct DemoArgs {
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "clothtool-demo")]
+    pub out: PathBuf,
+}
 
 pub fn run(_ctx: &Context, args: DemoArgs) -> anyhow::Result<Outcome> {
     std::fs::create_dir_all(&args.out)

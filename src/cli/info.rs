@@ -2,13 +2,28 @@
 
 use std::fmt::Write as _;
 
+use std::path::PathBuf;
+
 use anyhow::Context as _;
 use clothtool::inspect::{self, Inspection, RecordingInfo};
 use dataset::ReadOptions;
 use rayon::prelude::*;
 
-use super::args::InfoArgs;
+use super::args::ModeArg;
 use super::{Context, Outcome, bar, print};
+
+#[derive(Debug, clap::Args)]
+pub struct InfoArgs {
+    /// Recording files or directories (searched recursively for .xml and .mcap).
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Print JSON (one array with an object per file) instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// How to read XML files.
+    #[arg(long, value_enum, default_value_t)]
+    pub mode: ModeArg,
+}
 
 pub fn run(ctx: &Context, args: InfoArgs) -> anyhow::Result<Outcome> {
     let files = clothtool::files::collect_recordings(&args.inputs).context("listing inputs")?;

@@ -2,8 +2,13 @@
 //! and prints through pure `render_*` functions.
 
 pub mod args;
+mod convert;
 mod demo;
+mod dgli;
+mod extract_dgli;
 mod info;
+mod render;
+mod simulate;
 mod validate;
 
 use std::io::{IsTerminal, Write};
@@ -55,6 +60,11 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Info(a) => info::run(&ctx, a),
         Command::Validate(a) => validate::run(&ctx, a),
         Command::Demo(a) => demo::run(&ctx, a),
+        Command::ExtractDgli(a) => extract_dgli::run(&ctx, a),
+        Command::Dgli(a) => dgli::run(&ctx, a),
+        Command::Convert(a) => convert::run(&ctx, a),
+        Command::Simulate(a) => simulate::run(&ctx, a),
+        Command::Render(a) => render::run(&ctx, a),
     }
 }
 

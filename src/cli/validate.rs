@@ -2,13 +2,31 @@
 
 use std::fmt::Write as _;
 
+use std::path::PathBuf;
+
 use anyhow::Context as _;
 use clothtool::inspect::{self, Inspection};
 use dataset::ReadOptions;
 use rayon::prelude::*;
 
-use super::args::ValidateArgs;
+use super::args::ModeArg;
 use super::{Context, Outcome, bar, print};
+
+#[derive(Debug, clap::Args)]
+pub struct ValidateArgs {
+    /// Recording files or directories (searched recursively for .xml and .mcap).
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// How to read XML files.
+    #[arg(long, value_enum, default_value_t)]
+    pub mode: ModeArg,
+    /// Most problems listed per file (the rest are counted).
+    #[arg(long, default_value_t = 100)]
+    pub max_problems: usize,
+}
 
 pub fn run(ctx: &Context, args: ValidateArgs) -> anyhow::Result<Outcome> {
     let files = clothtool::files::collect_recordings(&args.inputs).context("listing inputs")?;

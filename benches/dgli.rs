@@ -1,0 +1,3 @@
+//! Placeholder: the dgli bench lands with its issue.
+
+fn main() {}

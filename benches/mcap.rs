@@ -1,0 +1,3 @@
+//! Placeholder: the mcap bench lands with its issue.
+
+fn main() {}

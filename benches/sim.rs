@@ -1,0 +1,3 @@
+//! Placeholder: the sim bench lands with its issue.
+
+fn main() {}
