@@ -169,35 +169,34 @@ impl Contacts {
         self.friction[i] = f;
     }
 
-    /// Coulomb friction on the velocities of the particles that touched a collider during
+    /// Coulomb friction on the velocity of particle `i` if it touched a collider during
     /// the substep: the normal velocity change `depth / h` bounds the tangential one.
-    pub fn apply_friction(&self, v: &mut [V3], h: f32) {
-        let inv_h = 1.0 / h;
-        for (i, vi) in v.iter_mut().enumerate() {
-            let d = self.depth[i];
-            if d <= 0.0 {
-                continue;
-            }
-            let n = self.normal[i];
-            let vn = dot(*vi, n);
-            let mut vt = *vi;
-            axpy(&mut vt, -vn, n);
-            let s = norm2(vt).sqrt();
-            if s == 0.0 {
-                continue;
-            }
-            let dvn = d * inv_h;
-            let Friction {
-                static_coefficient: mu_s,
-                dynamic_coefficient: mu_k,
-            } = self.friction[i];
-            let k = if s <= mu_s * dvn {
-                1.0
-            } else {
-                (mu_k * dvn / s).min(1.0)
-            };
-            axpy(vi, -k, vt);
+    #[inline]
+    pub fn apply_friction(&self, i: usize, vi: &mut V3, inv_h: f32) {
+        let d = self.depth[i];
+        if d <= 0.0 {
+            return;
         }
+        let n = self.normal[i];
+        let vn = dot(*vi, n);
+        let mut vt = *vi;
+        axpy(&mut vt, -vn, n);
+        let s2 = norm2(vt);
+        if s2 <= 0.0 {
+            return;
+        }
+        let s = s2.sqrt();
+        let dvn = d * inv_h;
+        let Friction {
+            static_coefficient: mu_s,
+            dynamic_coefficient: mu_k,
+        } = self.friction[i];
+        let k = if s <= mu_s * dvn {
+            1.0
+        } else {
+            (mu_k * dvn / s).min(1.0)
+        };
+        axpy(vi, -k, vt);
     }
 }
 

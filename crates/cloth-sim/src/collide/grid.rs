@@ -53,7 +53,11 @@ impl Grid {
         let max_cells = x.len() * CELLS_PER_PARTICLE + 1;
         let mut cell = cell;
         let dims = loop {
-            let d = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / cell) as usize + 1);
+            let d = [
+                ((hi[0] - lo[0]) / cell) as usize + 1,
+                ((hi[1] - lo[1]) / cell) as usize + 1,
+                ((hi[2] - lo[2]) / cell) as usize + 1,
+            ];
             if d[0].saturating_mul(d[1]).saturating_mul(d[2]) <= max_cells {
                 break d;
             }
@@ -90,10 +94,11 @@ impl Grid {
 
     #[inline]
     fn coords(&self, p: V3) -> [usize; 3] {
-        [0, 1, 2].map(|k| {
+        let axis = |k: usize| {
             let f = (p[k] - self.origin[k]) * self.inv_cell;
             (f.max(0.0) as usize).min(self.dims[k] - 1)
-        })
+        };
+        [axis(0), axis(1), axis(2)]
     }
 
     #[inline]

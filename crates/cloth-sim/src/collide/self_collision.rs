@@ -22,6 +22,11 @@ pub(crate) struct SelfCollision {
     pub candidates: Vec<Candidate>,
     /// Contacts that were active in the last projection pass.
     pub active: u32,
+    /// Positions when the candidates were gathered, and the relative motion of a pair
+    /// (m) they stay valid for.
+    built_at: Vec<V3>,
+    slack: f32,
+    valid: bool,
 }
 
 /// Barycentric coordinates of tolerance: projections this far outside a triangle still
@@ -34,41 +39,138 @@ impl SelfCollision {
             grid: Grid::with_capacity(n),
             candidates: Vec::with_capacity(4 * n),
             active: 0,
+            built_at: Vec::with_capacity(n),
+            slack: 0.0,
+            valid: false,
         }
+    }
+
+    /// Keeps the candidate list valid for the coming frame, gathering again only when it
+    /// may have gone stale (a Verlet list): the candidates cover every pair within
+    /// `contact_reach + slack` at gathering time, so they stay complete while no pair has
+    /// moved more than `slack` relative to each other. Relative motion is bounded by twice
+    /// the largest displacement relative to the mean one (a rigid drop needs no rebuild)
+    /// plus the frame's motion `2 * max |v - mean v| * dt`, capped at `max_motion`.
+    /// Returns true if it gathered.
+    #[allow(clippy::too_many_arguments)]
+    pub fn refresh(
+        &mut self,
+        x: &[V3],
+        v: &[V3],
+        tris: &[[u32; 3]],
+        contact_reach: f32,
+        skin: f32,
+        dt: f32,
+        max_motion: f32,
+        are_neighbours: impl Fn(u32, u32) -> bool,
+    ) -> bool {
+        let n = x.len().max(1) as f32;
+        let mean = |f: &dyn Fn(usize) -> V3| {
+            let mut m = [0.0f32; 3];
+            for i in 0..x.len() {
+                m = add(m, f(i));
+            }
+            scale(m, 1.0 / n)
+        };
+        let vmean = mean(&|i| v[i]);
+        let vrel = v
+            .iter()
+            .map(|&vi| norm2(sub(vi, vmean)))
+            .fold(0.0f32, f32::max)
+            .sqrt();
+        let motion = (2.0 * vrel * dt).min(max_motion);
+        if self.valid && self.built_at.len() == x.len() {
+            let built = &self.built_at;
+            let dmean = mean(&|i| sub(x[i], built[i]));
+            let drift = x
+                .iter()
+                .zip(built)
+                .map(|(&xi, &bi)| norm2(sub(sub(xi, bi), dmean)))
+                .fold(0.0f32, f32::max)
+                .sqrt();
+            // NaN drift fails the test and forces a gather, which then finds nothing.
+            if 2.0 * drift + motion <= self.slack {
+                return false;
+            }
+        }
+        let slack = skin + motion;
+        self.gather(
+            x,
+            v,
+            tris,
+            contact_reach + slack,
+            contact_reach + slack,
+            are_neighbours,
+        );
+        self.built_at.clear();
+        self.built_at.extend_from_slice(x);
+        self.slack = slack;
+        self.valid = x.iter().flatten().all(|c| c.is_finite());
+        true
     }
 
     /// Rebuilds the candidate list. `reach` bounds the particle-triangle distance of
     /// interest (thickness + margin + motion in one frame), `cell` is the grid cell size.
-    pub fn gather(&mut self, x: &[V3], v: &[V3], tris: &[[u32; 3]], reach: f32, cell: f32) {
+    /// Particles sharing an edge with a vertex of the triangle are skipped
+    /// (`are_neighbours`): the stretch and bending constraints already keep them apart, and
+    /// at a tight crease a thickness push between them fights the stretch constraints.
+    pub fn gather(
+        &mut self,
+        x: &[V3],
+        v: &[V3],
+        tris: &[[u32; 3]],
+        reach: f32,
+        cell: f32,
+        are_neighbours: impl Fn(u32, u32) -> bool,
+    ) {
         self.candidates.clear();
         if !self.grid.build(x, cell.max(reach)) {
             return;
         }
         let reach2 = reach * reach;
         for t in tris {
-            let [a, b, c] = t.map(|i| x[i as usize]);
-            let lo = [0, 1, 2].map(|k| a[k].min(b[k]).min(c[k]) - reach);
-            let hi = [0, 1, 2].map(|k| a[k].max(b[k]).max(c[k]) + reach);
+            let (a, b, c) = (x[t[0] as usize], x[t[1] as usize], x[t[2] as usize]);
+            let lo = [
+                a[0].min(b[0]).min(c[0]) - reach,
+                a[1].min(b[1]).min(c[1]) - reach,
+                a[2].min(b[2]).min(c[2]) - reach,
+            ];
+            let hi = [
+                a[0].max(b[0]).max(c[0]) + reach,
+                a[1].max(b[1]).max(c[1]) + reach,
+                a[2].max(b[2]).max(c[2]) + reach,
+            ];
             let n = cross(sub(b, a), sub(c, a));
+            // |n| * reach: the plane-distance prefilter compares unnormalised distances.
+            let plane_reach = norm(n) * reach;
             let cands = &mut self.candidates;
             self.grid.for_each_in_box(lo, hi, |p| {
-                if p == t[0] || p == t[1] || p == t[2] {
+                let xp = x[p as usize];
+                if xp[0] < lo[0]
+                    || xp[0] > hi[0]
+                    || xp[1] < lo[1]
+                    || xp[1] > hi[1]
+                    || xp[2] < lo[2]
+                    || xp[2] > hi[2]
+                {
                     return;
                 }
-                let xp = x[p as usize];
-                if (0..3).any(|k| xp[k] < lo[k] || xp[k] > hi[k]) {
+                let d = dot(sub(xp, a), n);
+                if d.abs() > plane_reach || p == t[0] || p == t[1] || p == t[2] {
+                    return;
+                }
+                if are_neighbours(p, t[0]) || are_neighbours(p, t[1]) || are_neighbours(p, t[2]) {
                     return;
                 }
                 let q = closest_on_triangle(xp, a, b, c);
                 if norm2(sub(xp, q)) >= reach2 {
                     return;
                 }
-                let d = dot(sub(xp, a), n);
                 let side = if d.abs() > 1e-12 {
                     d.signum()
                 } else {
                     // In the plane: it came from the side opposite to its motion.
-                    let [va, vb, vc] = t.map(|i| v[i as usize]);
+                    let (va, vb, vc) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
                     let vt = scale(add(add(va, vb), vc), 1.0 / 3.0);
                     let rel = dot(sub(v[p as usize], vt), n);
                     if rel > 0.0 { -1.0 } else { 1.0 }
@@ -256,7 +358,7 @@ mod tests {
         ];
         let v = vec![[0.0; 3]; 4];
         let mut sc = SelfCollision::with_capacity(4);
-        sc.gather(&x, &v, &tris, 0.01, 0.5);
+        sc.gather(&x, &v, &tris, 0.01, 0.5, |a, b| a == b);
         assert_eq!(sc.candidates.len(), 1);
         let prev = x.clone();
         x[3][2] = -0.004;

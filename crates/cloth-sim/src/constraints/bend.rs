@@ -14,6 +14,8 @@ pub(crate) struct Bend {
     k: [f32; 4],
     rest: f32,
     compliance: f32,
+    /// `|K x|²` below which a flat-rest constraint is skipped without a square root.
+    skip2: f32,
 }
 
 fn cot(a: V3, b: V3) -> f32 {
@@ -42,11 +44,14 @@ impl Bend {
         }
         let rest = norm(v);
         let rest = if rest < 1e-6 * norm(a0) { 0.0 } else { rest };
+        // 1e-6 of the edge length: far below any visible bend, far above rounding.
+        let skip = if rest == 0.0 { 1e-6 * norm(a0) } else { 0.0 };
         Self {
             p: [e0, e1, o0, o1],
             k,
             rest,
             compliance,
+            skip2: skip * skip,
         }
     }
 }
@@ -61,39 +66,55 @@ impl Constraint for Bend {
 
     #[inline]
     fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> [V3; 4] {
-        let idx = self.p.map(|i| i as usize);
-        let mut v = [0.0; 3];
-        for i in 0..4 {
-            axpy(&mut v, self.k[i], x[idx[i]]);
+        let [i0, i1, i2, i3] = [
+            self.p[0] as usize,
+            self.p[1] as usize,
+            self.p[2] as usize,
+            self.p[3] as usize,
+        ];
+        let k = self.k;
+        let (x0, x1, x2, x3) = (x[i0], x[i1], x[i2], x[i3]);
+        let v = [
+            k[0] * x0[0] + k[1] * x1[0] + k[2] * x2[0] + k[3] * x3[0],
+            k[0] * x0[1] + k[1] * x1[1] + k[2] * x2[1] + k[3] * x3[1],
+            k[0] * x0[2] + k[1] * x1[2] + k[2] * x2[2] + k[3] * x3[2],
+        ];
+        let l2 = dot(v, v);
+        // A flat patch (the common resting case) needs no square root.
+        if l2 < 1e-18 || l2 < self.skip2 {
+            return [[0.0; 3]; 4];
         }
-        let l = norm(v);
+        let l = l2.sqrt();
         let c = l - self.rest;
-        if l < 1e-9 {
-            return [[0.0; 3]; 4];
-        }
-        let n = scale(v, 1.0 / l);
+        let (w0, w1, w2, w3) = (w[i0], w[i1], w[i2], w[i3]);
         let at = self.compliance * alpha_scale;
-        let mut den = at;
-        for i in 0..4 {
-            den += w[idx[i]] * self.k[i] * self.k[i];
-        }
-        if den <= 0.0 {
-            return [[0.0; 3]; 4];
-        }
+        let den = at + w0 * k[0] * k[0] + w1 * k[1] * k[1] + w2 * k[2] * k[2] + w3 * k[3] * k[3];
+        let ok = den > 0.0;
         let dl = (-c - at * *lambda) / den;
+        let dl = if ok { dl } else { 0.0 };
         *lambda += dl;
-        let mut d = [[0.0; 3]; 4];
-        for i in 0..4 {
-            d[i] = scale(n, w[idx[i]] * self.k[i] * dl);
-        }
-        d
+        // The unit normal folded into the per-particle factor: one division for all four.
+        let s = if ok { dl / l } else { 0.0 };
+        [
+            scale(v, w0 * k[0] * s),
+            scale(v, w1 * k[1] * s),
+            scale(v, w2 * k[2] * s),
+            scale(v, w3 * k[3] * s),
+        ]
     }
 
     #[inline]
     fn apply(&self, d: &[V3; 4], x: &mut [V3]) {
-        for i in 0..4 {
-            axpy(&mut x[self.p[i] as usize], 1.0, d[i]);
-        }
+        let [i0, i1, i2, i3] = [
+            self.p[0] as usize,
+            self.p[1] as usize,
+            self.p[2] as usize,
+            self.p[3] as usize,
+        ];
+        axpy(&mut x[i0], 1.0, d[0]);
+        axpy(&mut x[i1], 1.0, d[1]);
+        axpy(&mut x[i2], 1.0, d[2]);
+        axpy(&mut x[i3], 1.0, d[3]);
     }
 }
 

@@ -2,7 +2,7 @@
 //! (quad cross diagonals).
 
 use super::Constraint;
-use crate::math::{V3, axpy, norm, sub};
+use crate::math::{V3, axpy, norm2, scale, sub};
 
 /// Keeps `|x_a - x_b|` within `[min_len, rest]` (a one-sided slack below the rest length).
 #[derive(Debug, Clone, Copy)]
@@ -11,7 +11,15 @@ pub(crate) struct Distance {
     rest: f32,
     min_len: f32,
     compliance: f32,
+    /// Squared lengths outside which the constraint is active (no square root needed to
+    /// skip a satisfied edge): `rest²·(1 + TOLERANCE)` and `min_len²·(1 - TOLERANCE)`.
+    hi2: f32,
+    lo2: f32,
 }
+
+/// Relative squared-length tolerance (a strain of 5e-7) under which an edge counts as
+/// satisfied; it spares the square root for the many edges of a cloth at rest.
+const TOLERANCE: f32 = 1e-6;
 
 impl Distance {
     pub fn new(a: u32, b: u32, rest: f32, min_len: f32, compliance: f32) -> Self {
@@ -20,6 +28,8 @@ impl Distance {
             rest,
             min_len,
             compliance,
+            hi2: rest * rest * (1.0 + TOLERANCE),
+            lo2: min_len * min_len * (1.0 - TOLERANCE),
         }
     }
 }
@@ -36,14 +46,12 @@ impl Constraint for Distance {
     fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> [V3; 2] {
         let (a, b) = (self.p[0] as usize, self.p[1] as usize);
         let d = sub(x[a], x[b]);
-        let l = norm(d);
-        let c = if l > self.rest {
-            l - self.rest
-        } else if l < self.min_len {
-            l - self.min_len
-        } else {
+        let l2 = norm2(d);
+        if l2 <= self.hi2 && l2 >= self.lo2 {
             return [[0.0; 3]; 2];
-        };
+        }
+        let l = l2.sqrt();
+        let c = l - l.max(self.min_len).min(self.rest);
         let (wa, wb) = (w[a], w[b]);
         let at = self.compliance * alpha_scale;
         let den = wa + wb + at;
@@ -53,11 +61,7 @@ impl Constraint for Distance {
         let dl = (-c - at * *lambda) / den;
         *lambda += dl;
         let s = dl / l;
-        let mut da = [0.0; 3];
-        let mut db = [0.0; 3];
-        axpy(&mut da, wa * s, d);
-        axpy(&mut db, -wb * s, d);
-        [da, db]
+        [scale(d, wa * s), scale(d, -wb * s)]
     }
 
     #[inline]

@@ -7,9 +7,10 @@ use crate::grasp::GraspRegistry;
 use crate::math::{V3, norm, norm2, sub};
 use crate::state::ClothState;
 
-/// `v = (x - prev) / h`, collider friction, then free particles slower than `sleep` lose their velocity. Their
-/// position keeps the substep's corrections, so tension still propagates through a
-/// slowly dragged cloth; only the velocity that would make resting cloth creep is dropped.
+/// `v = (x - prev) / h`, collider friction, then free particles slower than `sleep` lose
+/// their velocity, in one pass. Their position keeps the substep's corrections, so tension
+/// still propagates through a slowly dragged cloth; only the velocity that would make
+/// resting cloth creep is dropped.
 pub(super) fn run(
     x: &[V3],
     v: &mut [V3],
@@ -27,13 +28,13 @@ pub(super) fn run(
             (x[i][1] - prev[i][1]) * inv_h,
             (x[i][2] - prev[i][2]) * inv_h,
         ];
-        v[i] = vi;
-    }
-    contacts.apply_friction(v, h);
-    for i in 0..x.len() {
-        if w[i] > 0.0 && norm2(v[i]) < sleep2 {
-            v[i] = [0.0; 3];
-        }
+        let mut vi = vi;
+        contacts.apply_friction(i, &mut vi, inv_h);
+        v[i] = if w[i] > 0.0 && norm2(vi) < sleep2 {
+            [0.0; 3]
+        } else {
+            vi
+        };
     }
 }
 
@@ -47,8 +48,8 @@ pub(super) fn report(s: &mut Solver, state: &ClothState, step: u64) -> StepRepor
         .map(|i| i as u32);
     let mut max_strain = 0.0f32;
     let mut sum_strain = 0.0f32;
-    for &(a, b, rest) in &s.edge_rest {
-        let e = (norm(sub(x[a as usize], x[b as usize])) / rest - 1.0).max(0.0);
+    for &(a, b, inv_rest) in &s.edge_inv_rest {
+        let e = (norm(sub(x[a as usize], x[b as usize])) * inv_rest - 1.0).max(0.0);
         max_strain = max_strain.max(e);
         sum_strain += e;
     }
@@ -73,7 +74,7 @@ pub(super) fn report(s: &mut Solver, state: &ClothState, step: u64) -> StepRepor
         step,
         first_non_finite,
         max_strain,
-        mean_strain: sum_strain / s.edge_rest.len().max(1) as f32,
+        mean_strain: sum_strain / s.edge_inv_rest.len().max(1) as f32,
         kinetic_energy: ke,
         max_speed: vmax2.sqrt(),
         contact_count,

@@ -71,8 +71,8 @@ pub struct Solver {
     masses: Vec<f32>,
     base_w: Vec<f32>,
     w: Vec<f32>,
-    /// Mesh edges `(a, b, rest)` for the strain report.
-    edge_rest: Vec<(u32, u32, f32)>,
+    /// Mesh edges `(a, b, 1 / rest)` for the strain report.
+    edge_inv_rest: Vec<(u32, u32, f32)>,
     distance: Colored<Distance>,
     bend: Colored<Bend>,
     attach: Colored<Attach>,
@@ -150,6 +150,7 @@ impl Solver {
             })
             .collect();
         let mean_edge = edge_rest.iter().map(|e| e.2).sum::<f32>() / edge_rest.len().max(1) as f32;
+        let edge_inv_rest = edge_rest.iter().map(|&(a, b, l)| (a, b, 1.0 / l)).collect();
         let mut solver = Self {
             distance: Colored::new(distance, n),
             bend: Colored::new(bend, n),
@@ -158,7 +159,7 @@ impl Solver {
             w: base_w.clone(),
             base_w,
             masses,
-            edge_rest,
+            edge_inv_rest,
             prev: vec![[0.0; 3]; n],
             accel: vec![[0.0; 3]; n],
             self_collision: SelfCollision::with_capacity(n),
@@ -265,20 +266,17 @@ impl Solver {
             &p.aero,
         );
         if p.contact.self_collision {
-            let vmax = state
-                .v
-                .iter()
-                .map(|v| norm2(*v))
-                .fold(0.0f32, f32::max)
-                .sqrt();
-            let motion = (2.0 * vmax * p.dt).min(self.mean_edge);
-            let reach = p.contact.thickness + p.contact.margin + motion;
-            self.self_collision.gather(
+            let c = &p.contact;
+            let mesh = &self.mesh;
+            self.self_collision.refresh(
                 &state.x,
                 &state.v,
-                self.mesh.triangles(),
-                reach,
+                mesh.triangles(),
+                c.thickness + c.margin,
+                c.margin,
+                p.dt,
                 self.mean_edge,
+                |a, b| mesh.are_neighbours(a, b),
             );
         }
 

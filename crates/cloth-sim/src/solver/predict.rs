@@ -2,7 +2,7 @@
 //! held particles with their controllers.
 
 use crate::math::{
-    Quat, V3, add, axpy, cross, dot, lerp, norm, quat_nlerp, quat_rotate, scale, sub,
+    Quat, V3, add, axpy, cross, dot, lerp, norm, norm2, quat_nlerp, quat_rotate, scale, sub,
 };
 use crate::params::{Aero, SimParams};
 use crate::state::Hold;
@@ -66,7 +66,15 @@ pub(super) fn aerodynamics(
     }
     let half_rho = 0.5 * aero.air_density;
     for t in tris {
-        let [a, b, c] = t.map(|i| i as usize);
+        let (a, b, c) = (t[0] as usize, t[1] as usize, t[2] as usize);
+        // Relative air speed first: resting triangles are skipped before any square root.
+        let vt = scale(add(add(v[a], v[b]), v[c]), 1.0 / 3.0);
+        let rel = sub(vt, aero.wind);
+        let speed2 = norm2(rel);
+        if speed2.is_nan() || speed2 <= 1e-12 {
+            continue;
+        }
+        let speed = speed2.sqrt();
         let n2 = cross(sub(x[b], x[a]), sub(x[c], x[a]));
         let len = norm(n2);
         if len.is_nan() || len <= 0.0 {
@@ -74,12 +82,6 @@ pub(super) fn aerodynamics(
         }
         let area = 0.5 * len;
         let n = scale(n2, 1.0 / len);
-        let vt = scale(add(add(v[a], v[b]), v[c]), 1.0 / 3.0);
-        let rel = sub(vt, aero.wind);
-        let speed = norm(rel);
-        if speed.is_nan() || speed <= 1e-6 {
-            continue;
-        }
         let vn = dot(rel, n);
         // Drag opposes the normal velocity component.
         let mut f = scale(n, -half_rho * aero.drag * area * speed * vn);

@@ -1,0 +1,43 @@
+//! Quick frames/s of the drop scene without criterion, for profiling:
+//! `cargo run --release -p cloth-sim --example drop_timing -- [n] [self_collision 0|1] [repeats]`.
+
+use std::time::Instant;
+
+use cloth_sim::{ClothMesh, Drive, GridSpec, Scene, Solver};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let n: u32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let sc = args.get(2).is_none_or(|s| s != "0");
+    let repeats: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let mut s = Scene::drop();
+    if n != 20 {
+        s.mesh = ClothMesh::grid(GridSpec {
+            rows: n,
+            cols: n,
+            width_m: 0.5 * n as f32 / 20.0,
+            height_m: 0.5 * n as f32 / 20.0,
+            mass_per_area_kg_m2: 0.4,
+        })
+        .expect("valid grid");
+    }
+    s.params.contact.self_collision = sc;
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..repeats {
+        let mut solver = Solver::new(&s).expect("valid scene");
+        let mut st = s.initial_state();
+        let t0 = Instant::now();
+        for _ in 0..600 {
+            last = Some(solver.step(&mut st, &Drive::idle()));
+        }
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    let fps = 600.0 / best;
+    println!(
+        "{n}x{n} self_collision={sc}: {fps:.0} frames/s, {:.1}x real time, {:.2} us/substep; last {:?}",
+        fps / 60.0,
+        best / 600.0 / 4.0 * 1e6,
+        last.map(|r| (r.max_strain, r.self_contact_count, r.contact_count))
+    );
+}
