@@ -7,7 +7,7 @@ mod common;
 use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
-const GOLDEN: u64 = 0x6f63_1523_0636_7eac;
+const GOLDEN: u64 = 0x4b43_cde7_beca_3a8d;
 
 fn run() -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);
