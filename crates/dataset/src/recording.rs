@@ -4,6 +4,7 @@ use std::io::BufRead;
 use std::path::Path;
 
 use crate::error::{DatasetError, Result};
+use crate::mcap::{McapIndexedReader, McapReader, McapWriter};
 use crate::model::{Frame, Header};
 use crate::xml::{ReadOptions, WriteSummary, XmlReader, XmlWriter};
 
@@ -64,10 +65,27 @@ impl<R: BufRead + Send> FrameSource for XmlReader<R> {
     }
 }
 
-fn mcap_not_yet(path: &Path) -> DatasetError {
-    DatasetError::Mcap {
-        file: path.display().to_string().into(),
-        msg: "MCAP support is not built yet (issue: MCAP recordings)".into(),
+impl<R: std::io::Read + Send> FrameSource for McapReader<R> {
+    fn header(&self) -> &Header {
+        McapReader::header(self)
+    }
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
+    fn bytes_read(&self) -> u64 {
+        McapReader::bytes_read(self)
+    }
+}
+
+impl FrameSource for McapIndexedReader {
+    fn header(&self) -> &Header {
+        McapIndexedReader::header(self)
+    }
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
+    fn bytes_read(&self) -> u64 {
+        McapIndexedReader::bytes_read(self)
     }
 }
 
@@ -79,7 +97,12 @@ pub fn open(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Box<dyn FrameS
     let path = path.as_ref();
     match Format::from_path(path)? {
         Format::Xml => Ok(Box::new(XmlReader::open(path, opts.clone())?)),
-        Format::Mcap => Err(mcap_not_yet(path)),
+        // The indexed reader skips the visual chunks; a file without a valid summary
+        // (truncated, say) goes to the streaming reader, which names the bad record.
+        Format::Mcap => match McapIndexedReader::open(path, opts.clone()) {
+            Ok(r) => Ok(Box::new(r)),
+            Err(_) => Ok(Box::new(McapReader::open(path, opts.clone())?)),
+        },
     }
 }
 
@@ -119,6 +142,12 @@ pub fn write(path: impl AsRef<Path>, rec: &Recording) -> Result<WriteSummary> {
             }
             w.finish()
         }
-        Format::Mcap => Err(mcap_not_yet(path)),
+        Format::Mcap => {
+            let mut w = McapWriter::create(path, &rec.header)?;
+            for f in &rec.frames {
+                w.write_frame(f)?;
+            }
+            w.finish()
+        }
     }
 }
