@@ -1491,6 +1491,11 @@ fn attr_u32(e: &BytesStart<'_>, key: &str) -> std::result::Result<Option<u32>, S
 }
 
 fn parse_f32(s: &str) -> std::result::Result<f32, String> {
+    if let Some((v, n)) = parse_decimal_f32(s.as_bytes())
+        && n == s.len()
+    {
+        return Ok(v);
+    }
     let x: f32 = s
         .trim()
         .parse()
@@ -1605,18 +1610,20 @@ fn scan_canonical(b: &[u8], i: usize) -> Option<(usize, [f32; 3])> {
         (b.get(i..i + N)? == want).then_some(i + N)
     }
     let i = lit(b, i, b"<v><p x=\"")?;
-    let (x, n) = parse_decimal_f32(b.get(i..)?)?;
+    let (x, n) = scan_decimal(b.get(i..)?)?;
     let i = lit(b, i + n, b"\" y=\"")?;
-    let (y, n) = parse_decimal_f32(b.get(i..)?)?;
+    let (y, n) = scan_decimal(b.get(i..)?)?;
     let i = lit(b, i + n, b"\" z=\"")?;
-    let (z, n) = parse_decimal_f32(b.get(i..)?)?;
+    let (z, n) = scan_decimal(b.get(i..)?)?;
     let i = lit(b, i + n, b"\"/></v>")?;
-    Some((i, [x, y, z]))
+    // Converting after scanning lets the three divisions overlap in the pipeline.
+    let (x, y, z) = (x.to_f32(), y.to_f32(), z.to_f32());
+    Some((i, [x?, y?, z?]))
 }
 
 /// Parses a plain decimal (`-?digits[.digits][e[+-]digits]`, at most 19 significant
-/// digits) that ends at a `"`, correctly rounded to f32. Returns the value and the
-/// bytes consumed (not including the quote), or `None` for anything else, including
+/// digits) at the start of `b`, correctly rounded to f32. Returns the value and the
+/// bytes consumed (the caller checks what follows), or `None` for anything else, including
 /// the rare inputs whose rounding it cannot prove (the caller then uses the general
 /// parser, so results are always those of `str::parse::<f32>`).
 ///
@@ -1626,10 +1633,20 @@ fn scan_canonical(b: &[u8], i: usize) -> Option<(usize, [f32; 3])> {
 /// unless the f64 lies exactly halfway between two f32s (then the true value may be
 /// on either side); that pattern, and results outside the normal f32 range, fall back.
 fn parse_decimal_f32(b: &[u8]) -> Option<(f32, usize)> {
-    const POW10: [f64; 23] = [
-        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
-        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
-    ];
+    let (d, n) = scan_decimal(b)?;
+    Some((d.to_f32()?, n))
+}
+
+/// A decimal `(-1)^neg * m * 10^k` as scanned, before rounding.
+#[derive(Clone, Copy)]
+struct Decimal {
+    m: u64,
+    k: i32,
+    neg: bool,
+}
+
+/// Scans `-?digits[.digits][e[+-]digits]` at the start of `b` (see [`parse_decimal_f32`]).
+fn scan_decimal(b: &[u8]) -> Option<(Decimal, usize)> {
     let mut i = 0;
     let neg = b.first() == Some(&b'-');
     if neg {
@@ -1675,29 +1692,41 @@ fn parse_decimal_f32(b: &[u8]) -> Option<(f32, usize)> {
         }
         k += if eneg { -e } else { e };
     }
-    if b.get(i) != Some(&b'"') || m >= 1 << 53 {
+    if m >= 1 << 53 {
         return None;
     }
-    let mf = m as f64;
-    let d = if m == 0 {
-        0.0
-    } else if (0..=22).contains(&k) {
-        mf * POW10[k as usize]
-    } else if (-22..0).contains(&k) {
-        mf / POW10[(-k) as usize]
-    } else {
-        return None;
-    };
-    if d != 0.0 {
-        // Outside the normal f32 range, or exactly halfway between two f32s.
-        if !(f64::from(f32::MIN_POSITIVE)..=f64::from(f32::MAX)).contains(&d)
-            || d.to_bits() & 0x1FFF_FFFF == 0x1000_0000
-        {
+    Some((Decimal { m, k, neg }, i))
+}
+
+impl Decimal {
+    /// The correctly rounded f32, or `None` where exactness is not proven.
+    fn to_f32(self) -> Option<f32> {
+        const POW10: [f64; 23] = [
+            1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+            1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+        ];
+        let Decimal { m, k, neg } = self;
+        let mf = m as f64;
+        let d = if m == 0 {
+            0.0
+        } else if (0..=22).contains(&k) {
+            mf * POW10[k as usize]
+        } else if (-22..0).contains(&k) {
+            mf / POW10[(-k) as usize]
+        } else {
             return None;
+        };
+        if d != 0.0 {
+            // Outside the normal f32 range, or exactly halfway between two f32s.
+            if !(f64::from(f32::MIN_POSITIVE)..=f64::from(f32::MAX)).contains(&d)
+                || d.to_bits() & 0x1FFF_FFFF == 0x1000_0000
+            {
+                return None;
+            }
         }
+        let v = d as f32;
+        Some(if neg { -v } else { v })
     }
-    let v = d as f32;
-    Some((if neg { -v } else { v }, i))
 }
 
 /// Appends the decimal digits at `b[*i..]` to `m`, eight at a time where possible
@@ -1969,11 +1998,11 @@ mod tests {
         ] {
             check(text);
         }
-        for bad in ["", "-", ".", "e5", "1e", "1.2.3", "+1", "nan", "inf", "1x"] {
-            assert!(
-                parse_decimal_f32(format!("{bad}\"").as_bytes()).is_none(),
-                "{bad}"
-            );
+        for bad in ["", "-", ".", "e5", "1e", "+1", "nan", "inf"] {
+            assert!(parse_decimal_f32(bad.as_bytes()).is_none(), "{bad}");
         }
+        // Stops at the first byte that is not part of the number.
+        assert_eq!(parse_decimal_f32(b"1x"), Some((1.0, 1)));
+        assert_eq!(parse_decimal_f32(b"1.2.3"), Some((1.2, 3)));
     }
 }
