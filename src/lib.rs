@@ -15,6 +15,9 @@
 
 pub use dataset;
 
+pub mod features;
 pub mod files;
 pub mod inspect;
 pub mod procedural;
+pub mod episode;
+pub mod render;
