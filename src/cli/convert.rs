@@ -1,15 +1,197 @@
-//! `clothtool convert`: XML <-> MCAP conversion.
+//! `clothtool convert IN OUT`: XML <-> MCAP, file to file or directory to directory.
 
-use super::{Context, Outcome};
+use std::path::{Path, PathBuf};
 
-/// Arguments of `clothtool convert` (not built yet).
-#[derive(Debug, clap::Args)]
-pub struct ConvertArgs {
-    /// Arguments are accepted but the command is not built yet.
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    pub rest: Vec<String>,
+use anyhow::Context as _;
+use dataset::{Format, McapWriter, ReadOptions, WriteSummary, XmlWriter};
+use rayon::prelude::*;
+
+use super::args::ModeArg;
+use super::{Context, Outcome, bar, print};
+
+/// Output format of `--to`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FormatArg {
+    /// XML format v1.
+    Xml,
+    /// MCAP (Foxglove-ready, lossless).
+    Mcap,
 }
 
-pub fn run(_ctx: &Context, _args: ConvertArgs) -> anyhow::Result<Outcome> {
-    anyhow::bail!("`clothtool convert` is not built yet (issue 5)")
+impl From<FormatArg> for Format {
+    fn from(f: FormatArg) -> Self {
+        match f {
+            FormatArg::Xml => Format::Xml,
+            FormatArg::Mcap => Format::Mcap,
+        }
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ConvertArgs {
+    /// A recording (.xml or .mcap) or a directory, searched recursively.
+    pub input: PathBuf,
+    /// The output file (its extension picks the format) or, for a directory input, the
+    /// output directory (relative paths are mirrored, extensions changed).
+    pub output: PathBuf,
+    /// Format to write for directory inputs (default: each file's other format).
+    #[arg(long, value_enum)]
+    pub to: Option<FormatArg>,
+    /// How to read XML files.
+    #[arg(long, value_enum, default_value_t)]
+    pub mode: ModeArg,
+}
+
+fn extension(f: Format) -> &'static str {
+    match f {
+        Format::Mcap => "mcap",
+        _ => "xml",
+    }
+}
+
+fn other(f: Format) -> Format {
+    match f {
+        Format::Xml => Format::Mcap,
+        _ => Format::Xml,
+    }
+}
+
+/// The (input, output) pairs of one invocation.
+fn plan(args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
+    let meta = std::fs::metadata(&args.input)
+        .with_context(|| format!("reading {}", args.input.display()))?;
+    if !meta.is_dir() {
+        let in_format = Format::from_path(&args.input)?;
+        let out = if args.output.is_dir() {
+            let to = args.to.map_or(other(in_format), Format::from);
+            let name = args.input.file_name().unwrap_or_default();
+            args.output
+                .join(Path::new(name).with_extension(extension(to)))
+        } else {
+            Format::from_path(&args.output)
+                .with_context(|| format!("output {}", args.output.display()))?;
+            args.output.clone()
+        };
+        return Ok(vec![(args.input.clone(), out)]);
+    }
+    if args.output.exists() && !args.output.is_dir() {
+        anyhow::bail!(
+            "{} is a directory but the output {} is not",
+            args.input.display(),
+            args.output.display()
+        );
+    }
+    let files = clothtool::files::collect_recordings(std::slice::from_ref(&args.input))
+        .context("listing inputs")?;
+    let mut out = Vec::with_capacity(files.len());
+    for f in files {
+        let in_format = Format::from_path(&f)?;
+        let to = args.to.map_or(other(in_format), Format::from);
+        let rel = f.strip_prefix(&args.input).unwrap_or(&f);
+        out.push((
+            f.clone(),
+            args.output.join(rel).with_extension(extension(to)),
+        ));
+    }
+    Ok(out)
+}
+
+/// Converts one file, streaming frame by frame; the output appears atomically.
+pub fn convert_file(
+    input: &Path,
+    output: &Path,
+    opts: &ReadOptions,
+) -> anyhow::Result<WriteSummary> {
+    if input == output {
+        anyhow::bail!("{}: input and output are the same file", input.display());
+    }
+    let mut src = dataset::open(input, opts)?;
+    if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let header = src.header().clone();
+    match Format::from_path(output)? {
+        Format::Mcap => {
+            let mut w = McapWriter::create(output, &header)?;
+            for f in src.by_ref() {
+                w.write_frame(&f?)?;
+            }
+            Ok(w.finish()?)
+        }
+        _ => {
+            let mut w = XmlWriter::create(output, &header)?;
+            for f in src.by_ref() {
+                w.write_frame(&f?)?;
+            }
+            Ok(w.finish()?)
+        }
+    }
+}
+
+/// One line per converted file plus a total; the failures are listed by `run` on stderr.
+pub fn render_text(done: &[(PathBuf, PathBuf, WriteSummary, u64)], failed: usize) -> String {
+    let mut text = String::new();
+    let (mut bytes_in, mut bytes_out) = (0u64, 0u64);
+    for (i, o, s, in_len) in done {
+        text.push_str(&format!(
+            "{} -> {}: {} frames, {} -> {} bytes\n",
+            i.display(),
+            o.display(),
+            s.frames,
+            in_len,
+            s.bytes
+        ));
+        bytes_in += in_len;
+        bytes_out += s.bytes;
+    }
+    text.push_str(&format!(
+        "converted {} file(s), {bytes_in} -> {bytes_out} bytes; {failed} failed\n",
+        done.len()
+    ));
+    text
+}
+
+pub fn run(ctx: &Context, args: ConvertArgs) -> anyhow::Result<Outcome> {
+    let jobs = plan(&args)?;
+    if jobs.is_empty() {
+        anyhow::bail!(
+            "no .xml or .mcap recordings found in {}",
+            args.input.display()
+        );
+    }
+    let opts = ReadOptions {
+        mode: args.mode.into(),
+        ..ReadOptions::default()
+    };
+    let pb = bar(ctx, jobs.len() as u64, "converting");
+    let results: Vec<_> = jobs
+        .par_iter()
+        .map(|(i, o)| {
+            let r = convert_file(i, o, &opts)
+                .with_context(|| format!("converting {} -> {}", i.display(), o.display()));
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let mut done = Vec::new();
+    let mut failed = 0;
+    for ((i, o), r) in jobs.into_iter().zip(results) {
+        match r {
+            Ok(s) => {
+                let in_len = std::fs::metadata(&i).map(|m| m.len()).unwrap_or(0);
+                done.push((i, o, s, in_len));
+            }
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                failed += 1;
+            }
+        }
+    }
+    print(&render_text(&done, failed))?;
+    Ok(if failed > 0 {
+        Outcome::Invalid
+    } else {
+        Outcome::Success
+    })
 }
