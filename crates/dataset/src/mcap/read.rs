@@ -19,6 +19,16 @@ use crate::xml::{ReadOptions, check_frame, check_header};
 /// Largest record (or decompressed chunk) the readers accept, bytes.
 const RECORD_LIMIT: usize = 1 << 30;
 
+/// The validating options of every linear read.
+fn stream_options() -> LinearReaderOptions {
+    LinearReaderOptions::default()
+        .with_validate_chunk_crcs(true)
+        .with_prevalidate_chunk_crcs(true)
+        .with_validate_data_section_crc(true)
+        .with_validate_summary_section_crc(true)
+        .with_record_length_limit(RECORD_LIMIT)
+}
+
 fn mcap_err(file: &Arc<str>, msg: String) -> DatasetError {
     DatasetError::Mcap {
         file: file.clone(),
@@ -199,12 +209,7 @@ impl<R: Read> McapReader<R> {
     /// # Errors
     /// If the input is not MCAP, is corrupt before the header, or has no valid header.
     pub fn new(input: R, file: Arc<str>, opts: ReadOptions) -> Result<Self> {
-        let options = LinearReaderOptions::default()
-            .with_validate_chunk_crcs(true)
-            .with_prevalidate_chunk_crcs(true)
-            .with_validate_data_section_crc(true)
-            .with_validate_summary_section_crc(true)
-            .with_record_length_limit(RECORD_LIMIT);
+        let options = stream_options();
         let mut r = McapReader {
             input,
             linear: LinearReader::new_with_options(options),
@@ -455,7 +460,6 @@ pub struct McapIndexedReader {
     file: Arc<str>,
     header: Header,
     opts: ReadOptions,
-    summary: mcap::Summary,
     frame_channel: u16,
     chunks: Vec<ChunkIndex>,
     per_chunk: u32,
@@ -529,6 +533,12 @@ impl McapIndexedReader {
         )?;
         let m = mcap::read::metadata(&bytes, idx)
             .map_err(|x| e(format!("metadata record at offset {}: {x}", idx.offset)))?;
+        if m.name != HEADER_METADATA {
+            return Err(e(format!(
+                "missing header: the metadata record at offset {} is {:?}, the index says {HEADER_METADATA}",
+                idx.offset, m.name
+            )));
+        }
         let (header, per_chunk) = parse_header(&file, &m)?;
         let (frame_channel, channel) = summary
             .channels
@@ -587,7 +597,6 @@ impl McapIndexedReader {
             file,
             header,
             opts,
-            summary,
             frame_channel,
             chunks,
             per_chunk,
@@ -626,35 +635,87 @@ impl McapIndexedReader {
             c.chunk_start_offset,
             first + n
         );
-        let messages = self
-            .summary
-            .stream_chunk(&self.bytes, c)
-            .map_err(|x| mcap_err(&self.file, format!("{what}: {}", describe(&x))))?;
-        let mut frames = Vec::with_capacity(n as usize);
-        let mut prev = None;
-        for m in messages {
-            let m = m.map_err(|x| mcap_err(&self.file, format!("{what}: {}", describe(&x))))?;
-            if m.channel.id != self.frame_channel {
-                continue;
-            }
-            let index = first + frames.len() as u32;
-            if index >= first + n {
+        // The chunk header's uncompressed size sizes the decompression buffer: bound it
+        // by what this many frames can need, so a corrupt size cannot exhaust memory.
+        let at = c.chunk_start_offset as usize + 9 + 16;
+        let size = self
+            .bytes
+            .get(at..at + 8)
+            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
+        let most = u64::from(n)
+            * layout::encoded_len(self.header.cloth.particle_count as usize) as u64
+            + (1 << 20);
+        match size {
+            Some(size) if size <= most && size == c.uncompressed_size => {}
+            Some(size) => {
                 return Err(mcap_err(
                     &self.file,
-                    format!("{what}: holds more than {n} frames"),
+                    format!(
+                        "{what}: corrupt chunk header (uncompressed size {size}, index says {})",
+                        c.uncompressed_size
+                    ),
                 ));
             }
-            let f = decode_frame(
-                &self.file,
-                &self.header,
-                &self.opts,
-                &m.data,
-                u64::from(index),
-                index,
-                prev,
-            )?;
-            prev = Some(f.t_ns);
-            frames.push(f);
+            None => {
+                return Err(mcap_err(
+                    &self.file,
+                    format!("{what}: truncated chunk header"),
+                ));
+            }
+        }
+        // The chunk goes through the same validating reader as a stream (CRC checked
+        // before any record is used, record lengths bounded), not through the index's
+        // trust-the-lengths path.
+        let start = c.chunk_start_offset as usize;
+        let mut src = &self.bytes[start..start + c.chunk_length as usize];
+        let mut linear = LinearReader::new_with_options(
+            stream_options()
+                .with_skip_start_magic(true)
+                .with_skip_end_magic(true),
+        );
+        let mut frames = Vec::with_capacity(n as usize);
+        let mut prev = None;
+        while frames.len() < n as usize {
+            let Some(event) = linear.next_event() else {
+                break;
+            };
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let k = need.min(src.len());
+                    linear.insert(k).copy_from_slice(&src[..k]);
+                    src = &src[k..];
+                    linear.notify_read(k);
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    let record = mcap::parse_record(opcode, data).map_err(|x| {
+                        mcap_err(
+                            &self.file,
+                            format!("{what}: record (opcode {opcode:#04x}): {x}"),
+                        )
+                    })?;
+                    let Record::Message { header, data } = record else {
+                        continue;
+                    };
+                    if header.channel_id != self.frame_channel {
+                        continue;
+                    }
+                    let index = first + frames.len() as u32;
+                    let f = decode_frame(
+                        &self.file,
+                        &self.header,
+                        &self.opts,
+                        &data,
+                        u64::from(index),
+                        index,
+                        prev,
+                    )?;
+                    prev = Some(f.t_ns);
+                    frames.push(f);
+                }
+                Err(x) => {
+                    return Err(mcap_err(&self.file, format!("{what}: {}", describe(&x))));
+                }
+            }
         }
         if frames.len() != n as usize {
             return Err(mcap_err(
