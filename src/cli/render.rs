@@ -1,15 +1,81 @@
-//! `clothtool render`: render a recording.
+//! `clothtool render`: render a recording to an animated GIF or PNG frames.
 
-use super::{Context, Outcome};
+use std::path::PathBuf;
 
-/// Arguments of `clothtool render` (not built yet).
-#[derive(Debug, clap::Args)]
-pub struct RenderArgs {
-    /// Arguments are accepted but the command is not built yet.
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    pub rest: Vec<String>,
+use anyhow::Context as _;
+use clothtool::render::{RenderOptions, View, render_recording, render_summary};
+
+use super::{Context, Outcome, bar, print};
+
+/// Panels to draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ViewArg {
+    /// Oblique and top views side by side.
+    Both,
+    /// Oblique perspective view.
+    Oblique,
+    /// Top view.
+    Top,
 }
 
-pub fn run(_ctx: &Context, _args: RenderArgs) -> anyhow::Result<Outcome> {
-    anyhow::bail!("`clothtool render` is not built yet (issue 4)")
+/// Arguments of `clothtool render`.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// Recording (.xml or .mcap).
+    pub input: PathBuf,
+    /// Output: `NAME.gif` for an animated GIF, anything else is a directory of PNG frames.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Image size WIDTHxHEIGHT in pixels.
+    #[arg(long, default_value = "640x360", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// Render every N-th frame.
+    #[arg(long, default_value_t = 1)]
+    pub every: u32,
+    /// Panels to draw.
+    #[arg(long, value_enum, default_value = "both")]
+    pub view: ViewArg,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("expected WIDTHxHEIGHT, found `{s}`"))?;
+    let num = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .map_err(|e| format!("`{v}` in `{s}`: {e}"))
+    };
+    Ok((num(w)?, num(h)?))
+}
+
+pub fn run(ctx: &Context, args: RenderArgs) -> anyhow::Result<Outcome> {
+    let opts = RenderOptions {
+        width: args.size.0,
+        height: args.size.1,
+        every: args.every,
+        view: match args.view {
+            ViewArg::Both => View::Both,
+            ViewArg::Oblique => View::Oblique,
+            ViewArg::Top => View::Top,
+        },
+    };
+    let pb = bar(ctx, 1000, "rendering");
+    let mut progress = |done: u64, total: u64| {
+        if done == 1 {
+            pb.set_length(total);
+        }
+        pb.set_position(done);
+    };
+    let result = render_recording(&args.input, &args.out, &opts, &mut progress);
+    pb.finish_and_clear();
+    let summary = result.with_context(|| {
+        format!(
+            "rendering {} to {}",
+            args.input.display(),
+            args.out.display()
+        )
+    })?;
+    print(&render_summary(&summary))?;
+    Ok(Outcome::Success)
 }
