@@ -66,12 +66,29 @@ pub struct Material {
     pub shear_compliance: f32,
     /// Compliance of the isometric bending constraints (m/N).
     pub bend_compliance: f32,
-    /// Fraction of the rest length an edge may shorten without resistance (0..1).
+    /// Bending plasticity (as Obi's plastic yield and creep): where the discrete
+    /// curvature `|K x|` of a bending constraint exceeds its rest value by more than
+    /// `bend_yield` times the edge length, the rest value creeps toward it at
+    /// `bend_creep` (1/s, fraction of the excess per second). A crease held for a moment
+    /// sets, so a folded flap does not spring back; gentle drapes stay elastic.
+    pub bend_yield: f32,
+    /// Creep rate of bending plasticity (1/s); 0 disables plasticity.
+    pub bend_creep: f32,
+    /// Fraction of the rest length an edge or shear diagonal may shorten without
+    /// resistance (0..1). Cloth buckles instead of resisting compression; with 0, a cloth
+    /// that lands crumpled keeps compressed edges pushing against stretched ones.
     pub max_compression: f32,
     /// Long-range attachments to kinematic particles: a particle may be at most
     /// `tether_scale` times its rest distance from its nearest kinematic particle.
     /// `None` disables them.
     pub tether_scale: Option<f32>,
+    /// Strain limiting: after a step that ends with an edge stretched by more than this
+    /// fraction, the next step's last substep pulls over-stretched stretch and shear
+    /// constraints back to `(1 + strain_limit) * rest` (position only, velocities kept;
+    /// up to 8 sweeps over the over-stretched ones). One Gauss-Seidel sweep per substep
+    /// cannot relax a cloth that landed crumpled, where weight hangs on long chains;
+    /// this does, and costs nothing while no edge is over. `None` disables it.
+    pub strain_limit: Option<f32>,
 }
 
 impl Default for Material {
@@ -80,8 +97,11 @@ impl Default for Material {
             stretch_compliance: 0.0,
             shear_compliance: 1e-4,
             bend_compliance: 100.0,
-            max_compression: 0.0,
+            bend_yield: 0.3,
+            bend_creep: 4.0,
+            max_compression: 0.1,
             tether_scale: Some(1.0),
+            strain_limit: Some(0.01),
         }
     }
 }
@@ -221,12 +241,25 @@ impl SimParams {
         ] {
             check(fin(v) && v >= 0.0, name, v as f64)?;
         }
+        check(
+            fin(m.bend_yield) && m.bend_yield >= 0.0,
+            "material.bend_yield",
+            m.bend_yield as f64,
+        )?;
+        check(
+            fin(m.bend_creep) && m.bend_creep >= 0.0,
+            "material.bend_creep",
+            m.bend_creep as f64,
+        )?;
         let mc = m.max_compression;
         check(
             fin(mc) && (0.0..1.0).contains(&mc),
             "material.max_compression",
             mc as f64,
         )?;
+        if let Some(s) = m.strain_limit {
+            check(fin(s) && s >= 0.0, "material.strain_limit", s as f64)?;
+        }
         if let Some(s) = m.tether_scale {
             check(fin(s) && s >= 1.0, "material.tether_scale", s as f64)?;
         }

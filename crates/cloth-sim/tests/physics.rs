@@ -3,7 +3,7 @@
 
 mod common;
 
-use cloth_sim::{ClothState, Drive, GraspMode, Hand, Pin, Scene, Solver};
+use cloth_sim::{ClothState, Collider, Drive, GraspMode, Hand, Pin, Scene, Shape, Solver};
 use common::{HandPath, Seg, dist, flap_clearance, fold_path, min_non_neighbour_gap, run_paths};
 
 /// Tolerance on the thickness checks: one XPBD sweep leaves about 0.2 mm of a 3 mm
@@ -85,47 +85,84 @@ fn dropped_napkin_settles_on_the_table_without_sinking_or_jitter() {
     assert!(x.iter().all(|p| (p[2] - r).abs() < 1e-3), "not lying flat");
 }
 
-fn fold_corner(scene: &Scene) -> (ClothState, Vec<cloth_sim::StepReport>) {
+/// Folds corner c0 toward the centre, completing `travel` of the way (1 = the corner on
+/// the centre), then releases and lets the cloth settle for 2 s.
+fn fold_corner(scene: &Scene, travel: f32) -> (ClothState, Vec<cloth_sim::StepReport>, [f32; 3]) {
     let mut solver = Solver::new(scene).expect("valid scene");
     let mut st = scene.initial_state();
     let p0 = st.positions()[0];
     let t = scene.params.contact.thickness;
-    // Corner c0 toward the centre; the flap completes 92 % of its travel (domain §7.5).
-    let target = [p0[0] * 0.08, p0[1] * 0.08, p0[2] + t];
+    let target = [p0[0] * (1.0 - travel), p0[1] * (1.0 - travel), p0[2] + t];
     let path = fold_path(p0, target, 0.106, 0.015);
     let reports = run_paths(&mut solver, &mut st, [Some(&path), None], 2.0);
-    (st, reports)
+    (st, reports, target)
 }
 
-#[test]
-fn corner_fold_keeps_the_flap_above_the_base_without_interpenetration() {
-    let scene = Scene::napkin();
-    let (st, reports) = fold_corner(&scene);
+fn check_corner_fold(scene: &Scene, travel: f32) {
+    let (st, reports, target) = fold_corner(scene, travel);
     let t = scene.params.contact.thickness;
+    let what = format!(
+        "bend compliance {} m/N, travel {travel}",
+        scene.params.material.bend_compliance
+    );
     assert!(
         reports
             .iter()
-            .any(|r| r.grasp.holder(0) == Some(Hand::Left))
+            .any(|r| r.grasp.holder(0) == Some(Hand::Left)),
+        "{what}: never grasped"
     );
     assert!(reports.last().expect("ran").grasp.holder(0).is_none());
     let x = st.positions();
-    // The corner ended up near the centre, not back where it started.
+    // The corner stays where it was put 2 s after release (no spring-back): within 6 cm.
+    let off = dist([x[0][0], x[0][1], 0.0], [target[0], target[1], 0.0]);
     assert!(
-        dist(x[0], [0.0, 0.0, x[0][2]]) < 0.1,
-        "corner at {:?}",
+        off < 0.06,
+        "{what}: corner {off} m from its target, at {:?}",
+        x[0]
+    );
+    assert!(
+        x[0][2] > t,
+        "{what}: corner not on the base layer: {:?}",
         x[0]
     );
     let (clearance, over) = flap_clearance(&scene.mesh, x, &|p| p % 20 + p / 20 < 10);
-    assert!(over >= 10, "only {over} flap particles over the base");
+    assert!(
+        over >= 10,
+        "{what}: only {over} flap particles over the base"
+    );
     assert!(
         clearance > t - GAP_TOLERANCE,
-        "flap {clearance} m above base"
+        "{what}: flap {clearance} m above base"
     );
     let (gap, a, b) = min_non_neighbour_gap(&scene.mesh, x);
     assert!(
         gap > t - GAP_TOLERANCE,
-        "particles {a} and {b} are {gap} m apart"
+        "{what}: particles {a} and {b} are {gap} m apart"
     );
+}
+
+#[test]
+fn corner_fold_keeps_the_flap_above_the_base_without_interpenetration() {
+    check_corner_fold(&Scene::napkin(), 0.92);
+}
+
+/// Issue 4: the fold used to hold only at bend compliance 100 m/N and 92 % travel; with
+/// stiffer bending or another travel the flap slid back over the base and unfolded.
+/// Cause: nothing held the flap: self-contact friction was position-level, scaled by the
+/// per-substep push-out (a fraction of a millimetre at rest), and a sharp crease's
+/// bending force exceeds any friction. Now self-contacts have velocity-level Coulomb
+/// friction and bending has plastic yield and creep (Obi's model), so a held crease sets.
+/// Compliances 200..10 m/N span a thin napkin to stiff cotton (bending rigidity about
+/// 1e-6..2e-5 N·m for the 2.6 cm napkin edges: compliance ~ edge² / (3 B)).
+#[test]
+fn corner_fold_holds_for_realistic_bending_and_travels() {
+    for compliance in [200.0, 30.0, 10.0] {
+        for travel in [0.8, 1.0] {
+            let mut scene = Scene::napkin();
+            scene.params.material.bend_compliance = compliance;
+            check_corner_fold(&scene, travel);
+        }
+    }
 }
 
 #[test]
@@ -148,8 +185,16 @@ fn half_fold_with_two_hands_keeps_layers_ordered() {
     assert_eq!(held.grasp.holder(0), Some(Hand::Left));
     assert_eq!(held.grasp.holder(1), Some(Hand::Right));
     let x = st.positions();
+    // Both corners stay where they were put (no spring-back).
+    for (p, q) in [(0usize, 380usize), (19, 399)] {
+        let target = to(x0[p], x0[q]);
+        let off = dist([x[p][0], x[p][1], 0.0], [target[0], target[1], 0.0]);
+        assert!(off < 0.03, "corner {p} {off} m from its target");
+    }
+    // About half the flap lies over base triangles (the rows in the fold's loop and any
+    // flap particle past the base's side edges do not count).
     let (clearance, over) = flap_clearance(&scene.mesh, x, &|p| p / 20 < 10);
-    assert!(over >= 120, "only {over} flap particles over the base");
+    assert!(over >= 80, "only {over} flap particles over the base");
     assert!(
         clearance > t - GAP_TOLERANCE,
         "flap {clearance} m above base"
@@ -190,24 +235,23 @@ fn controller_at_three_metres_per_second_stays_stable() {
         // The free end whips faster than the hand, but stays bounded.
         assert!(r.max_speed < 40.0, "speed {}", r.max_speed);
     }
-    // At 4 x 1 a 3 m/s shake leaves up to ~95 % transient strain at the whipping free
-    // end (one Gauss-Seidel sweep per substep cannot keep up); it must stay finite and
-    // bounded, and recover once released.
+    // At 4 x 1 a 3 m/s shake stretches the whipping free end transiently (one
+    // Gauss-Seidel sweep per substep cannot keep up; strain limiting pulls it back after
+    // each frame); it must stay finite and bounded.
     assert!(worst < 1.5, "strain {worst}");
-    // Release and let it settle. KNOWN DEFECT: the shaken cloth lands crumpled and some
-    // self-collision candidates lock particles on the wrong side of a sheet, which keeps
-    // ~44 % strain on a few edges after 2 s (measured). Checked here only as bounded;
-    // tighten to a few percent once self-collision resolves tangles.
-    let mut last = None;
-    for _ in 0..120 {
-        last = Some(solver.step(&mut st, &Drive::idle()));
+    // Release: the cloth lands crumpled on the table and must relax. Issue 4 measured
+    // ~44 % strain locked in here, from compressed edges and shear diagonals pushing
+    // against stretched ones in the pile (max_compression was 0) and self-contacts holding
+    // tangles; compression slack and strain limiting after the contacts fix both.
+    let mut worst_late = 0.0f32;
+    for f in 0..120 {
+        let r = solver.step(&mut st, &Drive::idle());
+        assert_eq!(r.first_non_finite, None, "diverged after release");
+        if f >= 60 {
+            worst_late = worst_late.max(r.max_strain);
+        }
     }
-    let last = last.expect("ran");
-    assert!(
-        last.max_strain < 1.0,
-        "strain after release {}",
-        last.max_strain
-    );
+    assert!(worst_late < 0.05, "strain after release {worst_late}");
 }
 
 #[test]
@@ -284,4 +328,113 @@ fn non_finite_input_is_reported_not_hidden() {
     let r = solver.step(&mut st, &drive);
     assert_eq!(r.first_non_finite, Some(0));
     assert_eq!(r.step, 1);
+}
+
+/// Distance from `p` to the bar axis of [`Scene::tablecloth`] and the bar radius.
+fn bar_distance(scene: &Scene, p: [f32; 3]) -> (f32, f32) {
+    let Some(&Collider {
+        shape: Shape::Capsule { a, b, radius },
+        ..
+    }) = scene
+        .colliders
+        .iter()
+        .find(|c| matches!(c.shape, Shape::Capsule { .. }))
+    else {
+        panic!("the tablecloth scene has a bar");
+    };
+    let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let ap = [p[0] - a[0], p[1] - a[1], p[2] - a[2]];
+    let l2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+    let s = ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / l2).clamp(0.0, 1.0);
+    (
+        dist(p, [a[0] + s * ab[0], a[1] + s * ab[1], a[2] + s * ab[2]]),
+        radius,
+    )
+}
+
+#[test]
+fn tablecloth_hangs_from_the_bar_without_falling_through() {
+    let scene = Scene::tablecloth();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let r = 0.5 * scene.params.contact.thickness;
+    let mut worst = 0.0f32;
+    for f in 0..120 {
+        let rep = solver.step(&mut st, &Drive::idle());
+        assert_eq!(rep.first_non_finite, None, "diverged at step {f}");
+        if f >= 30 {
+            worst = worst.max(rep.max_strain);
+        }
+    }
+    let x = st.positions();
+    // Nothing inside the bar (one Gauss-Seidel sweep may leave 1 mm of a contact).
+    let inside = x
+        .iter()
+        .map(|&p| {
+            let (d, radius) = bar_distance(&scene, p);
+            d - radius - r
+        })
+        .fold(f32::INFINITY, f32::min);
+    assert!(inside > -1e-3, "a particle is {inside} m inside the bar");
+    // Still draped over it: both halves hang, and the cloth still touches the top.
+    let top = x.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
+    assert!(top > 1.3 && top < 1.33, "highest particle at {top} m");
+    let (front, back) = (x[0], x[x.len() - 1]);
+    assert!(
+        front[1] < -0.01 && back[1] > 0.01 && front[2] < 0.5 && back[2] < 0.5,
+        "not hanging on both sides: {front:?} {back:?}"
+    );
+    // 25 rows hanging on each side at 4 x 1, with no kinematic particle to tether to:
+    // one sweep per substep plus the 8 strain-limiting sweeps leave about 13 % (measured)
+    // near the bar. Bounded, not small; more iterations or substeps reduce it.
+    assert!(worst < 0.15, "max strain {worst}");
+}
+
+#[test]
+fn tablecloth_lifted_by_two_corners_comes_off_the_bar() {
+    let scene = Scene::tablecloth();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    // Let it hang still, then grasp the two corners of the front edge (row 0).
+    for _ in 0..30 {
+        solver.step(&mut st, &Drive::idle());
+    }
+    let gp = scene.mesh.grasp_points();
+    let corners = [gp[0].particles[0] as usize, gp[1].particles[0] as usize];
+    let start = corners.map(|p| st.positions()[p]);
+    let mut drive = Drive::idle();
+    // Over 2 s, raise both hands to 3 m and pull them 0.6 m to the front; hold 1 s.
+    let frames = 180;
+    for f in 0..frames {
+        let s = (f as f32 / 120.0).min(1.0);
+        let m = s * s * (3.0 - 2.0 * s);
+        for (hand, p) in Hand::BOTH.into_iter().zip(start) {
+            let c = drive.hand_mut(hand);
+            c.trigger = 1.0;
+            c.mode = GraspMode::Point;
+            c.position = [p[0], p[1] - 0.6 * m, p[2] + (3.0 - p[2]) * m];
+        }
+        let rep = solver.step(&mut st, &drive);
+        assert_eq!(rep.first_non_finite, None, "diverged at step {f}");
+        if f == frames - 1 {
+            assert_eq!(rep.grasp.holder(0), Some(Hand::Left));
+            assert_eq!(rep.grasp.holder(1), Some(Hand::Right));
+            // 2.5 m hanging from two points at 4 x 1: tethers to the held corners and
+            // strain limiting keep it bounded (about 12 % measured, while sliding off).
+            assert!(rep.max_strain < 0.15, "strain {}", rep.max_strain);
+        }
+    }
+    let x = st.positions();
+    for (p, h) in corners.into_iter().zip(drive.controllers) {
+        assert!(dist(x[p], h.position) < 1e-3, "corner {p} left its hand");
+    }
+    // Off the bar: every particle clear of it by more than 5 cm.
+    let clear = x
+        .iter()
+        .map(|&p| {
+            let (d, radius) = bar_distance(&scene, p);
+            d - radius
+        })
+        .fold(f32::INFINITY, f32::min);
+    assert!(clear > 0.05, "a particle is still {clear} m from the bar");
 }

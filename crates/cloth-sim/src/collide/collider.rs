@@ -1,6 +1,6 @@
 //! Static rigid colliders with position-based friction.
 
-use crate::math::{V3, axpy, dot, norm2, scale, sub};
+use crate::math::{V3, add, axpy, dot, norm2, scale, sub};
 
 /// Static and dynamic (kinetic) friction coefficients, applied to the velocity change of
 /// a contact (Coulomb: tangential change at most `coefficient * normal change`).
@@ -233,6 +233,105 @@ pub(crate) fn project_colliders(
             }
         }
     }
+}
+
+/// Keeps mesh edges out of capsules (a bar thinner than the particle spacing would
+/// otherwise slip between two particles): the closest point of each edge to the capsule
+/// axis is pushed out to `capsule radius + radius`, the push shared by the two ends by
+/// their barycentric weight and inverse mass. Only edges with an end near a capsule are
+/// tested.
+pub(crate) fn project_capsule_edges(
+    colliders: &[Collider],
+    edges: &[[u32; 2]],
+    max_edge: f32,
+    x: &mut [V3],
+    w: &[f32],
+    radius: f32,
+    contacts: &mut Contacts,
+) {
+    for col in colliders {
+        let Shape::Capsule { a, b, radius: cr } = col.shape else {
+            continue;
+        };
+        let reach = cr + radius;
+        let near = reach + max_edge;
+        let lo = [0, 1, 2].map(|k| a[k].min(b[k]) - near);
+        let hi = [0, 1, 2].map(|k| a[k].max(b[k]) + near);
+        for e in edges {
+            let (i, j) = (e[0] as usize, e[1] as usize);
+            let (wi, wj) = (w[i], w[j]);
+            if wi + wj == 0.0 {
+                continue;
+            }
+            let (pi, pj) = (x[i], x[j]);
+            // Cheap reject: an end outside the capsule's box grown by an edge length.
+            if (0..3).any(|k| pi[k] < lo[k] || pi[k] > hi[k]) {
+                continue;
+            }
+            let (s, c) = closest_segment_segment(pi, pj, a, b);
+            let q = add(pi, scale(sub(pj, pi), s));
+            let d = sub(q, c);
+            let l2 = norm2(d);
+            if l2 >= reach * reach {
+                continue;
+            }
+            let l = l2.sqrt();
+            if l <= 1e-9 {
+                continue;
+            }
+            let pen = reach - l;
+            let n = scale(d, 1.0 / l);
+            let (bi, bj) = (1.0 - s, s);
+            let den = wi * bi * bi + wj * bj * bj;
+            if den <= 0.0 {
+                continue;
+            }
+            let k = pen / den;
+            for (p, wp, bp) in [(i, wi, bi), (j, wj, bj)] {
+                if wp > 0.0 && bp > 0.0 {
+                    axpy(&mut x[p], wp * bp * k, n);
+                    contacts.record(p, wp * bp * bp * k, n, col.friction);
+                }
+            }
+        }
+    }
+}
+
+/// Parameters `(s, point on cd)` of the closest points between segments `p0 p1` and
+/// `c d` (Ericson, Real-Time Collision Detection 5.1.9); `s` is along `p0 p1`.
+fn closest_segment_segment(p0: V3, p1: V3, c: V3, d: V3) -> (f32, V3) {
+    let d1 = sub(p1, p0);
+    let d2 = sub(d, c);
+    let r = sub(p0, c);
+    let (a, e, f) = (dot(d1, d1), dot(d2, d2), dot(d2, r));
+    let (s, t) = if a <= 1e-12 && e <= 1e-12 {
+        (0.0, 0.0)
+    } else if a <= 1e-12 {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let cc = dot(d1, r);
+        if e <= 1e-12 {
+            ((-cc / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = dot(d1, d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > 1e-12 {
+                ((b * f - cc * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-cc / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - cc) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    (s, add(c, scale(d2, t)))
 }
 
 /// Particles within `radius + margin` of any collider.

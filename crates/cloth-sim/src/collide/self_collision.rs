@@ -27,6 +27,20 @@ pub(crate) struct SelfCollision {
     built_at: Vec<V3>,
     slack: f32,
     valid: bool,
+    /// Contacts pushed apart in the last projection pass, for velocity-level friction.
+    contacts: Vec<SelfContact>,
+}
+
+/// An active particle-triangle contact: barycentric weights of the contact point, the
+/// normal towards the particle, the push-out depth (m) and the effective inverse mass.
+#[derive(Debug, Clone, Copy)]
+struct SelfContact {
+    p: u32,
+    t: [u32; 3],
+    b: [f32; 3],
+    n: V3,
+    pen: f32,
+    denom: f32,
 }
 
 /// Barycentric coordinates of tolerance: projections this far outside a triangle still
@@ -42,6 +56,7 @@ impl SelfCollision {
             built_at: Vec::with_capacity(n),
             slack: 0.0,
             valid: false,
+            contacts: Vec::with_capacity(n),
         }
     }
 
@@ -185,16 +200,9 @@ impl SelfCollision {
     /// A particle found more than `max_depth` on the wrong side is left alone: it either
     /// passed through during a violent frame or was classified on the wrong side, and
     /// dragging it back through the sheet would fight the stretch constraints.
-    pub fn project(
-        &mut self,
-        x: &mut [V3],
-        prev: &[V3],
-        w: &[f32],
-        thickness: f32,
-        max_depth: f32,
-        mu: f32,
-    ) {
+    pub fn project(&mut self, x: &mut [V3], w: &[f32], thickness: f32, max_depth: f32) {
         let mut active = 0;
+        self.contacts.clear();
         for c in &self.candidates {
             let (ip, [ia, ib, ic]) = (c.p as usize, c.t.map(|i| i as usize));
             let (p, a, b, cc) = (x[ip], x[ia], x[ib], x[ic]);
@@ -237,25 +245,53 @@ impl SelfCollision {
             axpy(&mut x[ia], -wa * bu * k, n);
             axpy(&mut x[ib], -wb * bv * k, n);
             axpy(&mut x[ic], -wc * bw * k, n);
-            if mu > 0.0 {
-                // Relative slip of the particle over the triangle during this substep.
-                let mut rel = sub(x[ip], prev[ip]);
-                axpy(&mut rel, -bu, sub(x[ia], prev[ia]));
-                axpy(&mut rel, -bv, sub(x[ib], prev[ib]));
-                axpy(&mut rel, -bw, sub(x[ic], prev[ic]));
-                let rn = dot(rel, n);
-                axpy(&mut rel, -rn, n);
-                let sl = norm(rel);
-                if sl > 0.0 {
-                    let f = (mu * pen / sl).min(1.0) / denom;
-                    axpy(&mut x[ip], -wp * f, rel);
-                    axpy(&mut x[ia], wa * bu * f, rel);
-                    axpy(&mut x[ib], wb * bv * f, rel);
-                    axpy(&mut x[ic], wc * bw * f, rel);
-                }
-            }
+            self.contacts.push(SelfContact {
+                p: c.p,
+                t: c.t,
+                b: [bu, bv, bw],
+                n,
+                pen,
+                denom,
+            });
         }
         self.active = active;
+    }
+}
+
+impl SelfCollision {
+    /// Coulomb friction between layers on the velocities, for the contacts of the last
+    /// projection pass: the relative tangential velocity of the particle over the
+    /// triangle's contact point is cancelled while it is within `mu * depth / h` (the
+    /// normal velocity change of the push-out), else reduced by that much. This is what
+    /// holds a folded flap on the layer under it; a position-level version scaled by the
+    /// per-substep depth (a fraction of a millimetre for resting contact) let it slide.
+    pub fn apply_friction(&self, v: &mut [V3], w: &[f32], inv_h: f32, mu: f32) {
+        if mu <= 0.0 {
+            return;
+        }
+        for c in &self.contacts {
+            let (ip, [ia, ib, ic]) = (c.p as usize, c.t.map(|i| i as usize));
+            let [bu, bv, bw] = c.b;
+            let mut rel = v[ip];
+            axpy(&mut rel, -bu, v[ia]);
+            axpy(&mut rel, -bv, v[ib]);
+            axpy(&mut rel, -bw, v[ic]);
+            let rn = dot(rel, c.n);
+            axpy(&mut rel, -rn, c.n);
+            let s2 = norm2(rel);
+            if s2 <= 0.0 {
+                continue;
+            }
+            let s = s2.sqrt();
+            let budget = mu * c.pen * inv_h;
+            let k = if s <= budget { 1.0 } else { budget / s };
+            // Relative velocity change -k * rel, shared by inverse mass.
+            let f = k / c.denom;
+            axpy(&mut v[ip], -w[ip] * f, rel);
+            axpy(&mut v[ia], w[ia] * bu * f, rel);
+            axpy(&mut v[ib], w[ib] * bv * f, rel);
+            axpy(&mut v[ic], w[ic] * bw * f, rel);
+        }
     }
 }
 
@@ -360,10 +396,9 @@ mod tests {
         let mut sc = SelfCollision::with_capacity(4);
         sc.gather(&x, &v, &tris, 0.01, 0.5, |a, b| a == b);
         assert_eq!(sc.candidates.len(), 1);
-        let prev = x.clone();
         x[3][2] = -0.004;
         let w = [1.0, 1.0, 1.0, 1.0];
-        sc.project(&mut x, &prev, &w, 0.003, 0.01, 0.0);
+        sc.project(&mut x, &w, 0.003, 0.01);
         let plane = 0.6 * x[0][2] + 0.2 * x[1][2] + 0.2 * x[2][2];
         assert!(x[3][2] - plane > 0.0029, "particle ended at {:?}", x[3]);
     }

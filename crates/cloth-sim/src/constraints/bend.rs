@@ -16,6 +16,8 @@ pub(crate) struct Bend {
     compliance: f32,
     /// `|K x|²` below which a flat-rest constraint is skipped without a square root.
     skip2: f32,
+    /// Length of the shared edge (m), the scale of the plastic yield.
+    edge: f32,
 }
 
 fn cot(a: V3, b: V3) -> f32 {
@@ -52,6 +54,38 @@ impl Bend {
             rest,
             compliance,
             skip2: skip * skip,
+            edge: norm(a0),
+        }
+    }
+}
+
+impl Bend {
+    /// Plastic creep: where `|K x|` differs from the rest value by more than
+    /// `yield_ratio * edge`, the rest value moves toward it by `fraction` of the excess.
+    #[inline]
+    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32) {
+        let [i0, i1, i2, i3] = [
+            self.p[0] as usize,
+            self.p[1] as usize,
+            self.p[2] as usize,
+            self.p[3] as usize,
+        ];
+        let k = self.k;
+        let (x0, x1, x2, x3) = (x[i0], x[i1], x[i2], x[i3]);
+        let v = [
+            k[0] * x0[0] + k[1] * x1[0] + k[2] * x2[0] + k[3] * x3[0],
+            k[0] * x0[1] + k[1] * x1[1] + k[2] * x2[1] + k[3] * x3[1],
+            k[0] * x0[2] + k[1] * x1[2] + k[2] * x2[2] + k[3] * x3[2],
+        ];
+        let l2 = dot(v, v);
+        let y = yield_ratio * self.edge;
+        // Flat rest and within the yield: the common case, without a square root.
+        if self.rest == 0.0 && l2 <= y * y {
+            return;
+        }
+        let excess = l2.sqrt() - self.rest;
+        if excess.abs() > y {
+            self.rest = (self.rest + fraction * (excess - y.copysign(excess))).max(0.0);
         }
     }
 }

@@ -109,6 +109,33 @@ impl<C: Constraint> Colored<C> {
     }
 }
 
+impl Colored<bend::Bend> {
+    /// Plastic creep of every bending constraint (see [`bend::Bend::creep`]).
+    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32) {
+        for b in &mut self.items {
+            b.creep(x, yield_ratio, fraction);
+        }
+    }
+}
+
+impl Colored<stretch::Distance> {
+    /// Up to `sweeps` strain-limiting sweeps (see [`stretch::Distance::limit`]), stopping
+    /// after the first sweep that moves nothing. Returns the sweeps run.
+    pub fn limit(&self, x: &mut [V3], prev: &mut [V3], w: &[f32], limit: f32, sweeps: u32) -> u32 {
+        let scale2 = (1.0 + limit) * (1.0 + limit);
+        for k in 0..sweeps {
+            let mut moved = false;
+            for c in &self.items {
+                moved |= c.limit(x, prev, w, limit, scale2);
+            }
+            if !moved {
+                return k + 1;
+            }
+        }
+        sweeps
+    }
+}
+
 /// Constraints in a colour share no particles, so solving them all from the same
 /// positions and then applying matches a serial in-place sweep bit for bit.
 fn project_color<C: Constraint>(

@@ -34,6 +34,33 @@ impl Distance {
     }
 }
 
+impl Distance {
+    /// Strain limiting: if the constraint is longer than `(1 + limit) * rest`, moves both
+    /// ends (by inverse mass) to that length, shifting `prev` by the same amount so the
+    /// velocity the substep ends with is unchanged. `scale2` is `(1 + limit)²`. Returns
+    /// true if it moved anything.
+    #[inline]
+    pub fn limit(&self, x: &mut [V3], prev: &mut [V3], w: &[f32], limit: f32, scale2: f32) -> bool {
+        let (a, b) = (self.p[0] as usize, self.p[1] as usize);
+        let d = sub(x[a], x[b]);
+        let l2 = norm2(d);
+        if l2 <= self.rest * self.rest * scale2 {
+            return false;
+        }
+        let (wa, wb) = (w[a], w[b]);
+        if wa + wb <= 0.0 {
+            return false;
+        }
+        let l = l2.sqrt();
+        let s = (l - self.rest * (1.0 + limit)) / (l * (wa + wb));
+        for (p, f) in [(a, -wa * s), (b, wb * s)] {
+            axpy(&mut x[p], f, d);
+            axpy(&mut prev[p], f, d);
+        }
+        true
+    }
+}
+
 impl Constraint for Distance {
     type Delta = [V3; 2];
 

@@ -1,7 +1,7 @@
 //! Velocity update, sleeping, and the per-step report.
 
 use super::{Solver, StepReport};
-use crate::collide::self_collision::min_gap;
+use crate::collide::self_collision::{SelfCollision, min_gap};
 use crate::collide::{Contacts, count_contacts};
 use crate::grasp::GraspRegistry;
 use crate::math::{V3, norm, norm2, sub};
@@ -11,30 +11,40 @@ use crate::state::ClothState;
 /// their velocity, in one pass. Their position keeps the substep's corrections, so tension
 /// still propagates through a slowly dragged cloth; only the velocity that would make
 /// resting cloth creep is dropped.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn run(
     x: &[V3],
     v: &mut [V3],
     prev: &[V3],
     w: &[f32],
     contacts: &Contacts,
+    self_contacts: Option<(&SelfCollision, f32)>,
     sleep: f32,
     h: f32,
 ) {
     let inv_h = 1.0 / h;
     let sleep2 = sleep * sleep;
+    let sleep_now = self_contacts.is_none();
     for i in 0..x.len() {
-        let vi = [
+        let mut vi = [
             (x[i][0] - prev[i][0]) * inv_h,
             (x[i][1] - prev[i][1]) * inv_h,
             (x[i][2] - prev[i][2]) * inv_h,
         ];
-        let mut vi = vi;
         contacts.apply_friction(i, &mut vi, inv_h);
-        v[i] = if w[i] > 0.0 && norm2(vi) < sleep2 {
+        v[i] = if sleep_now && w[i] > 0.0 && norm2(vi) < sleep2 {
             [0.0; 3]
         } else {
             vi
         };
+    }
+    if let Some((sc, mu)) = self_contacts {
+        sc.apply_friction(v, w, inv_h, mu);
+        for (vi, &wi) in v.iter_mut().zip(w) {
+            if wi > 0.0 && norm2(*vi) < sleep2 {
+                *vi = [0.0; 3];
+            }
+        }
     }
 }
 

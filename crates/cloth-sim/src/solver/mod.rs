@@ -83,6 +83,18 @@ pub struct Solver {
     self_collision: SelfCollision,
     contacts: Contacts,
     mean_edge: f32,
+    /// A capsule collider exists: mesh edges are kept out of it too.
+    has_capsule: bool,
+    /// Longest mesh edge at rest (m).
+    max_edge: f32,
+    /// The last step ended with an edge over `material.strain_limit`: limit strain in
+    /// the last substep of the next one.
+    relax: bool,
+}
+
+/// True if `max_strain` exceeds the strain limit (if any).
+fn p_strain_over(p: &SimParams, max_strain: f32) -> bool {
+    p.material.strain_limit.is_some_and(|l| max_strain > l)
 }
 
 impl Solver {
@@ -131,7 +143,8 @@ impl Solver {
             let cross = norm(sub(rest[o[0] as usize], rest[o[1] as usize]));
             // The other diagonal of a quad split along `e`: a shear spring.
             if cross < 1.5 * shared && !mesh.are_neighbours(o[0], o[1]) {
-                distance.push(Distance::new(o[0], o[1], cross, cross, m.shear_compliance));
+                let min = cross * (1.0 - m.max_compression);
+                distance.push(Distance::new(o[0], o[1], cross, min, m.shear_compliance));
             }
             bend.push(Bend::new(e[0], e[1], o[0], o[1], rest, m.bend_compliance));
         }
@@ -165,6 +178,12 @@ impl Solver {
             self_collision: SelfCollision::with_capacity(n),
             contacts: Contacts::new(n),
             mean_edge: if mean_edge > 0.0 { mean_edge } else { 0.01 },
+            relax: false,
+            has_capsule: scene
+                .colliders
+                .iter()
+                .any(|c| matches!(c.shape, crate::collide::Shape::Capsule { .. })),
+            max_edge: edge_rest.iter().map(|e| e.2).fold(0.0, f32::max),
             colliders: scene.colliders.clone(),
             mesh,
             params,
@@ -304,21 +323,28 @@ impl Solver {
                         attach: &mut self.attach,
                         self_collision: &mut self.self_collision,
                         contacts: &mut self.contacts,
+                        capsule_edges: self
+                            .has_capsule
+                            .then_some((self.mesh.edges(), self.max_edge)),
                     },
                     &self.colliders,
                     &mut state.x,
-                    &self.prev,
+                    &mut self.prev,
                     &self.w,
                     p,
                     h,
+                    self.relax && s + 1 == substeps,
                 );
             }
+            let self_contacts = (p.contact.self_collision && self.self_collision.active > 0)
+                .then_some((&self.self_collision, p.contact.self_friction));
             finalize::run(
                 &state.x,
                 &mut state.v,
                 &self.prev,
                 &self.w,
                 &self.contacts,
+                self_contacts,
                 p.sleep_threshold,
                 h,
             );
@@ -326,8 +352,15 @@ impl Solver {
         for hand in Hand::BOTH {
             state.last_pose[hand.index()] = Some(poses[hand.index()].1);
         }
+        let m = &p.material;
+        if m.bend_creep > 0.0 {
+            let fraction = (m.bend_creep * p.dt).min(1.0);
+            self.bend.creep(&state.x, m.bend_yield, fraction);
+        }
         let step = state.steps;
         state.steps += 1;
-        finalize::report(self, state, step)
+        let report = finalize::report(self, state, step);
+        self.relax = p_strain_over(&self.params, report.max_strain);
+        report
     }
 }

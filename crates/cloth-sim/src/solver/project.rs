@@ -1,7 +1,7 @@
 //! Constraint projection for one iteration of one substep.
 
 use crate::collide::self_collision::SelfCollision;
-use crate::collide::{Collider, Contacts, project_colliders};
+use crate::collide::{Collider, Contacts, project_capsule_edges, project_colliders};
 use crate::constraints::Colored;
 use crate::constraints::bend::Bend;
 use crate::constraints::pin::Attach;
@@ -9,25 +9,34 @@ use crate::constraints::stretch::Distance;
 use crate::math::V3;
 use crate::params::SimParams;
 
+/// Mesh edges checked against capsules, and the longest edge (m); `None` without capsules.
+pub(super) type CapsuleEdges<'a> = Option<(&'a [[u32; 2]], f32)>;
+
 pub(super) struct Batches<'a> {
     pub distance: &'a mut Colored<Distance>,
     pub bend: &'a mut Colored<Bend>,
     pub attach: &'a mut Colored<Attach>,
     pub self_collision: &'a mut SelfCollision,
     pub contacts: &'a mut Contacts,
+    pub capsule_edges: CapsuleEdges<'a>,
 }
+
+/// Strain-limiting sweeps per frame at most (they stop as soon as no edge is over).
+const LIMIT_SWEEPS: u32 = 8;
 
 /// Stretch and shear, bending, attachments, colliders, then self-collision (followed by
 /// a second collider pass, so a layer pushed down by the one above cannot end the
-/// substep inside the table).
+/// substep inside the table), then strain limiting if `relax` (and colliders again).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn run(
     b: &mut Batches<'_>,
     colliders: &[Collider],
     x: &mut [V3],
-    prev: &[V3],
+    prev: &mut [V3],
     w: &[f32],
     p: &SimParams,
     h: f32,
+    relax: bool,
 ) {
     let alpha_scale = 1.0 / (h * h);
     let par_min = p.parallel_min_batch as usize;
@@ -36,18 +45,21 @@ pub(super) fn run(
     b.attach.project(x, w, alpha_scale, par_min);
     let radius = 0.5 * p.contact.thickness;
     project_colliders(colliders, x, w, radius, b.contacts);
+    if let Some((edges, max_edge)) = b.capsule_edges {
+        project_capsule_edges(colliders, edges, max_edge, x, w, radius, b.contacts);
+    }
     if p.contact.self_collision && !b.self_collision.candidates.is_empty() {
         let c = &p.contact;
-        b.self_collision.project(
-            x,
-            prev,
-            w,
-            c.thickness,
-            c.thickness + c.margin,
-            c.self_friction,
-        );
+        b.self_collision
+            .project(x, w, c.thickness, c.thickness + c.margin);
         project_colliders(colliders, x, w, radius, b.contacts);
     } else {
         b.self_collision.active = 0;
+    }
+    // Strain limiting last, so a contact that holds a tangle cannot keep an edge
+    // stretched: the limit wins, and the tangle can come undone.
+    if let (true, Some(limit)) = (relax, p.material.strain_limit) {
+        b.distance.limit(x, prev, w, limit, LIMIT_SWEEPS);
+        project_colliders(colliders, x, w, radius, b.contacts);
     }
 }
