@@ -1,10 +1,27 @@
-//! The `clothtool._clothtool` extension module (work in progress).
+//! The `clothtool._clothtool` extension module: numpy in and out over the clothtool crates.
+//!
+//! One file per area: [`dataset`] (recordings), [`dgli`] (cloth coordinates), [`pipeline`]
+//! (the root library's multi-file work), [`errors`] (the exception tree). The wrappers only
+//! convert; the logic lives in the Rust crates. Long Rust work runs with the GIL released.
 
 use pyo3::prelude::*;
 
-/// The native part of the `clothtool` Python package.
+mod dataset;
+mod dgli;
+mod errors;
+mod pipeline;
+
+/// The native part of the `clothtool` Python package (import `clothtool`, not this).
 #[pymodule]
 mod _clothtool {
+    #[pymodule_export]
+    use crate::dataset::{PyFrame, PyFrameIterator, PyRecording, iter_frames, read, write};
+    #[pymodule_export]
+    use crate::dgli::{border, border_image, dgli, gli, normalized_border, pairs, segments};
+    #[pymodule_export]
+    use crate::errors::{ClothtoolError, DatasetError, DgliError, FeatureError};
+    #[pymodule_export]
+    use crate::pipeline::{collect_recordings, extract_dgli};
     use pyo3::prelude::*;
 
     /// The clothtool version this module was built from.

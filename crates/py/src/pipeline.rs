@@ -1,0 +1,135 @@
+//! The root library's pipeline: finding recordings and extracting features from many files.
+
+use std::path::PathBuf;
+
+use clothtool::features::{self, ExtractOptions, Representation};
+use numpy::IntoPyArray;
+use numpy::ndarray::Array2;
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::dgli::parse_method;
+use crate::errors::{Failure, to_py};
+
+/// The recordings (`.xml`, `.mcap`) in `paths`: files as given, directories searched
+/// recursively, in the stable order the CLI uses. Returns a list of `str`.
+///
+/// Raises `OSError` if a path cannot be listed.
+#[pyfunction]
+pub fn collect_recordings(py: Python<'_>, paths: Vec<PathBuf>) -> PyResult<Vec<String>> {
+    let found = py
+        .detach(move || clothtool::files::collect_recordings(&paths))
+        .map_err(|e| PyOSError::new_err(format!("listing inputs: {e}")))?;
+    Ok(found.iter().map(|p| p.display().to_string()).collect())
+}
+
+/// One path or a sequence of paths.
+fn path_list(paths: &Bound<'_, PyAny>) -> PyResult<Vec<PathBuf>> {
+    if let Ok(one) = paths.extract::<PathBuf>() {
+        return Ok(vec![one]);
+    }
+    paths.extract::<Vec<PathBuf>>().map_err(|_| {
+        pyo3::exceptions::PyTypeError::new_err("paths must be a path or a sequence of paths")
+    })
+}
+
+fn parse_repr(repr: &str) -> PyResult<Representation> {
+    match repr {
+        "dgli" => Ok(Representation::Dgli),
+        "normalized_border" => Ok(Representation::NormalizedBorder),
+        "image" => Ok(Representation::Image),
+        other => Err(PyValueError::new_err(format!(
+            "repr must be \"dgli\", \"normalized_border\" or \"image\", got {other:?}"
+        ))),
+    }
+}
+
+/// Features of every frame of many recordings, computed in Rust on all cores with the GIL
+/// released (the same code and the same table as `clothtool extract-dgli`).
+///
+/// - `paths`: a path or a sequence of paths; directories are searched recursively for
+///   `.xml` / `.mcap` recordings (see `collect_recordings`).
+/// - `threads`: worker threads (default: all cores, or `RAYON_NUM_THREADS`). The result
+///   does not depend on it.
+/// - `repr`: "dgli" (28 coordinates, 1/m), "normalized_border" (3 L values, metres) or
+///   "image" (`image_size`² pixels, 0/1).
+/// - `method`, `offset`, `eps`: as for `dgli`.
+/// - `errors`: "raise" (default) raises `FeatureError` naming every file that failed;
+///   "skip" leaves their rows out and lists them under "failures".
+///
+/// Returns a dict of R rows (frames of all files, in input order):
+/// "recording" (R,) uint32 index into "files", "frame" (R,) uint32, "time" (R,) float64
+/// seconds, "grasp_state" (R,) int8 (0 released, 1 left holds, 2 right, 3 both),
+/// "features" (R, W) float64 (owned by numpy without a copy), "columns" (list of W
+/// feature names), "files" (list of str), "failures" (list of (file, message) tuples).
+#[pyfunction]
+#[pyo3(signature = (paths, threads=None, *, repr="dgli", method="fd", offset=1, eps=None,
+    image_size=64, errors="raise"))]
+#[allow(clippy::too_many_arguments)]
+pub fn extract_dgli<'py>(
+    py: Python<'py>,
+    paths: &Bound<'py, PyAny>,
+    threads: Option<usize>,
+    repr: &str,
+    method: &str,
+    offset: usize,
+    eps: Option<f64>,
+    image_size: usize,
+    errors: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let raise = match errors {
+        "raise" => true,
+        "skip" => false,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "errors must be \"raise\" or \"skip\", got {other:?}"
+            )));
+        }
+    };
+    if threads == Some(0) {
+        return Err(PyValueError::new_err("threads must be at least 1"));
+    }
+    let inputs = path_list(paths)?;
+    let mut opts = ExtractOptions {
+        repr: parse_repr(repr)?,
+        method: parse_method(method, eps)?,
+        offset,
+        threads,
+        ..ExtractOptions::default()
+    };
+    opts.image.width = image_size;
+    opts.image.height = image_size;
+    let worker_opts = opts.clone();
+    let (table, failures) = py
+        .detach(move || {
+            let files = clothtool::files::collect_recordings(&inputs)?;
+            Ok::<_, std::io::Error>(features::extract_dgli(&files, &worker_opts, || {}))
+        })
+        .map_err(|e| PyOSError::new_err(format!("listing inputs: {e}")))?;
+    if raise && !failures.is_empty() {
+        let lines: Vec<String> = failures.iter().map(|f| f.error.clone()).collect();
+        return Err(to_py(Failure::Feature(format!(
+            "{} of {} files failed:\n{}",
+            failures.len(),
+            table.files.len(),
+            lines.join("\n")
+        ))));
+    }
+    let columns: Vec<String> =
+        features::column_names(&table, &opts).split_off(features::META_COLUMNS);
+    let rows = table.rows();
+    let features = Array2::from_shape_vec((rows, table.width), table.features)
+        .expect("the table holds rows x width features");
+    let out = PyDict::new(py);
+    out.set_item("recording", table.recording.into_pyarray(py))?;
+    out.set_item("frame", table.frame.into_pyarray(py))?;
+    out.set_item("time", table.time_s.into_pyarray(py))?;
+    out.set_item("grasp_state", table.grasp_state.into_pyarray(py))?;
+    out.set_item("features", features.into_pyarray(py))?;
+    out.set_item("columns", columns)?;
+    out.set_item("files", table.files)?;
+    let failures: Vec<(String, String)> = failures.into_iter().map(|f| (f.file, f.error)).collect();
+    out.set_item("failures", failures)?;
+    Ok(out)
+}

@@ -1,0 +1,55 @@
+"""Shared fixtures: the clothtool binary and recordings written by it.
+
+scripts/test.sh builds the binary and exports CLOTHTOOL_BIN; run alone, the tests look for
+target/debug/clothtool (build it with `cargo build`).
+"""
+
+import os
+import pathlib
+import subprocess
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[3]
+
+
+@pytest.fixture(scope="session")
+def clothtool_bin() -> pathlib.Path:
+    path = pathlib.Path(os.environ.get("CLOTHTOOL_BIN", REPO / "target" / "debug" / "clothtool"))
+    if not path.is_file():
+        pytest.fail(
+            f"clothtool binary not found at {path}: run `cargo build` or scripts/test.sh, "
+            "or set CLOTHTOOL_BIN"
+        )
+    return path
+
+
+def run_cli(binary: pathlib.Path, *args: str) -> subprocess.CompletedProcess:
+    """Runs the CLI, failing the test with its stderr on a non-zero exit."""
+    proc = subprocess.run(
+        [str(binary), *args], capture_output=True, text=True, check=False
+    )
+    if proc.returncode != 0:
+        pytest.fail(f"clothtool {' '.join(args)} exited {proc.returncode}:\n{proc.stderr}")
+    return proc
+
+
+@pytest.fixture(scope="session")
+def demo_dir(clothtool_bin, tmp_path_factory) -> pathlib.Path:
+    """A folder holding the CLI's demo recording, corner_fold.xml."""
+    out = tmp_path_factory.mktemp("demo")
+    run_cli(clothtool_bin, "demo", "--out", str(out))
+    assert (out / "corner_fold.xml").is_file()
+    return out
+
+
+@pytest.fixture(scope="session")
+def demo_xml(demo_dir) -> pathlib.Path:
+    return demo_dir / "corner_fold.xml"
+
+
+@pytest.fixture(scope="session")
+def demo_rec(demo_xml):
+    import clothtool
+
+    return clothtool.read(demo_xml)

@@ -1,0 +1,168 @@
+"""Type stubs of the native module ``clothtool._clothtool`` (checked against it by
+crates/py/tests/test_stubs.py)."""
+
+import os
+from typing import Any, Iterator, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_Path = Union[str, "os.PathLike[str]"]
+_Positions = Union[npt.NDArray[np.float32], npt.NDArray[np.float64], Sequence[Any]]
+
+def version() -> str: ...
+
+class ClothtoolError(Exception): ...
+class DatasetError(ClothtoolError): ...
+class DgliError(ClothtoolError): ...
+class FeatureError(ClothtoolError): ...
+
+class Recording:
+    """A whole recording as numpy arrays, frame axis first (F frames, N particles)."""
+
+    def __init__(
+        self,
+        header: dict[str, Any],
+        positions: npt.ArrayLike,
+        *,
+        times: Optional[npt.ArrayLike] = None,
+        t_ns: Optional[npt.ArrayLike] = None,
+        index: Optional[npt.ArrayLike] = None,
+        triangles: Optional[npt.ArrayLike] = None,
+        controller_positions: Optional[npt.ArrayLike] = None,
+        controller_orientations: Optional[npt.ArrayLike] = None,
+        triggers: Optional[npt.ArrayLike] = None,
+        buttons: Optional[npt.ArrayLike] = None,
+        trackpad_axes: Optional[npt.ArrayLike] = None,
+        grasp_positions: Optional[npt.ArrayLike] = None,
+        grasp_orientations: Optional[npt.ArrayLike] = None,
+        grasped: Optional[npt.ArrayLike] = None,
+    ) -> None: ...
+    @property
+    def header(self) -> dict[str, Any]: ...
+    @property
+    def index(self) -> npt.NDArray[np.uint32]:
+        """(F,) uint32 frame indices."""
+    @property
+    def t_ns(self) -> npt.NDArray[np.uint64]:
+        """(F,) uint64 nanoseconds since the start."""
+    @property
+    def times(self) -> npt.NDArray[np.float64]:
+        """(F,) float64 seconds since the start."""
+    @property
+    def positions(self) -> npt.NDArray[np.float32]:
+        """(F, N, 3) float32 particle positions, metres."""
+    @property
+    def controller_positions(self) -> npt.NDArray[np.float32]:
+        """(F, 2, 3) float32; controller 0 left, 1 right."""
+    @property
+    def controller_orientations(self) -> npt.NDArray[np.float32]:
+        """(F, 2, 4) float32 quaternions x, y, z, w."""
+    @property
+    def triggers(self) -> npt.NDArray[np.float32]:
+        """(F, 2) float32 in 0..1."""
+    @property
+    def buttons(self) -> npt.NDArray[np.bool_]:
+        """(F, 2, 3) bool: grip, trackpad, tracked."""
+    @property
+    def trackpad_axes(self) -> npt.NDArray[np.float32]:
+        """(F, 2, 2) float32 in -1..1."""
+    @property
+    def grasp_positions(self) -> npt.NDArray[np.float32]:
+        """(F, 8, 3) float32."""
+    @property
+    def grasp_orientations(self) -> npt.NDArray[np.float32]:
+        """(F, 8, 4) float32 quaternions x, y, z, w."""
+    @property
+    def grasped(self) -> npt.NDArray[np.int8]:
+        """(F, 8) int8: 0 none, 1 left, 2 right."""
+    @property
+    def triangles(self) -> npt.NDArray[np.uint32]:
+        """(T, 3) uint32 particle indices."""
+    @property
+    def grid(self) -> Tuple[int, int]: ...
+    @property
+    def particle_count(self) -> int: ...
+    def __len__(self) -> int: ...
+
+class Frame:
+    """One frame (N particles), arrays without the frame axis."""
+
+    @property
+    def index(self) -> int: ...
+    @property
+    def t_ns(self) -> int: ...
+    @property
+    def time(self) -> float: ...
+    @property
+    def positions(self) -> npt.NDArray[np.float32]:
+        """(N, 3) float32."""
+    @property
+    def controller_positions(self) -> npt.NDArray[np.float32]:
+        """(2, 3) float32."""
+    @property
+    def controller_orientations(self) -> npt.NDArray[np.float32]:
+        """(2, 4) float32."""
+    @property
+    def triggers(self) -> npt.NDArray[np.float32]:
+        """(2,) float32."""
+    @property
+    def buttons(self) -> npt.NDArray[np.bool_]:
+        """(2, 3) bool: grip, trackpad, tracked."""
+    @property
+    def trackpad_axes(self) -> npt.NDArray[np.float32]:
+        """(2, 2) float32."""
+    @property
+    def grasp_positions(self) -> npt.NDArray[np.float32]:
+        """(8, 3) float32."""
+    @property
+    def grasp_orientations(self) -> npt.NDArray[np.float32]:
+        """(8, 4) float32."""
+    @property
+    def grasped(self) -> npt.NDArray[np.int8]:
+        """(8,) int8: 0 none, 1 left, 2 right."""
+
+class FrameIterator:
+    @property
+    def header(self) -> dict[str, Any]: ...
+    def __iter__(self) -> Iterator[Frame]: ...
+    def __next__(self) -> Frame: ...
+
+def read(path: _Path) -> Recording: ...
+def write(path: _Path, recording: Recording) -> None: ...
+def iter_frames(path: _Path) -> FrameIterator: ...
+def gli(
+    a: Sequence[float],
+    b: Sequence[float],
+    c: Sequence[float],
+    d: Sequence[float],
+    *,
+    normalized: bool = False,
+) -> float: ...
+def dgli(
+    positions: _Positions,
+    grid: Optional[Tuple[int, int]] = None,
+    *,
+    method: str = "fd",
+    offset: int = 1,
+    normalized: bool = False,
+    eps: Optional[float] = None,
+) -> npt.NDArray[np.float64]:
+    """(28,) float64 for (N, 3) positions, (F, 28) for (F, N, 3)."""
+
+def border(grid: Tuple[int, int]) -> npt.NDArray[np.uint32]: ...
+def segments(grid: Tuple[int, int], offset: int = 1) -> npt.NDArray[np.uint32]: ...
+def pairs() -> npt.NDArray[np.int64]: ...
+def normalized_border(
+    positions: _Positions, grid: Tuple[int, int]
+) -> npt.NDArray[np.float64]: ...
+def border_image(
+    positions: _Positions,
+    grid: Tuple[int, int],
+    *,
+    size: int = 64,
+    x_range: Tuple[float, float] = (-0.5, 0.5),
+    y_range: Tuple[float, float] = (-0.5, 0.5),
+    line_width: float = 1.0,
+) -> npt.NDArray[np.uint8]: ...
+def collect_recordings(paths: Sequence[_Path]) -> list[str]: ...

@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# The repository's full test command (what CI runs through .ci/run):
+#   1. the Rust suite (`cargo test`, default members: everything but crates/py);
+#   2. the Python package built from this checkout into .venv (`pip install .`, maturin)
+#      and its pytest suites (crates/py/tests, tests/python), against the debug binary.
+# Needs only Rust and Python 3.9+; safe to run repeatedly (the venv and cargo's target dir
+# are reused, so later runs rebuild incrementally).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== cargo test"
+cargo test
+
+echo "== cargo build (the binary the Python tests compare against)"
+cargo build
+export CLOTHTOOL_BIN="$PWD/target/debug/clothtool"
+
+echo "== python venv"
+if [ ! -x .venv/bin/python ]; then
+    python3 -m venv .venv
+fi
+# maturin, run by pip as the build backend, is looked up on PATH.
+export PATH="$PWD/.venv/bin:$PATH"
+python -m pip install -q --upgrade pip
+# The test extra: pytest, maturin, matplotlib, dask[bag], distributed, mcap (pyproject.toml).
+test_deps=$(python - <<'PY'
+import tomllib
+with open("pyproject.toml", "rb") as f:
+    print("\n".join(tomllib.load(f)["project"]["optional-dependencies"]["test"]))
+PY
+) || test_deps=""
+if [ -n "$test_deps" ]; then
+    mapfile -t deps <<<"$test_deps"
+    python -m pip install -q numpy "${deps[@]}"
+else
+    # Python < 3.11 has no tomllib: install the extra through pip itself (this also builds
+    # the package once with build isolation).
+    python -m pip install -q ".[test]"
+fi
+
+echo "== pip install . (maturin, release build)"
+# --no-build-isolation reuses the venv's maturin and keeps the Rust build incremental.
+python -m pip install -q --no-build-isolation --force-reinstall --no-deps .
+
+echo "== pytest"
+suites=(crates/py/tests)
+if [ -d tests/python ]; then
+    suites+=(tests/python)
+fi
+python -m pytest -q "${suites[@]}"
