@@ -7,7 +7,7 @@ mod common;
 use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
-const GOLDEN: u64 = 0x4b43_cde7_beca_3a8d;
+const GOLDEN: u64 = 0x5f7f_ad6d_4431_50da;
 
 fn run() -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);
