@@ -92,6 +92,9 @@ pub struct Solver {
     relax: bool,
 }
 
+/// Steps between two plastic-creep updates of the bending rest values.
+const CREEP_EVERY: u64 = 4;
+
 /// True if `max_strain` exceeds the strain limit (if any).
 fn p_strain_over(p: &SimParams, max_strain: f32) -> bool {
     p.material.strain_limit.is_some_and(|l| max_strain > l)
@@ -352,9 +355,12 @@ impl Solver {
         for hand in Hand::BOTH {
             state.last_pose[hand.index()] = Some(poses[hand.index()].1);
         }
+        // Plastic creep every CREEP_EVERY steps with the compounded fraction: creases set
+        // over tenths of a second, so this is as good and costs a quarter.
         let m = &p.material;
-        if m.bend_creep > 0.0 {
-            let fraction = (m.bend_creep * p.dt).min(1.0);
+        if m.bend_creep > 0.0 && state.steps % CREEP_EVERY == 0 {
+            let per_step = (m.bend_creep * p.dt).min(1.0);
+            let fraction = 1.0 - (1.0 - per_step).powi(CREEP_EVERY as i32);
             self.bend.creep(&state.x, m.bend_yield, fraction);
         }
         let step = state.steps;
