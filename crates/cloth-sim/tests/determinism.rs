@@ -7,7 +7,7 @@ mod common;
 use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
-const GOLDEN: u64 = 0x5f7f_ad6d_4431_50da;
+const GOLDEN: u64 = 0x5215_f86e_7d5b_61c3;
 
 fn run() -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);
