@@ -358,7 +358,7 @@ impl Solver {
         // Plastic creep every CREEP_EVERY steps with the compounded fraction: creases set
         // over tenths of a second, so this is as good and costs a quarter.
         let m = &p.material;
-        if m.bend_creep > 0.0 && state.steps % CREEP_EVERY == 0 {
+        if m.bend_creep > 0.0 && state.steps.is_multiple_of(CREEP_EVERY) {
             let per_step = (m.bend_creep * p.dt).min(1.0);
             let fraction = 1.0 - (1.0 - per_step).powi(CREEP_EVERY as i32);
             self.bend.creep(&state.x, m.bend_yield, fraction);
