@@ -35,8 +35,8 @@ use cloth_sim::{
 };
 use dataset::{
     ClothInfo, Controller, DatasetError, Frame, GRASP_POINTS, GraspPointDef, GraspPointKind,
-    GraspPointState, Header, Holder, Recording, SCHEMA_VERSION, TaskInfo, UpAxis, XmlWriter,
-    seconds_to_ns, writer_version,
+    GraspPointState, Header, Holder, McapWriter, Recording, SCHEMA_VERSION, TaskInfo, UpAxis,
+    XmlWriter, seconds_to_ns, writer_version,
 };
 use serde::Deserialize;
 use serde_json::{Map, Value};
@@ -812,7 +812,7 @@ pub enum OutputFormat {
     /// XML format v1.
     #[default]
     Xml,
-    /// MCAP (not built yet: an error until crates/dataset gains an MCAP writer).
+    /// MCAP (`dataset::McapWriter`).
     Mcap,
 }
 
@@ -925,8 +925,8 @@ pub fn episode_header(scene: &Scene, cfg: &EpisodeConfig) -> Header {
 ///
 /// # Errors
 /// [`PipelineError::Diverged`] (no file is written), [`PipelineError::Sim`] for an invalid
-/// scene, [`PipelineError::Config`] for bad options or `--format mcap` (not built yet),
-/// [`PipelineError::Dataset`] if writing fails.
+/// scene, [`PipelineError::Config`] for bad options, [`PipelineError::Dataset`] if writing
+/// fails.
 pub fn run_episode(
     scene: &Scene,
     trace: Option<&Trace>,
@@ -943,10 +943,14 @@ pub fn run_episode(
             summary.bytes = w.finish()?.bytes;
             Ok(summary)
         }
-        OutputFormat::Mcap => Err(PipelineError::Config(
-            "MCAP output is not built yet (crates/dataset has no MCAP writer); use --format xml"
-                .to_owned(),
-        )),
+        OutputFormat::Mcap => {
+            let header = episode_header(scene, cfg);
+            let mut w = McapWriter::create(out, &header)?;
+            let mut summary =
+                simulate_episode(scene, trace, cfg, progress, &mut |f| Ok(w.write_frame(f)?))?;
+            summary.bytes = w.finish()?.bytes;
+            Ok(summary)
+        }
     }
 }
 

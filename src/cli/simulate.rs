@@ -26,7 +26,7 @@ pub enum BuiltinTrace {
 pub enum FormatArg {
     /// XML format v1.
     Xml,
-    /// MCAP (not built yet).
+    /// MCAP.
     Mcap,
 }
 

@@ -1,0 +1,340 @@
+//! End-to-end tests of `clothtool simulate` and the episode library: traces, scenes,
+//! recorded frames, determinism and divergence.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use clothtool::episode::{EpisodeConfig, PipelineError, load_scene, record_episode, run_episode};
+use dataset::{Holder, ReadOptions, Segmenter};
+
+fn clothtool(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_clothtool"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn path_str(p: &Path) -> &str {
+    p.to_str().expect("temp paths are UTF-8")
+}
+
+fn simulate(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let out = dir.join(name);
+    let mut args = vec!["simulate", "--out", path_str(&out)];
+    args.extend_from_slice(extra);
+    let o = clothtool(&args);
+    assert!(o.status.success(), "simulate {extra:?}: {}", stderr(&o));
+    out
+}
+
+#[test]
+fn trace_errors_name_the_line_and_field() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let trace = dir.path().join("bad.jsonl");
+    std::fs::write(
+        &trace,
+        "{\"t\": 0, \"left\": {\"pos\": [0, 0, 0.3]}}\n\n{\"t\": 0.1, \"left\": {\"pos\": [0, 0, 0.3], \"trigger\": \"on\"}}\n",
+    )
+    .expect("write");
+    let out = dir.path().join("rec.xml");
+    let o = clothtool(&[
+        "simulate",
+        "--trace",
+        path_str(&trace),
+        "--out",
+        path_str(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("line 3") && err.contains("left.trigger"),
+        "{err}"
+    );
+    assert!(err.contains("bad.jsonl"), "{err}");
+    assert!(!out.exists());
+
+    std::fs::write(
+        &trace,
+        "{\"t\": 0.5, \"right\": {\"pos\": [0, 0, 0.3]}}\n{\"t\": 0.2, \"right\": {\"pos\": [0, 0, 0.3]}}\n",
+    )
+    .expect("write");
+    let o = clothtool(&[
+        "simulate",
+        "--trace",
+        path_str(&trace),
+        "--out",
+        path_str(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("line 2") && err.contains("time does not increase"),
+        "{err}"
+    );
+}
+
+#[test]
+fn builtin_corner_fold_records_a_clean_fold() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = simulate(
+        dir.path(),
+        "fold.xml",
+        &[
+            "--builtin",
+            "corner-fold",
+            "--scene",
+            "napkin",
+            "--tag",
+            "who=test",
+        ],
+    );
+    let o = clothtool(&["validate", path_str(&out)]);
+    assert!(
+        o.status.success(),
+        "validate: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+
+    let rec = dataset::read(&out, &ReadOptions::default()).expect("reads back");
+    let h = &rec.header;
+    assert_eq!(
+        (h.cloth.rows, h.cloth.cols, h.cloth.particle_count),
+        (20, 20, 400)
+    );
+    assert_eq!(h.cloth.triangles.len(), 2 * 19 * 19);
+    assert!((h.cloth.particle_radius_m - 0.0015).abs() < 1e-9);
+    assert_eq!(h.grasp_points[0].particles, vec![0]);
+    assert_eq!(h.grasp_points[4].particles, vec![9, 10]);
+    assert_eq!(h.task.sequence, "1PC");
+    assert_eq!(h.task.path, ["FL", "FO_1C"]);
+    assert!(h.task.tags.contains(&("who".into(), "test".into())));
+    assert_eq!(h.sample_rate_hz, 10.0);
+    // 10 Hz frames at exact times; the trace settles for >= 1.5 s after retracting.
+    assert!(rec.frames.len() > 60, "{} frames", rec.frames.len());
+    for (i, f) in rec.frames.iter().enumerate() {
+        assert_eq!(f.t_ns, i as u64 * 100_000_000);
+        assert!(f.controllers.iter().all(|c| c.tracked));
+    }
+
+    // One grasp interval, c0 held by the left controller only.
+    let mut seg = Segmenter::new();
+    rec.frames.iter().for_each(|f| seg.push(f));
+    let grasps = seg.grasp_intervals();
+    assert_eq!(grasps.len(), 1, "{grasps:?}");
+    let g = &grasps[0];
+    assert_eq!(g.holders[0], Holder::Left);
+    assert!(g.holders[1..].iter().all(|&x| x == Holder::None), "{g:?}");
+    assert!(g.frames() >= 10, "held for {} frames", g.frames());
+    // While held, the grasp point takes the controller's orientation and trigger is closed.
+    let held = &rec.frames[g.start_frame as usize + 2];
+    assert_eq!(
+        held.grasp_points[0].orientation,
+        held.controllers[0].orientation
+    );
+    assert!(held.controllers[0].trigger > 0.5);
+    // The last released stretch is long enough to count as settled (>= 15 frames).
+    let last_grasp_frame = g.end_frame as usize;
+    assert!(rec.frames.len() - last_grasp_frame >= 15);
+
+    // Last frame: corner c0 near the cloth centre, above the base layer beneath it.
+    let last = rec.frames.last().expect("frames");
+    let x = &last.positions;
+    // The cloth centre is where the napkin started (the flap moves the mean of the
+    // folded cloth toward the corner).
+    let x0 = &rec.frames[0].positions;
+    let centre = x0
+        .iter()
+        .fold([0.0f32; 2], |a, p| [a[0] + p[0], a[1] + p[1]]);
+    let centre = centre.map(|v| v / x0.len() as f32);
+    let c0 = last.grasp_points[0].position;
+    assert_eq!(c0, x[0]);
+    let d = (c0[0] - centre[0]).hypot(c0[1] - centre[1]);
+    // The script places it 2.8 cm short of the centre (92 % of the way); allow the
+    // flap some settling.
+    assert!(d < 0.07, "c0 {c0:?} is {d} m from the centre {centre:?}");
+    // Base particles (not in the flap r + c < 10) within 3 cm of c0 in the plane.
+    let base_z = (0..400usize)
+        .filter(|p| p % 20 + p / 20 >= 10)
+        .filter(|&p| (x[p][0] - c0[0]).hypot(x[p][1] - c0[1]) < 0.03)
+        .map(|p| x[p][2])
+        .fold(f32::NEG_INFINITY, f32::max);
+    assert!(base_z.is_finite(), "no base particle under c0");
+    // One cloth thickness (3 mm) up, less the solver's ~0.4 mm contact tolerance.
+    assert!(c0[2] - base_z > 0.0026, "c0 z {} over base {base_z}", c0[2]);
+    // Not checked yet: the crease near m30 currently stands up to ~3.5 cm after
+    // settling (solver-side; cloth-sim is being tuned), so flatness is left out here.
+}
+
+#[test]
+fn same_seed_gives_identical_bytes_serial_or_parallel() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let args = ["--builtin", "half-fold", "--seed", "7", "--duration", "3"];
+    let a = simulate(dir.path(), "a.xml", &args);
+    let b = simulate(dir.path(), "b.xml", &args);
+    let mut one = vec!["--threads", "1"];
+    one.extend_from_slice(&args);
+    let c = simulate(dir.path(), "c.xml", &one);
+    let mut two = vec!["--threads", "2"];
+    two.extend_from_slice(&args);
+    let d = simulate(dir.path(), "d.xml", &two);
+    let bytes = |p: &Path| std::fs::read(p).expect("read");
+    let a_bytes = bytes(&a);
+    assert_eq!(a_bytes, bytes(&b));
+    assert_eq!(a_bytes, bytes(&c));
+    assert_eq!(a_bytes, bytes(&d));
+    // A different seed moves the cloth.
+    let mut other = args.to_vec();
+    other[3] = "8";
+    let e = simulate(dir.path(), "e.xml", &other);
+    assert_ne!(a_bytes, bytes(&e));
+    let rec = dataset::read(&a, &ReadOptions::default()).expect("reads");
+    assert_eq!(rec.header.task.seed, Some(7));
+    // The seeded cloth is moved and turned, and the scripted hands still grasp it.
+    assert_ne!(rec.frames[0].positions[0], [-0.25, -0.25, 0.0015]);
+    assert!(
+        rec.frames
+            .iter()
+            .any(|f| f.grasp_points[0].holder == Holder::Left)
+    );
+    assert!(
+        rec.frames
+            .iter()
+            .any(|f| f.grasp_points[1].holder == Holder::Right)
+    );
+}
+
+#[test]
+fn a_diverging_scene_is_an_error_and_writes_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("diverge.toml");
+    // No colliders and absurd gravity: the state overflows within a few steps.
+    std::fs::write(
+        &scene,
+        "colliders = []\n[params]\ngravity = [0.0, 0.0, -1e7]\n",
+    )
+    .expect("write");
+    let out = dir.path().join("rec.xml");
+    let o = clothtool(&[
+        "simulate",
+        "--scene",
+        path_str(&scene),
+        "--duration",
+        "2",
+        "--out",
+        path_str(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("diverged at step"), "{err}");
+    assert!(!out.exists());
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("list")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    assert_eq!(left.len(), 1, "temporary files left behind: {left:?}");
+
+    // The library reports the step and particle.
+    let named = load_scene(path_str(&scene)).expect("loads");
+    let cfg = EpisodeConfig {
+        duration_s: Some(2.0),
+        ..EpisodeConfig::default()
+    };
+    let r = run_episode(&named.scene, None, &cfg, &out, &mut |_, _| {});
+    match r {
+        Err(PipelineError::Diverged { step, particle }) => {
+            assert!(step < 60 && (particle as usize) < 400, "{step} {particle}");
+        }
+        other => panic!("expected Diverged, got {other:?}"),
+    }
+    assert!(!out.exists());
+}
+
+#[test]
+fn mcap_output_validates_and_matches_the_xml_frames() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let args = ["--scene", "drop", "--duration", "1"];
+    let x = simulate(dir.path(), "drop.xml", &args);
+    let m = simulate(dir.path(), "drop.mcap", &args);
+    let o = clothtool(&["validate", path_str(&m)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let rx = dataset::read(&x, &ReadOptions::default()).expect("xml");
+    let rm = dataset::read(&m, &ReadOptions::default()).expect("mcap");
+    assert_eq!(rx.frames.len(), 11);
+    assert_eq!(rx.frames, rm.frames);
+    // Without a trace no controller is tracked, and the napkin falls toward the floor.
+    assert!(
+        rx.frames
+            .iter()
+            .all(|f| f.controllers.iter().all(|c| !c.tracked))
+    );
+    let z0 = rx.frames[0].positions[0][2];
+    let z1 = rx.frames[10].positions[0][2];
+    assert!(z0 > 0.29 && z1 < 0.05, "{z0} -> {z1}");
+    let o = clothtool(&[
+        "simulate",
+        "--scene",
+        "drop",
+        "--rate",
+        "100",
+        "--out",
+        path_str(&x),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("at most the solver's 60 Hz"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn example_scene_files_load_and_unknown_keys_are_named() {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let slippery = load_scene(path_str(&scenes.join("napkin-slippery.toml"))).expect("loads");
+    assert_eq!(slippery.scene.params.substeps, 8);
+    assert_eq!(slippery.scene.colliders[0].friction.static_coefficient, 0.3);
+    assert_eq!(slippery.scene.mesh.particle_count(), 400);
+    let square = load_scene(path_str(&scenes.join("square-60cm.toml"))).expect("loads");
+    assert_eq!(square.name, "square-60cm");
+    assert_eq!(square.scene.mesh.particle_count(), 625);
+    assert_eq!(square.scene.colliders.len(), 2);
+    assert_eq!(square.scene.params.iterations, 2);
+    // The square cloth runs and records its own grid and thickness.
+    let cfg = EpisodeConfig {
+        duration_s: Some(0.2),
+        cloth_name: square.name.clone(),
+        ..EpisodeConfig::default()
+    };
+    let (rec, _) = record_episode(&square.scene, None, &cfg).expect("runs");
+    assert_eq!((rec.header.cloth.rows, rec.header.cloth.cols), (25, 25));
+    assert_eq!(
+        rec.header.cloth.size_m,
+        [0.6000000238418579, 0.6000000238418579]
+    );
+    assert!((rec.header.cloth.particle_radius_m - 0.002).abs() < 1e-6);
+    assert_eq!(rec.header.cloth.name, "square-60cm");
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[params.contact]\nthicknes = 0.003\n").expect("write");
+    let out = dir.path().join("rec.xml");
+    let o = clothtool(&[
+        "simulate",
+        "--scene",
+        path_str(&bad),
+        "--out",
+        path_str(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("thicknes") && err.contains("bad.toml"),
+        "{err}"
+    );
+    let o = clothtool(&["simulate", "--scene", "tablecoth", "--out", path_str(&out)]);
+    assert!(stderr(&o).contains("built-in scenes: napkin, tablecloth, drop"));
+}
