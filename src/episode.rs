@@ -278,17 +278,21 @@ impl Trace {
             let t = s.t_ns as f64 * 1e-9;
             let _ = write!(line, "{{\"t\":{}", Value::from(t));
             for (side, h) in ["left", "right"].iter().zip(&s.hands) {
-                let mut m = Map::new();
-                m.insert("pos".into(), f32s(&h.position));
-                m.insert("rot".into(), f32s(&h.orientation));
-                m.insert("trigger".into(), Value::from(h.trigger));
-                m.insert("grip".into(), Value::from(h.grip));
-                m.insert("trackpad".into(), Value::from(h.trackpad));
-                m.insert("mode".into(), Value::from(h.mode.as_str()));
+                // Shortest f32 round-trip digits ("0.3", not 0.30000001192092896).
+                let _ = write!(
+                    line,
+                    ",\"{side}\":{{\"pos\":{},\"rot\":{},\"trigger\":{},\"grip\":{},\"trackpad\":{},\"mode\":\"{}\"",
+                    f32s(&h.position),
+                    f32s(&h.orientation),
+                    f32s(&[h.trigger]).trim_matches(['[', ']']),
+                    h.grip,
+                    h.trackpad,
+                    h.mode.as_str()
+                );
                 if !h.tracked {
-                    m.insert("tracked".into(), Value::from(false));
+                    line.push_str(",\"tracked\":false");
                 }
-                let _ = write!(line, ",\"{side}\":{}", Value::Object(m));
+                line.push('}');
             }
             line.push_str("}\n");
             out.write_all(line.as_bytes())?;
@@ -343,8 +347,9 @@ fn lerp(a: f32, b: f32, u: f32) -> f32 {
     a + (b - a) * u
 }
 
-fn f32s(v: &[f32]) -> Value {
-    Value::Array(v.iter().map(|&x| Value::from(x)).collect())
+/// A JSON array of `f32`s in their shortest round-trip form.
+fn f32s(v: &[f32]) -> String {
+    serde_json::to_string(v).expect("finite floats serialize")
 }
 
 /// Normalised spherical interpolation on the shorter arc.
