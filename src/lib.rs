@@ -1,11 +1,16 @@
 //! The clothtool pipeline library: the glue between the leaf crates that both the
 //! `clothtool` binary and the Python module use.
 //!
+//! - [`episode`]: controller traces, scene files, and simulated episodes recorded through
+//!   the dataset writers (`clothtool simulate`, `demo`).
+//! - [`features`]: dGLI (and the other representations) of every frame of many
+//!   recordings, in parallel, with `.npy`/`.csv` writers (`clothtool extract-dgli`).
+//! - [`render`]: a software renderer for recordings (`clothtool render`).
 //! - [`files`]: finding recordings in files and directories, in a stable order.
 //! - [`inspect`]: one streaming pass over a recording that validates every frame and
 //!   summarises it (frames, duration, grasp intervals).
-//! - [`procedural`]: a procedurally animated corner fold, the built-in demo data until
-//!   the simulator drives `demo`.
+//! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
+//!   known geometry and no solver (benches, tests).
 //!
 //! ```
 //! let rec = clothtool::procedural::corner_fold(&clothtool::procedural::CornerFoldParams::default());
@@ -15,9 +20,9 @@
 
 pub use dataset;
 
+pub mod episode;
 pub mod features;
 pub mod files;
 pub mod inspect;
 pub mod procedural;
-pub mod episode;
 pub mod render;
