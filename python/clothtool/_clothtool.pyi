@@ -16,6 +16,8 @@ class ClothtoolError(Exception): ...
 class DatasetError(ClothtoolError): ...
 class DgliError(ClothtoolError): ...
 class FeatureError(ClothtoolError): ...
+class SimError(ClothtoolError): ...
+class TraceError(ClothtoolError): ...
 
 class Recording:
     """A whole recording as numpy arrays, frame axis first (F frames, N particles)."""
@@ -166,3 +168,71 @@ def border_image(
     line_width: float = 1.0,
 ) -> npt.NDArray[np.uint8]: ...
 def collect_recordings(paths: Sequence[_Path]) -> list[str]: ...
+def extract_dgli(
+    paths: Union[_Path, Sequence[_Path]],
+    threads: Optional[int] = None,
+    *,
+    repr: str = "dgli",
+    method: str = "fd",
+    offset: int = 1,
+    eps: Optional[float] = None,
+    image_size: int = 64,
+    errors: str = "raise",
+) -> dict[str, Any]:
+    """Keys: recording (R,) uint32, frame (R,) uint32, time (R,) float64, grasp_state (R,)
+    int8, features (R, W) float64, columns list[str], files list[str], failures
+    list[tuple[str, str]]."""
+
+class Trace:
+    """A controller trace: S samples of both controllers (0 left, 1 right)."""
+
+    @staticmethod
+    def read(path: _Path) -> "Trace": ...
+    @staticmethod
+    def from_arrays(
+        times: npt.ArrayLike,
+        positions: npt.ArrayLike,
+        *,
+        orientations: Optional[npt.ArrayLike] = None,
+        triggers: Optional[npt.ArrayLike] = None,
+        buttons: Optional[npt.ArrayLike] = None,
+        line_pinch: Optional[npt.ArrayLike] = None,
+    ) -> "Trace": ...
+    @staticmethod
+    def builtin(
+        name: str, scene: str = "napkin", seed: Optional[int] = None, *, max_offset: float = 0.15
+    ) -> "Trace": ...
+    def write(self, path: _Path) -> None: ...
+    @property
+    def times(self) -> npt.NDArray[np.float64]:
+        """(S,) float64 seconds."""
+    @property
+    def positions(self) -> npt.NDArray[np.float32]:
+        """(S, 2, 3) float32 metres."""
+    @property
+    def orientations(self) -> npt.NDArray[np.float32]:
+        """(S, 2, 4) float32 quaternions x, y, z, w."""
+    @property
+    def triggers(self) -> npt.NDArray[np.float32]:
+        """(S, 2) float32 in 0..1."""
+    @property
+    def buttons(self) -> npt.NDArray[np.bool_]:
+        """(S, 2, 3) bool: grip, trackpad, tracked."""
+    @property
+    def line_pinch(self) -> npt.NDArray[np.bool_]:
+        """(S, 2) bool."""
+    @property
+    def duration(self) -> float: ...
+    def __len__(self) -> int: ...
+
+def simulate(
+    trace: Union[Trace, _Path, None] = None,
+    scene: str = "napkin",
+    seed: Optional[int] = None,
+    *,
+    max_offset: float = 0.15,
+    rate_hz: float = 10.0,
+    duration: Optional[float] = None,
+    substeps: Optional[int] = None,
+    iterations: Optional[int] = None,
+) -> Recording: ...

@@ -189,7 +189,7 @@ macro_rules! methods_with_getters {
 
 /// An array argument converted to `T`, with its shape checked against `expected` (`None`
 /// entries are free); the error names the argument and the expected shape.
-fn shaped<'py, T: numpy::Element + Copy>(
+pub(crate) fn shaped<'py, T: numpy::Element + Copy>(
     name: &str,
     value: &Bound<'py, PyAny>,
     expected: &[Option<usize>],
@@ -225,7 +225,7 @@ fn shaped<'py, T: numpy::Element + Copy>(
 }
 
 /// The optional array `value`, or `default` repeated when it is `None`.
-fn shaped_or<'py, T: numpy::Element + Copy>(
+pub(crate) fn shaped_or<'py, T: numpy::Element + Copy>(
     name: &str,
     value: Option<&Bound<'py, PyAny>>,
     expected: &[Option<usize>],
@@ -408,6 +408,16 @@ methods_with_getters! { PyRecording {
 }
 
 impl PyRecording {
+    /// A Python recording from a Rust one (the frames are converted to columns).
+    pub(crate) fn from_recording(py: Python<'_>, rec: dataset::Recording) -> PyResult<Self> {
+        let columns = py.detach(|| {
+            let mut c = Columns::default();
+            rec.frames.iter().for_each(|f| c.push(f));
+            c
+        });
+        Self::from_parts(py, &rec.header, columns)
+    }
+
     fn from_parts(py: Python<'_>, header: &Header, c: Columns) -> PyResult<Self> {
         let tri: Vec<u32> = header.cloth.triangles.iter().flatten().copied().collect();
         let (frames, particles) = (c.frames, c.particles);

@@ -28,6 +28,18 @@ create_exception!(
 );
 create_exception!(
     clothtool,
+    SimError,
+    ClothtoolError,
+    "The simulator rejected the scene or diverged, or a scene file is invalid."
+);
+create_exception!(
+    clothtool,
+    TraceError,
+    ClothtoolError,
+    "A controller trace is invalid (the message names the line) or cannot be read or written."
+);
+create_exception!(
+    clothtool,
     FeatureError,
     ClothtoolError,
     "Feature extraction failed for one or more files (the message names them)."
@@ -38,6 +50,14 @@ pub(crate) enum Failure {
     Dataset(dataset::DatasetError),
     Dgli(dgli::DgliError),
     Feature(String),
+    Trace(String),
+    Pipeline(clothtool::episode::PipelineError),
+}
+
+impl From<clothtool::episode::PipelineError> for Failure {
+    fn from(e: clothtool::episode::PipelineError) -> Self {
+        Failure::Pipeline(e)
+    }
 }
 
 impl From<dataset::DatasetError> for Failure {
@@ -59,5 +79,16 @@ pub(crate) fn to_py(err: impl Into<Failure>) -> PyErr {
         Failure::Dataset(e) => DatasetError::new_err(e.to_string()),
         Failure::Dgli(e) => DgliError::new_err(e.to_string()),
         Failure::Feature(msg) => FeatureError::new_err(msg),
+        Failure::Trace(msg) => TraceError::new_err(msg),
+        Failure::Pipeline(e) => {
+            use clothtool::episode::PipelineError as P;
+            let msg = e.to_string();
+            match e {
+                P::Trace(_) => TraceError::new_err(msg),
+                P::Dataset(_) => DatasetError::new_err(msg),
+                P::Sim(_) | P::SceneFile { .. } | P::Diverged { .. } => SimError::new_err(msg),
+                _ => ClothtoolError::new_err(msg),
+            }
+        }
     }
 }

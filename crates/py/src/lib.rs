@@ -1,7 +1,7 @@
 //! The `clothtool._clothtool` extension module: numpy in and out over the clothtool crates.
 //!
 //! One file per area: [`dataset`] (recordings), [`dgli`] (cloth coordinates), [`pipeline`]
-//! (the root library's multi-file work), [`errors`] (the exception tree). The wrappers only
+//! (the root library's multi-file work), [`sim`] (traces and simulated episodes), [`errors`] (the exception tree). The wrappers only
 //! convert; the logic lives in the Rust crates. Long Rust work runs with the GIL released.
 
 use pyo3::prelude::*;
@@ -10,6 +10,7 @@ mod dataset;
 mod dgli;
 mod errors;
 mod pipeline;
+mod sim;
 
 /// The native part of the `clothtool` Python package (import `clothtool`, not this).
 #[pymodule]
@@ -19,9 +20,13 @@ mod _clothtool {
     #[pymodule_export]
     use crate::dgli::{border, border_image, dgli, gli, normalized_border, pairs, segments};
     #[pymodule_export]
-    use crate::errors::{ClothtoolError, DatasetError, DgliError, FeatureError};
+    use crate::errors::{
+        ClothtoolError, DatasetError, DgliError, FeatureError, SimError, TraceError,
+    };
     #[pymodule_export]
     use crate::pipeline::{collect_recordings, extract_dgli};
+    #[pymodule_export]
+    use crate::sim::{PyTrace, simulate};
     use pyo3::prelude::*;
 
     /// The clothtool version this module was built from.

@@ -147,3 +147,13 @@ def test_mcap_write_then_read_and_stream(tmp_path, demo_rec):
     frames = list(clothtool.iter_frames(path))
     assert len(frames) == len(demo_rec)
     np.testing.assert_array_equal(frames[-1].positions, demo_rec.positions[-1])
+
+
+def test_the_cli_demo_mcap_reads_like_its_xml(demo_dir, demo_rec):
+    mcap = demo_dir / "corner_fold.mcap"
+    if not mcap.exists():
+        pytest.fail("clothtool demo no longer writes corner_fold.mcap next to the XML")
+    rec = clothtool.read(mcap)
+    assert rec.header["cloth"] == demo_rec.header["cloth"]
+    for name in ("t_ns", "positions", "grasped", "controller_positions", "triggers"):
+        np.testing.assert_array_equal(getattr(rec, name), getattr(demo_rec, name), name)

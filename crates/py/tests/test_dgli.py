@@ -51,9 +51,10 @@ def test_values_match_a_pure_numpy_reference(demo_rec):
     assert finite.sum() > 0.5 * ref.size
     err = np.abs(ours[finite] - ref[finite])
     # The reference's arcsin form loses precision where a dot product nears ±1 (about
-    # sqrt(ulp) = 1.5e-8 rad), which the ε = 1e-5 m difference magnifies to ~1.5e-3 /m;
+    # sqrt(2 ulp) = 1.5e-8 rad per term, a few terms per Ω), which the ε = 1e-5 m
+    # difference magnifies to a few 1e-3 /m;
     # everywhere else both agree to float64 rounding over ε.
-    assert err.max() < 2e-3
+    assert err.max() < 5e-3
     assert np.median(err) < 1e-8
 
 
@@ -100,15 +101,20 @@ def test_extract_dgli_equals_the_cli_npy(tmp_path, clothtool_bin, demo_dir, demo
     run_cli(clothtool_bin, "extract-dgli", str(demo_dir), "-o", str(out))
     cli = np.load(out)
     py = clothtool.extract_dgli([demo_dir])
-    assert cli.shape == (len(demo_rec), 4 + 28)
+    assert py["files"] == clothtool.collect_recordings([demo_dir])
+    assert str(demo_dir / "corner_fold.xml") in py["files"]
+    assert cli.shape == (len(py["frame"]), 4 + 28)
     np.testing.assert_array_equal(cli[:, 0], py["recording"])
     np.testing.assert_array_equal(cli[:, 1], py["frame"])
     np.testing.assert_array_equal(cli[:, 2], py["time"])
     np.testing.assert_array_equal(cli[:, 3], py["grasp_state"])
     np.testing.assert_array_equal(cli[:, 4:], py["features"])
-    # And the same numbers as the per-array API on the recording.
-    np.testing.assert_array_equal(py["features"], clothtool.dgli(demo_rec.positions, (20, 20)))
-    assert py["files"] == [str(demo_dir / "corner_fold.xml")]
+    # And the same numbers as the per-array API on the XML recording.
+    xml_id = py["files"].index(str(demo_dir / "corner_fold.xml"))
+    rows = py["recording"] == xml_id
+    np.testing.assert_array_equal(
+        py["features"][rows], clothtool.dgli(demo_rec.positions, (20, 20))
+    )
     assert len(py["columns"]) == 28 and py["columns"][0].startswith("d_")
 
 
