@@ -160,6 +160,9 @@ impl<W: Write + Seek> McapWriter<W> {
             .profile("clothtool")
             .library(crate::model::writer_version())
             .compression(Some(mcap::Compression::Zstd))
+            // zstd level 9: 10.9x smaller than XML on the 600-frame bench recording
+            // (level 3: 9.7x) for ~20 % more write time; decompression speed is the same.
+            .compression_level(9)
             // Chunks are closed by the writer's frame groups, never by size, so the
             // indexed reader knows which frames each lossless chunk holds.
             .chunk_size(None)
