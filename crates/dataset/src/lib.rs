@@ -32,12 +32,12 @@ mod recording;
 mod segment;
 mod xml;
 
-pub use atomic::{AtomicFile, Commit};
-pub use error::{DatasetError, Location, Result};
 pub use crate::mcap::{
     AtomicSeekFile, FRAME_ENCODING, FRAME_LAYOUT_VERSION, FRAME_TOPIC, FRAMES_PER_CHUNK,
     HEADER_METADATA, McapIndexedReader, McapReader, McapWriter,
 };
+pub use atomic::{AtomicFile, Commit};
+pub use error::{DatasetError, Location, Result};
 pub use model::{
     ClothInfo, Controller, Frame, GRASP_POINT_NAMES, GRASP_POINTS, GraspPointDef, GraspPointKind,
     GraspPointState, Header, Holder, LEFT, RIGHT, SCHEMA_VERSION, TaskInfo, UpAxis,
