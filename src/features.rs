@@ -307,6 +307,8 @@ pub fn grasp_state(frame: &Frame) -> i8 {
 struct Geometry {
     border: Border,
     segments: Option<Segments>,
+    rows: u32,
+    cols: u32,
     particles: usize,
     y_up: bool,
 }
@@ -339,6 +341,8 @@ fn extract_file(path: &Path, opts: &ExtractOptions) -> Result<FileRows, FeatureE
     };
     let geometry = Geometry {
         segments,
+        rows: cloth.rows,
+        cols: cloth.cols,
         particles: cloth.particle_count as usize,
         y_up: header.up_axis == UpAxis::Y,
         border,
@@ -424,8 +428,8 @@ fn flush(
     let coords = dgli::coords_batch_f32(staged, geometry.particles, segments, options).map_err(
         |source| FeatureError::Border {
             file: file(),
-            rows: 0,
-            cols: 0,
+            rows: geometry.rows,
+            cols: geometry.cols,
             offset: opts.offset,
             source,
         },

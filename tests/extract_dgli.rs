@@ -58,7 +58,8 @@ fn recording(frames: u32, side: u32, phase: f64) -> dataset::Recording {
     dataset::Recording { header, frames }
 }
 
-/// A folder with two written recordings and the demo's `corner_fold.xml`.
+/// A folder with two written recordings and what `clothtool demo` writes (its
+/// `corner_fold.xml`, and an MCAP copy once MCAP lands), in extract-dgli's order.
 fn folder() -> (tempfile::TempDir, Vec<PathBuf>) {
     let dir = tempfile::tempdir().expect("tempdir");
     let a = dir.path().join("a.xml");
@@ -71,9 +72,12 @@ fn folder() -> (tempfile::TempDir, Vec<PathBuf>) {
         "{}",
         String::from_utf8_lossy(&demo.stderr)
     );
-    let c = dir.path().join("corner_fold.xml");
-    assert!(c.exists());
-    (dir, vec![a, b, c]) // sorted order, as extract-dgli lists a folder
+    assert!(dir.path().join("corner_fold.xml").exists());
+    // The demo may write other recordings too (an MCAP copy): take the folder as
+    // extract-dgli lists it, sorted.
+    let files = clothtool::files::collect_recordings(&[dir.path().to_path_buf()]).expect("list");
+    assert!(files.len() >= 3 && files[..2] == [a, b], "{files:?}");
+    (dir, files)
 }
 
 /// A file in the public dataset's positional layout (other element names), y-up: the
@@ -250,7 +254,8 @@ fn npy_and_csv_equal_dgli_coords_on_the_same_frames() {
         String::from_utf8_lossy(&run.stderr)
     );
     let summary = String::from_utf8_lossy(&run.stdout);
-    assert!(summary.contains("3 files (0 failed)"), "{summary}");
+    let listed = format!("{} files (0 failed)", files.len());
+    assert!(summary.contains(&listed), "{summary}");
 
     let table = read_npy(&npy);
     let want = expected_rows(&files, Method::FD);
