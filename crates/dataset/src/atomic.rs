@@ -1,7 +1,7 @@
 //! Atomic output files: write to a temporary file beside the target, then rename.
 
 use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
 use tempfile::NamedTempFile;
@@ -54,6 +54,13 @@ impl AtomicFile {
     /// If flushing, syncing or renaming fails; the temporary file is then removed.
     pub fn commit(self) -> io::Result<()> {
         let tmp = self.inner.into_inner().map_err(|e| e.into_error())?;
+        // Temporary files are created private (0600); an output gets the usual mode.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            tmp.as_file()
+                .set_permissions(std::fs::Permissions::from_mode(0o644))?;
+        }
         tmp.as_file().sync_all()?;
         tmp.persist(&self.target).map_err(|e| e.error)?;
         Ok(())
@@ -69,6 +76,13 @@ impl Write for AtomicFile {
     }
     fn flush(&mut self) -> io::Result<()> {
         self.inner.flush()
+    }
+}
+
+/// Seeking flushes the buffer first (MCAP writers patch chunk headers in place).
+impl Seek for AtomicFile {
+    fn seek(&mut self, pos: io::SeekFrom) -> io::Result<u64> {
+        self.inner.seek(pos)
     }
 }
 
@@ -143,5 +157,14 @@ mod tests {
         assert_eq!(std::fs::read(&target).expect("read"), b"old");
         f.commit().expect("commit");
         assert_eq!(std::fs::read(&target).expect("read"), b"new contents");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&target)
+                .expect("meta")
+                .permissions()
+                .mode();
+            assert_eq!(mode & 0o777, 0o644, "outputs are not private temp files");
+        }
     }
 }

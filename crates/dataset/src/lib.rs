@@ -33,8 +33,8 @@ mod segment;
 mod xml;
 
 pub use crate::mcap::{
-    AtomicSeekFile, FRAME_ENCODING, FRAME_LAYOUT_VERSION, FRAME_TOPIC, FRAMES_PER_CHUNK,
-    HEADER_METADATA, McapIndexedReader, McapReader, McapWriter,
+    FRAME_ENCODING, FRAME_LAYOUT_VERSION, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA,
+    McapIndexedReader, McapReader, McapWriter,
 };
 pub use atomic::{AtomicFile, Commit};
 pub use error::{DatasetError, Location, Result};

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use crate::error::DatasetError;
 
 pub use read::{McapIndexedReader, McapReader};
-pub use write::{AtomicSeekFile, McapWriter};
+pub use write::McapWriter;
 
 /// Topic of the lossless frame channel.
 pub const FRAME_TOPIC: &str = "/clothtool/frame";

@@ -1,7 +1,7 @@
 //! Streaming MCAP writer.
 
 use std::collections::{BTreeMap, HashMap};
-use std::io::{self, BufWriter, Cursor, Seek, Write};
+use std::io::{self, Cursor, Seek, Write};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -12,71 +12,10 @@ use mcap::records::{MessageHeader, Metadata};
 use super::layout;
 use super::visual::{self, VisualEncoder};
 use super::{FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA, mcap_error};
-use crate::atomic::Commit;
+use crate::atomic::{AtomicFile, Commit};
 use crate::error::{DatasetError, Result};
 use crate::model::{Frame, Header, UpAxis};
 use crate::xml::{WriteSummary, check_frame, check_header};
-
-/// A seekable temporary file beside the target that becomes the target on commit
-/// (MCAP writers seek back to patch chunk headers, which [`crate::AtomicFile`] cannot).
-#[derive(Debug)]
-pub struct AtomicSeekFile {
-    inner: BufWriter<tempfile::NamedTempFile>,
-    target: std::path::PathBuf,
-}
-
-impl AtomicSeekFile {
-    /// Starts writing `target` (nothing appears there until [`Commit::commit`]).
-    ///
-    /// # Errors
-    /// If the temporary file cannot be created in the target's directory.
-    pub fn create(target: impl AsRef<Path>) -> io::Result<Self> {
-        let target = target.as_ref().to_path_buf();
-        let dir = match target.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => std::path::PathBuf::from("."),
-        };
-        let name = target
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let tmp = tempfile::Builder::new()
-            .prefix(&format!(".{name}."))
-            .suffix(".tmp")
-            .tempfile_in(dir)?;
-        Ok(AtomicSeekFile {
-            inner: BufWriter::with_capacity(1 << 16, tmp),
-            target,
-        })
-    }
-}
-
-impl Write for AtomicSeekFile {
-    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        self.inner.write(buf)
-    }
-    fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
-        self.inner.write_all(buf)
-    }
-    fn flush(&mut self) -> io::Result<()> {
-        self.inner.flush()
-    }
-}
-
-impl Seek for AtomicSeekFile {
-    fn seek(&mut self, pos: io::SeekFrom) -> io::Result<u64> {
-        self.inner.seek(pos)
-    }
-}
-
-impl Commit for AtomicSeekFile {
-    fn commit(self) -> io::Result<()> {
-        let tmp = self.inner.into_inner().map_err(|e| e.into_error())?;
-        tmp.as_file().sync_all()?;
-        tmp.persist(&self.target).map_err(|e| e.error)?;
-        Ok(())
-    }
-}
 
 impl Commit for Cursor<Vec<u8>> {
     fn commit(self) -> io::Result<()> {
@@ -108,7 +47,7 @@ struct Pending {
 /// group's lossless messages, then one with its visual messages, so the indexed reader
 /// decompresses only the chunks it needs. Like [`crate::XmlWriter`], `finish` must be
 /// called and checked; after a failed write every later call errors; dropping an
-/// unfinished writer over an [`AtomicSeekFile`] leaves no file behind.
+/// unfinished writer over an [`AtomicFile`] leaves no file behind.
 pub struct McapWriter<W: Write + Seek> {
     mcap: Option<mcap::Writer<W>>,
     header: Header,
@@ -125,7 +64,7 @@ pub struct McapWriter<W: Write + Seek> {
     poisoned: bool,
 }
 
-impl McapWriter<AtomicSeekFile> {
+impl McapWriter<AtomicFile> {
     /// Creates `path` atomically (it appears only after [`McapWriter::finish`]).
     ///
     /// # Errors
@@ -133,7 +72,7 @@ impl McapWriter<AtomicSeekFile> {
     pub fn create(path: impl AsRef<Path>, header: &Header) -> Result<Self> {
         let path = path.as_ref();
         let file: Arc<str> = path.display().to_string().into();
-        let out = AtomicSeekFile::create(path).map_err(|e| DatasetError::io(&file, e))?;
+        let out = AtomicFile::create(path).map_err(|e| DatasetError::io(&file, e))?;
         Self::with_name(out, header, file)
     }
 }
@@ -418,7 +357,7 @@ impl<W: Write + Seek> McapWriter<W> {
 }
 
 impl<W: Write + Seek + Commit> McapWriter<W> {
-    /// Writes the summary and commits the sink (an [`AtomicSeekFile`] is renamed into
+    /// Writes the summary and commits the sink (an [`AtomicFile`] is renamed into
     /// place).
     ///
     /// # Errors
