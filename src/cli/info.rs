@@ -4,13 +4,10 @@ use std::fmt::Write as _;
 
 use std::path::PathBuf;
 
-use anyhow::Context as _;
-use clothtool::inspect::{self, Inspection, RecordingInfo};
-use dataset::ReadOptions;
-use rayon::prelude::*;
+use clothtool::inspect::{Inspection, RecordingInfo};
 
 use super::args::ModeArg;
-use super::{Context, Outcome, bar, print};
+use super::{Context, Outcome, print};
 
 #[derive(Debug, clap::Args)]
 pub struct InfoArgs {
@@ -26,24 +23,7 @@ pub struct InfoArgs {
 }
 
 pub fn run(ctx: &Context, args: InfoArgs) -> anyhow::Result<Outcome> {
-    let files = clothtool::files::collect_recordings(&args.inputs).context("listing inputs")?;
-    if files.is_empty() {
-        anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
-    }
-    let opts = ReadOptions {
-        mode: args.mode.into(),
-        ..ReadOptions::default()
-    };
-    let pb = bar(ctx, files.len() as u64, "reading");
-    let results: Vec<Inspection> = files
-        .par_iter()
-        .map(|f| {
-            let r = inspect::inspect(f, &opts, 1, |_| {});
-            pb.inc(1);
-            r
-        })
-        .collect();
-    pb.finish_and_clear();
+    let (_, results) = super::inspect_inputs(ctx, &args.inputs, args.mode, 1, "reading")?;
     let failed = results.iter().any(|r| !r.is_valid());
     let text = if args.json {
         render_json(&results)?

@@ -84,6 +84,38 @@ pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
     })
 }
 
+/// Inspects every recording under `inputs` in parallel (input order kept), with a
+/// progress bar; `max_problems` per file.
+pub fn inspect_inputs(
+    ctx: &Context,
+    inputs: &[std::path::PathBuf],
+    mode: args::ModeArg,
+    max_problems: usize,
+    what: &str,
+) -> anyhow::Result<(Vec<std::path::PathBuf>, Vec<clothtool::inspect::Inspection>)> {
+    use anyhow::Context as _;
+    use rayon::prelude::*;
+    let files = clothtool::files::collect_recordings(inputs).context("listing inputs")?;
+    if files.is_empty() {
+        anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
+    }
+    let opts = dataset::ReadOptions {
+        mode: mode.into(),
+        ..dataset::ReadOptions::default()
+    };
+    let pb = bar(ctx, files.len() as u64, what);
+    let results = files
+        .par_iter()
+        .map(|f| {
+            let r = clothtool::inspect::inspect(f, &opts, max_problems.max(1), |_| {});
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    Ok((files, results))
+}
+
 /// A progress bar over `len` items (hidden unless progress is on and there is more than one).
 pub fn bar(ctx: &Context, len: u64, what: &str) -> ProgressBar {
     if !ctx.progress || len < 2 {

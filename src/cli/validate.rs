@@ -4,13 +4,10 @@ use std::fmt::Write as _;
 
 use std::path::PathBuf;
 
-use anyhow::Context as _;
-use clothtool::inspect::{self, Inspection};
-use dataset::ReadOptions;
-use rayon::prelude::*;
+use clothtool::inspect::Inspection;
 
 use super::args::ModeArg;
-use super::{Context, Outcome, bar, print};
+use super::{Context, Outcome, print};
 
 #[derive(Debug, clap::Args)]
 pub struct ValidateArgs {
@@ -29,24 +26,13 @@ pub struct ValidateArgs {
 }
 
 pub fn run(ctx: &Context, args: ValidateArgs) -> anyhow::Result<Outcome> {
-    let files = clothtool::files::collect_recordings(&args.inputs).context("listing inputs")?;
-    if files.is_empty() {
-        anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
-    }
-    let opts = ReadOptions {
-        mode: args.mode.into(),
-        ..ReadOptions::default()
-    };
-    let pb = bar(ctx, files.len() as u64, "validating");
-    let results: Vec<Inspection> = files
-        .par_iter()
-        .map(|f| {
-            let r = inspect::inspect(f, &opts, args.max_problems.max(1), |_| {});
-            pb.inc(1);
-            r
-        })
-        .collect();
-    pb.finish_and_clear();
+    let (files, results) = super::inspect_inputs(
+        ctx,
+        &args.inputs,
+        args.mode,
+        args.max_problems,
+        "validating",
+    )?;
     let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
     let text = if args.json {
         render_json(&names, &results)?
