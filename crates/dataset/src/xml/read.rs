@@ -1973,6 +1973,32 @@ mod tests {
     }
 
     #[test]
+    fn fast_decimal_parse_matches_std_on_random_decimals() {
+        // Random mantissas of 1..=17 digits with random decimal points and exponents.
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for _ in 0..400_000 {
+            let digits = 1 + next() % 17;
+            let m = next() % 10u64.pow(digits as u32);
+            let point = next() % (digits + 1);
+            let mut text = format!("{m:0width$}", width = digits as usize);
+            text.insert(point as usize, '.');
+            if text.ends_with('.') {
+                text.push('0');
+            }
+            if next() % 3 == 0 {
+                text.push_str(&format!("e-{}", next() % 12));
+            }
+            check(&text);
+        }
+    }
+
+    #[test]
     fn fast_decimal_parse_matches_std_on_long_and_odd_decimals() {
         for text in [
             "0",
