@@ -5,7 +5,6 @@
 //! set `CLOTHTOOL_BENCH_PYTHON` to choose the interpreter).
 
 use std::hint::black_box;
-use std::io::BufReader;
 use std::time::Instant;
 
 use criterion::{Criterion, Throughput, criterion_group};
@@ -78,12 +77,8 @@ fn etree_comparison() {
     let python = std::env::var("CLOTHTOOL_BENCH_PYTHON").unwrap_or_else(|_| "python3".into());
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/python/etree_read.py");
     let rust = best_of(7, || {
-        let r = XmlReader::new(
-            BufReader::new(std::fs::File::open(&path).expect("open")),
-            "bench".into(),
-            ReadOptions::default(),
-        )
-        .expect("header");
+        // The public entry point, as a user opens a file (64 KiB buffer).
+        let r = XmlReader::open(&path, ReadOptions::default()).expect("header");
         black_box(r.map(|f| f.expect("frame").positions.len()).sum::<usize>());
     });
     let out = std::process::Command::new(&python)

@@ -803,8 +803,8 @@ impl<R: BufRead> XmlReader<R> {
         loop {
             let (ev, pos) = self.next_event(&mut buf, fr).map_err(|e| self.fatal(e))?;
             let (e, empty) = match ev {
-                Event::Start(e) => (e.into_owned(), false),
-                Event::Empty(e) => (e.into_owned(), true),
+                Event::Start(e) => (e, false),
+                Event::Empty(e) => (e, true),
                 Event::End(_) => break,
                 Event::Eof => {
                     let e = self.truncated(pos, fr, "frame");
@@ -814,52 +814,58 @@ impl<R: BufRead> XmlReader<R> {
             };
             let at = |this: &Self, m: String| this.err_at(pos, fr, m);
             match e.name().as_ref() {
-                "time" => match parse_time(&e) {
+                "time" => match Attrs::of(&e).and_then(|a| parse_time(&a)) {
                     Ok(t) => t_ns = Some(t),
                     Err(m) => note(&mut first, at(self, m)),
                 },
-                "controller" => {
-                    let side = match attr_str(&e, "side").as_ref().map(Option::as_deref) {
-                        Ok(Some("left")) => Some(0),
-                        Ok(Some("right")) => Some(1),
-                        _ => None,
-                    };
-                    match side {
-                        Some(s) => {
-                            if seen_ctrl[s] {
-                                note(&mut first, at(self, "duplicate controller".into()));
+                "controller" => match Attrs::of(&e) {
+                    Err(m) => note(&mut first, at(self, m)),
+                    Ok(a) => {
+                        let side = match a.get("side") {
+                            Some("left") => Some(0),
+                            Some("right") => Some(1),
+                            _ => None,
+                        };
+                        match side {
+                            Some(s) => {
+                                if seen_ctrl[s] {
+                                    note(&mut first, at(self, "duplicate controller".into()));
+                                }
+                                seen_ctrl[s] = true;
+                                match parse_controller(&a) {
+                                    Ok(c) => frame.controllers[s] = c,
+                                    Err(m) => note(&mut first, at(self, m)),
+                                }
                             }
-                            seen_ctrl[s] = true;
-                            match parse_controller(&e) {
-                                Ok(c) => frame.controllers[s] = c,
+                            None => note(
+                                &mut first,
+                                at(
+                                    self,
+                                    "<controller> needs side=\"left\" or side=\"right\"".into(),
+                                ),
+                            ),
+                        }
+                    }
+                },
+                "grasp_point" => match Attrs::of(&e) {
+                    Err(m) => note(&mut first, at(self, m)),
+                    Ok(a) => match a.u32("id") {
+                        Ok(Some(id)) if (id as usize) < GRASP_POINTS => {
+                            let id = id as usize;
+                            if seen_gp[id] {
+                                note(&mut first, at(self, format!("duplicate grasp point {id}")));
+                            }
+                            seen_gp[id] = true;
+                            match parse_grasp_point(&a) {
+                                Ok(g) => frame.grasp_points[id] = g,
                                 Err(m) => note(&mut first, at(self, m)),
                             }
                         }
-                        None => note(
+                        _ => note(
                             &mut first,
-                            at(
-                                self,
-                                "<controller> needs side=\"left\" or side=\"right\"".into(),
-                            ),
+                            at(self, "<grasp_point> needs an id in 0..8".into()),
                         ),
-                    }
-                }
-                "grasp_point" => match attr_u32(&e, "id") {
-                    Ok(Some(id)) if (id as usize) < GRASP_POINTS => {
-                        let id = id as usize;
-                        if seen_gp[id] {
-                            note(&mut first, at(self, format!("duplicate grasp point {id}")));
-                        }
-                        seen_gp[id] = true;
-                        match parse_grasp_point(&e) {
-                            Ok(g) => frame.grasp_points[id] = g,
-                            Err(m) => note(&mut first, at(self, m)),
-                        }
-                    }
-                    _ => note(
-                        &mut first,
-                        at(self, "<grasp_point> needs an id in 0..8".into()),
-                    ),
+                    },
                 },
                 "cloth" if !empty => {
                     seen_cloth = true;
@@ -1416,24 +1422,45 @@ impl<R: BufRead> Iterator for XmlReader<R> {
 
 type Attr<'a> = std::borrow::Cow<'a, str>;
 
-/// An element's attributes, decoded once (duplicates rejected by quick-xml).
-struct Attrs<'a>(Vec<(&'a str, Attr<'a>)>);
+/// An element's attributes, decoded once. Each key carries a fingerprint (its length
+/// and first seven bytes) so lookups and the duplicate check compare one word per key
+/// instead of calling `memcmp` (this was a hot spot of the per-frame elements).
+struct Attrs<'a>(Vec<(u64, &'a str, Attr<'a>)>);
+
+/// Equal fingerprints mean equal keys for keys of up to seven bytes; longer keys are
+/// confirmed by comparing the bytes.
+#[inline]
+fn key_fingerprint(k: &str) -> u64 {
+    let b = k.as_bytes();
+    let mut w = [0u8; 8];
+    let n = b.len().min(7);
+    w[..n].copy_from_slice(&b[..n]);
+    w[7] = u8::try_from(b.len()).unwrap_or(u8::MAX);
+    u64::from_le_bytes(w)
+}
 
 impl<'a> Attrs<'a> {
     fn of(e: &'a BytesStart<'_>) -> std::result::Result<Self, String> {
-        let mut v = Vec::with_capacity(16);
-        for a in e.attributes() {
+        let mut v: Vec<(u64, &'a str, Attr<'a>)> = Vec::with_capacity(16);
+        // Duplicates are checked here, with fingerprints, instead of by quick-xml.
+        for a in e.attributes().with_checks(false) {
             let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
-            v.push((a.key.0, a.value));
+            let key = a.key.0;
+            let fp = key_fingerprint(key);
+            if v.iter().any(|(f, k, _)| *f == fp && *k == key) {
+                return Err(format!("xml syntax: duplicate attribute `{key}`"));
+            }
+            v.push((fp, key, a.value));
         }
         Ok(Attrs(v))
     }
 
     fn get(&self, key: &str) -> Option<&str> {
+        let fp = key_fingerprint(key);
         self.0
             .iter()
-            .find(|(k, _)| *k == key)
-            .map(|(_, v)| v.as_ref())
+            .find(|(f, k, _)| *f == fp && (key.len() < 8 || *k == key))
+            .map(|(_, _, v)| v.as_ref())
     }
 
     fn f32(&self, key: &str) -> std::result::Result<Option<f32>, String> {
@@ -1482,10 +1509,6 @@ impl<'a> Attrs<'a> {
     }
 }
 
-fn attr_str(e: &BytesStart<'_>, key: &str) -> std::result::Result<Option<String>, String> {
-    Ok(Attrs::of(e)?.get(key).map(str::to_owned))
-}
-
 fn attr_u32(e: &BytesStart<'_>, key: &str) -> std::result::Result<Option<u32>, String> {
     Attrs::of(e)?.u32(key)
 }
@@ -1516,8 +1539,7 @@ fn parse_xyz(
     Attrs::of(e)?.xyz([kx, ky, kz])
 }
 
-fn parse_controller(e: &BytesStart<'_>) -> std::result::Result<Controller, String> {
-    let a = Attrs::of(e)?;
+fn parse_controller(a: &Attrs<'_>) -> std::result::Result<Controller, String> {
     let position = a
         .xyz(["x", "y", "z"])?
         .ok_or("controller needs x, y and z")?;
@@ -1539,8 +1561,7 @@ fn parse_controller(e: &BytesStart<'_>) -> std::result::Result<Controller, Strin
     })
 }
 
-fn parse_grasp_point(e: &BytesStart<'_>) -> std::result::Result<GraspPointState, String> {
-    let a = Attrs::of(e)?;
+fn parse_grasp_point(a: &Attrs<'_>) -> std::result::Result<GraspPointState, String> {
     let position = a
         .xyz(["x", "y", "z"])?
         .ok_or("grasp point needs x, y and z")?;
@@ -1558,8 +1579,7 @@ fn parse_grasp_point(e: &BytesStart<'_>) -> std::result::Result<GraspPointState,
     })
 }
 
-fn parse_time(e: &BytesStart<'_>) -> std::result::Result<u64, String> {
-    let a = Attrs::of(e)?;
+fn parse_time(a: &Attrs<'_>) -> std::result::Result<u64, String> {
     if let Some(v) = a.get("ns") {
         return v
             .trim()

@@ -114,6 +114,12 @@ def main():
          'missing <controller side="right">')
     case("missing_attribute.xml", document([f[0], frame(1, 100_000_000, vertex_attr='x="0" y="0"'), f[2]]), "1",
          "needs x, y and z")
+    case("duplicate_attribute.xml",
+         document([f[0], f[1].replace('trigger="0"', 'trigger="0" trigger="1"', 1), f[2]]), "1",
+         "duplicate attribute `trigger`")
+    case("duplicate_vertex_attribute.xml",
+         document([f[0], frame(1, 100_000_000, vertex_attr='x="0" y="0" z="0" x="1"'), f[2]]), "1",
+         "duplicate attribute `x`")
     case("newer_schema.xml", document(good_frames(), schema="2"), "-", "schema version 2 is newer")
     case("not_xml.xml", "this is not xml at all\n", "-", "text before the root element")
     case("empty.xml", "", "-", "empty file")
