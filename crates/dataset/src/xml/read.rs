@@ -93,7 +93,9 @@ impl XmlReader<BufReader<File>> {
         let path = path.as_ref();
         let name: Arc<str> = path.display().to_string().into();
         let f = File::open(path).map_err(|e| DatasetError::io(&name, e))?;
-        Self::new(BufReader::with_capacity(1 << 16, f), name, opts)
+        // 256 KiB: fewer refills (each one splits a vertex the fast path then leaves to
+        // quick-xml) measured ~3% faster than 64 KiB; memory stays bounded.
+        Self::new(BufReader::with_capacity(1 << 18, f), name, opts)
     }
 }
 
