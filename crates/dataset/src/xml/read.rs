@@ -1441,9 +1441,55 @@ fn key_fingerprint(k: &str) -> u64 {
     u64::from_le_bytes(w)
 }
 
+/// Splits `raw` (an element's text after its name) into `name="value"` pairs when
+/// it has the plain shape the writer emits: whitespace-separated pairs, either quote,
+/// no entities, no duplicates. `None` leaves the element to quick-xml's attribute
+/// parser, which accepts the same pairs and reports what is wrong with the rest.
+fn plain_attrs<'a>(raw: &'a str, out: &mut Vec<(u64, &'a str, Attr<'a>)>) -> Option<()> {
+    let b = raw.as_bytes();
+    let mut i = 0;
+    loop {
+        let j = skip_ws(b, i);
+        if j == b.len() {
+            return Some(());
+        }
+        if j == i {
+            return None;
+        }
+        let mut k = j;
+        while k < b.len() && is_name_byte(b[k]) {
+            k += 1;
+        }
+        if k == j || b.get(k) != Some(&b'=') {
+            return None;
+        }
+        let quote = *b.get(k + 1)?;
+        if quote != b'"' && quote != b'\'' {
+            return None;
+        }
+        let start = k + 2;
+        let len = b.get(start..)?.iter().position(|&c| c == quote)?;
+        let value = &raw[start..start + len];
+        if value.bytes().any(|c| c == b'&' || c == b'<') {
+            return None;
+        }
+        let key = &raw[j..k];
+        let fp = key_fingerprint(key);
+        if out.iter().any(|(f, k, _)| *f == fp && *k == key) {
+            return None;
+        }
+        out.push((fp, key, Attr::Borrowed(value)));
+        i = start + len + 1;
+    }
+}
+
 impl<'a> Attrs<'a> {
     fn of(e: &'a BytesStart<'_>) -> std::result::Result<Self, String> {
         let mut v: Vec<(u64, &'a str, Attr<'a>)> = Vec::with_capacity(16);
+        if plain_attrs(e.attributes_raw(), &mut v).is_some() {
+            return Ok(Attrs(v));
+        }
+        v.clear();
         // Duplicates are checked here, with fingerprints, instead of by quick-xml.
         for a in e.attributes().with_checks(false) {
             let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
@@ -1971,6 +2017,43 @@ mod tests {
         if let Some((got, n)) = parse_decimal_f32(quoted.as_bytes()) {
             assert_eq!(got.to_bits(), want.to_bits(), "{text}");
             assert_eq!(n, text.len());
+        }
+    }
+
+    /// The plain attribute splitter answers exactly like quick-xml where it answers.
+    #[test]
+    fn plain_attribute_splitter_agrees_with_quick_xml() {
+        use quick_xml::events::BytesStart;
+        let cases = [
+            (r#"a x="1" y='2'  z="-0.5""#, true),
+            (r#"a side="left" held="none""#, true),
+            ("a\n  x=\"1\"\t", true),
+            (r#"a"#, true),
+            (r#"a v="x &amp; y""#, false),
+            (r#"a x = "1""#, false),
+            (r#"a x="1"y="2""#, false),
+            (r#"a x="1" x="2""#, false),
+            (r#"a x=1"#, false),
+        ];
+        for (text, plain) in cases {
+            let e = BytesStart::from_content(text, 1);
+            let mut fast = Vec::new();
+            let got = super::plain_attrs(e.attributes_raw(), &mut fast);
+            assert_eq!(got.is_some(), plain, "{text}");
+            if plain {
+                let want: Vec<(String, String)> = e
+                    .attributes()
+                    .map(|a| {
+                        let a = a.expect("valid");
+                        (a.key.0.to_owned(), a.value.into_owned())
+                    })
+                    .collect();
+                let fast: Vec<(String, String)> = fast
+                    .into_iter()
+                    .map(|(_, k, v)| (k.to_owned(), v.into_owned()))
+                    .collect();
+                assert_eq!(fast, want, "{text}");
+            }
         }
     }
 
