@@ -165,8 +165,82 @@ fn builtin_corner_fold_records_a_clean_fold() {
     assert!(base_z.is_finite(), "no base particle under c0");
     // One cloth thickness (3 mm) up, less the solver's ~0.4 mm contact tolerance.
     assert!(c0[2] - base_z > 0.0026, "c0 z {} over base {base_z}", c0[2]);
-    // Not checked yet: the crease near m30 currently stands up to ~3.5 cm after
-    // settling (solver-side; cloth-sim is being tuned), so flatness is left out here.
+
+    // A clean fold lies flat: no particle under the table (radius 1.5 mm, less 0.1 mm
+    // of contact tolerance) and none higher than three thicknesses (9 mm). Two layers
+    // put particle centres at 1.5 and 4.5 mm; the rest is room for the crease's hinge.
+    // Issue 4: the crease used to stand 3.4 cm high here.
+    let t = 2.0 * h.cloth.particle_radius_m as f32;
+    for (i, p) in x.iter().enumerate() {
+        assert!(
+            p[2] > 0.5 * t - 1e-4 && p[2] < 3.0 * t,
+            "particle {i} at {p:?} after settling: not lying flat"
+        );
+    }
+    // c0 lands near its mirror image across the fold line m01-m30 (the script aims 92 %
+    // of the way there): the crease forms on the nearest line of particles, at most one
+    // grid diagonal step (1.9 cm) away.
+    let (m01, m30) = (
+        rec.frames[0].grasp_points[4].position,
+        rec.frames[0].grasp_points[7].position,
+    );
+    let start = rec.frames[0].grasp_points[0].position;
+    let d = [m30[0] - m01[0], m30[1] - m01[1]];
+    let len = d[0].hypot(d[1]);
+    let d = [d[0] / len, d[1] / len];
+    let along = (start[0] - m01[0]) * d[0] + (start[1] - m01[1]) * d[1];
+    let foot = [m01[0] + along * d[0], m01[1] + along * d[1]];
+    let target = [
+        start[0] + 0.92 * 2.0 * (foot[0] - start[0]),
+        start[1] + 0.92 * 2.0 * (foot[1] - start[1]),
+    ];
+    let off = (c0[0] - target[0]).hypot(c0[1] - target[1]);
+    assert!(
+        off < 0.019,
+        "c0 {c0:?} is {off} m from its target {target:?}"
+    );
+}
+
+#[test]
+fn builtin_half_fold_settles_flat() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = simulate(dir.path(), "half.xml", &["--builtin", "half-fold"]);
+    let rec = dataset::read(&out, &ReadOptions::default()).expect("reads back");
+    let t = 2.0 * rec.header.cloth.particle_radius_m as f32;
+    let last = rec.frames.last().expect("frames");
+    assert!(last.grasp_points.iter().all(|g| g.holder == Holder::None));
+    let x = &last.positions;
+    // Flat as for the corner fold (see builtin_corner_fold_records_a_clean_fold).
+    for (i, p) in x.iter().enumerate() {
+        assert!(
+            p[2] > 0.5 * t - 1e-4 && p[2] < 3.0 * t,
+            "particle {i} at {p:?} after settling: not lying flat"
+        );
+    }
+    // c0 and c1 land 92 % of the way to their mirror images across the fold line
+    // m30-m12 (where the script aims them), within 2 cm, one layer up.
+    let first = &rec.frames[0].positions;
+    let (a, b) = (
+        rec.frames[0].grasp_points[7].position,
+        rec.frames[0].grasp_points[5].position,
+    );
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let len = d[0].hypot(d[1]);
+    let d = [d[0] / len, d[1] / len];
+    for c in [0usize, 19] {
+        let (s, p) = (first[c], x[c]);
+        let along = (s[0] - a[0]) * d[0] + (s[1] - a[1]) * d[1];
+        let foot = [a[0] + along * d[0], a[1] + along * d[1]];
+        let target = [
+            s[0] + 0.92 * 2.0 * (foot[0] - s[0]),
+            s[1] + 0.92 * 2.0 * (foot[1] - s[1]),
+        ];
+        let off = (p[0] - target[0]).hypot(p[1] - target[1]);
+        assert!(
+            off < 0.02 && p[2] > t,
+            "corner {c} at {p:?} is {off} m from its target {target:?}"
+        );
+    }
 }
 
 #[test]

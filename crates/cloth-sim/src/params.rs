@@ -74,10 +74,20 @@ pub struct Material {
     pub bend_yield: f32,
     /// Creep rate of bending plasticity (1/s); 0 disables plasticity.
     pub bend_creep: f32,
-    /// Fraction of the rest length an edge or shear diagonal may shorten without
-    /// resistance (0..1). Cloth buckles instead of resisting compression; with 0, a cloth
-    /// that lands crumpled keeps compressed edges pushing against stretched ones.
+    /// Fraction of the rest length a warp or weft edge (a mesh edge that is not a quad
+    /// diagonal) may shorten without resistance (0..1). Cloth buckles instead of resisting
+    /// compression; with 0, a cloth that lands crumpled keeps compressed edges pushing
+    /// against stretched ones. Keep it small: every unresisted percent lets a particle
+    /// tent up out of a compressed patch (10 % allows 11 mm tents on the napkin).
     pub max_compression: f32,
+    /// Fraction of the rest length a quad diagonal (the mesh diagonal of a quad and its
+    /// shear diagonal, the cloth's bias direction) may shorten without resistance (0..=1),
+    /// never below the contact thickness. At 1 the diagonals resist only extension (which
+    /// still resists shear: shearing a quad lengthens one of its diagonals), so the cloth
+    /// can crease across a quad, as woven cloth does along any line; the napkin's 2.6 cm
+    /// quads are far coarser than a real crease. Lower values prop a diagonal crease open
+    /// into a loop: at 0.1 a folded corner's crease stands 3 cm high.
+    pub diagonal_compression: f32,
     /// Long-range attachments to kinematic particles: a particle may be at most
     /// `tether_scale` times its rest distance from its nearest kinematic particle.
     /// `None` disables them.
@@ -99,7 +109,8 @@ impl Default for Material {
             bend_compliance: 100.0,
             bend_yield: 0.3,
             bend_creep: 4.0,
-            max_compression: 0.1,
+            max_compression: 0.02,
+            diagonal_compression: 1.0,
             tether_scale: Some(1.0),
             strain_limit: Some(0.01),
         }
@@ -256,6 +267,12 @@ impl SimParams {
             fin(mc) && (0.0..1.0).contains(&mc),
             "material.max_compression",
             mc as f64,
+        )?;
+        let dc = m.diagonal_compression;
+        check(
+            fin(dc) && (0.0..=1.0).contains(&dc),
+            "material.diagonal_compression",
+            dc as f64,
         )?;
         if let Some(s) = m.strain_limit {
             check(fin(s) && s >= 0.0, "material.strain_limit", s as f64)?;

@@ -6,9 +6,10 @@ mod common;
 use cloth_sim::{ClothState, Collider, Drive, GraspMode, Hand, Pin, Scene, Shape, Solver};
 use common::{HandPath, Seg, dist, flap_clearance, fold_path, min_non_neighbour_gap, run_paths};
 
-/// Tolerance on the thickness checks: one XPBD sweep leaves about 0.2 mm of a 3 mm
-/// contact unresolved where three layers meet at the fold.
-const GAP_TOLERANCE: f32 = 0.4e-3;
+/// Tolerance on the thickness checks: one XPBD sweep per substep leaves part of a 3 mm
+/// contact unresolved next to a crease, where the hinge pulls the flap down (0.45 mm
+/// measured for the stiff 30 m/N cloth folded onto the centre, about 0.2 mm elsewhere).
+const GAP_TOLERANCE: f32 = 0.5e-3;
 
 #[test]
 fn napkin_hanging_from_two_corners_stretches_under_two_percent() {
@@ -141,6 +142,71 @@ fn check_corner_fold(scene: &Scene, travel: f32) {
     );
 }
 
+/// Checks that a folded napkin lies flat on the table: no particle below the table
+/// (radius `t / 2`, less 0.1 mm of contact tolerance) and none higher than three
+/// thicknesses. Two stacked layers put the particle centres at `t / 2` and `3 t / 2`;
+/// the bound leaves one and a half thicknesses for the hinge of a crease and a corner
+/// tip, and is a third of the 3.4 cm the crease used to stand (issue 4).
+fn assert_flat(what: &str, x: &[[f32; 3]], t: f32) {
+    let (low, high) =
+        x.iter()
+            .enumerate()
+            .fold(((0, f32::MAX), (0, f32::MIN)), |(lo, hi), (i, p)| {
+                (
+                    if p[2] < lo.1 { (i, p[2]) } else { lo },
+                    if p[2] > hi.1 { (i, p[2]) } else { hi },
+                )
+            });
+    assert!(
+        low.1 > 0.5 * t - 1e-4,
+        "{what}: particle {} at {} m is below the table",
+        low.0,
+        low.1
+    );
+    assert!(
+        high.1 < 3.0 * t,
+        "{what}: particle {} stands {} m above the table (at most {} allowed)",
+        high.0,
+        high.1,
+        3.0 * t
+    );
+}
+
+/// Issue 4: after the scripted corner fold settled, the crease stood up to 3.4 cm. The
+/// fold line crosses the quads of the grid, so a flat crease needs the quad diagonals
+/// across it to shorten to about the cloth thickness; they were limited to 10 %
+/// compression, which propped the crease open into a loop held taut between stretched
+/// warp/weft edges and compressed diagonals. The same 10 % slack on the warp/weft edges
+/// let the flap stay compressed and tent up. Now the diagonals (the bias direction)
+/// resist only extension (down to one thickness) and warp/weft edges may shorten 2 %.
+#[test]
+fn corner_fold_settles_flat_with_the_corner_at_its_target() {
+    let scene = Scene::napkin();
+    let t = scene.params.contact.thickness;
+    let (st, reports, target) = fold_corner(&scene, 0.92);
+    assert!(reports.last().expect("ran").grasp.holder(0).is_none());
+    let x = st.positions();
+    assert_flat("corner fold", x, t);
+    // The crease lies on a line of particles, so the corner lands within one grid
+    // diagonal step (1.9 cm) of where the hand put it (1.3 cm measured).
+    let off = dist([x[0][0], x[0][1], 0.0], [target[0], target[1], 0.0]);
+    assert!(off < 0.019, "corner {off} m from its target, at {:?}", x[0]);
+    // On the base layer: one thickness over the base under it.
+    assert!((x[0][2] - 1.5 * t).abs() < 0.5e-3, "corner at {:?}", x[0]);
+    // Layer order everywhere and no interpenetration, as for the other folds.
+    let (clearance, over) = flap_clearance(&scene.mesh, x, &|p| p % 20 + p / 20 < 10);
+    assert!(over >= 20, "only {over} flap particles over the base"); // 27 measured
+    assert!(
+        clearance > t - GAP_TOLERANCE,
+        "flap {clearance} m above base"
+    );
+    let (gap, a, b) = min_non_neighbour_gap(&scene.mesh, x);
+    assert!(
+        gap > t - GAP_TOLERANCE,
+        "particles {a} and {b} are {gap} m apart"
+    );
+}
+
 #[test]
 fn corner_fold_keeps_the_flap_above_the_base_without_interpenetration() {
     check_corner_fold(&Scene::napkin(), 0.92);
@@ -207,6 +273,7 @@ fn half_fold_with_two_hands_keeps_layers_ordered() {
     let last = reports.last().expect("ran");
     assert!(last.max_strain < 0.05, "strain {}", last.max_strain);
     assert!(last.self_contact_count > 100);
+    assert_flat("half fold", x, t);
 }
 
 #[test]

@@ -124,18 +124,36 @@ impl Solver {
             base_w[pin.particle as usize] = 0.0;
         }
 
+        // Quad diagonals (bias direction) may shorten to `diagonal_compression` of their
+        // length, but never below one cloth thickness: a quad creased across its diagonal
+        // keeps its two layers a thickness apart.
+        let thickness = scene.params.contact.thickness;
+        let bias_min = |l: f32| (l * (1.0 - m.diagonal_compression)).max(thickness.min(l));
+        // A quad diagonal is an interior edge whose opposite vertices are about as far
+        // apart as its ends (a quad split along it); the other edges are warp and weft.
+        let is_diag: Vec<bool> = mesh
+            .edges()
+            .iter()
+            .zip(mesh.edge_opposite())
+            .map(|(e, o)| {
+                o[1] != u32::MAX && {
+                    let shared = norm(sub(rest[e[0] as usize], rest[e[1] as usize]));
+                    let cross = norm(sub(rest[o[0] as usize], rest[o[1] as usize]));
+                    cross < 1.5 * shared
+                }
+            })
+            .collect();
         let mut distance = Vec::new();
         let mut edge_rest = Vec::with_capacity(mesh.edges().len());
-        for e in mesh.edges() {
+        for (e, &diag) in mesh.edges().iter().zip(&is_diag) {
             let l = norm(sub(rest[e[0] as usize], rest[e[1] as usize]));
             edge_rest.push((e[0], e[1], l));
-            distance.push(Distance::new(
-                e[0],
-                e[1],
-                l,
-                l * (1.0 - m.max_compression),
-                m.stretch_compliance,
-            ));
+            let min = if diag {
+                bias_min(l)
+            } else {
+                l * (1.0 - m.max_compression)
+            };
+            distance.push(Distance::new(e[0], e[1], l, min, m.stretch_compliance));
         }
         let mut bend = Vec::new();
         for (e, o) in mesh.edges().iter().zip(mesh.edge_opposite()) {
@@ -146,7 +164,7 @@ impl Solver {
             let cross = norm(sub(rest[o[0] as usize], rest[o[1] as usize]));
             // The other diagonal of a quad split along `e`: a shear spring.
             if cross < 1.5 * shared && !mesh.are_neighbours(o[0], o[1]) {
-                let min = cross * (1.0 - m.max_compression);
+                let min = bias_min(cross);
                 distance.push(Distance::new(o[0], o[1], cross, min, m.shear_compliance));
             }
             bend.push(Bend::new(e[0], e[1], o[0], o[1], rest, m.bend_compliance));

@@ -154,6 +154,10 @@ pub fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
 /// For each flap particle over the base layer (base = particles not in the flap), the
 /// height above the base surface interpolated from the base triangle under it. Returns
 /// the smallest such height and how many flap particles were over the base.
+///
+/// Base triangles with a vertex that is a mesh neighbour of the flap particle are the
+/// crease itself (the particle is hinged to them), not a layer under it; the solver's
+/// self-collision exempts them too, so they are skipped here.
 pub fn flap_clearance(
     mesh: &ClothMesh,
     x: &[[f32; 3]],
@@ -171,6 +175,9 @@ pub fn flap_clearance(
         let q = x[p as usize];
         let mut best: Option<f32> = None;
         for t in &base_tris {
+            if t.iter().any(|&v| mesh.are_neighbours(p, v)) {
+                continue;
+            }
             let [a, b, c] = t.map(|i| x[i as usize]);
             if let Some(z) = interpolate_z(q, a, b, c) {
                 // The highest base sheet under the particle (the base is one layer).
