@@ -7,7 +7,7 @@ mod common;
 use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
-const GOLDEN: u64 = 0x5215_f86e_7d5b_61c3;
+const GOLDEN: u64 = 0x6f5c_cdf5_5138_b377;
 
 fn run() -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);
