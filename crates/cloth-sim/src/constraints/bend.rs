@@ -99,7 +99,7 @@ impl Constraint for Bend {
     }
 
     #[inline]
-    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> [V3; 4] {
+    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> Option<[V3; 4]> {
         let [i0, i1, i2, i3] = [
             self.p[0] as usize,
             self.p[1] as usize,
@@ -116,7 +116,7 @@ impl Constraint for Bend {
         let l2 = dot(v, v);
         // A flat patch (the common resting case) needs no square root.
         if l2 < 1e-18 || l2 < self.skip2 {
-            return [[0.0; 3]; 4];
+            return None;
         }
         let l = l2.sqrt();
         let c = l - self.rest;
@@ -129,12 +129,12 @@ impl Constraint for Bend {
         *lambda += dl;
         // The unit normal folded into the per-particle factor: one division for all four.
         let s = if ok { dl / l } else { 0.0 };
-        [
+        Some([
             scale(v, w0 * k[0] * s),
             scale(v, w1 * k[1] * s),
             scale(v, w2 * k[2] * s),
             scale(v, w3 * k[3] * s),
-        ]
+        ])
     }
 
     #[inline]
@@ -167,11 +167,10 @@ mod tests {
         let b = Bend::new(0, 1, 2, 3, &x, 0.0);
         assert_eq!(b.rest, 0.0);
         let mut l = 0.0;
-        let d = b.solve(&mut l, &x, &[1.0; 4], 1.0);
-        assert!(d.iter().all(|v| v.iter().all(|c| c.abs() < 1e-6)));
+        assert!(b.solve(&mut l, &x, &[1.0; 4], 1.0).is_none());
         let mut bent = x.clone();
         bent[3] = [0.6, -0.7, 0.7];
-        let d = b.solve(&mut l, &bent, &[1.0; 4], 1.0);
+        let d = b.solve(&mut l, &bent, &[1.0; 4], 1.0).expect("bent");
         assert!(d.iter().any(|v| norm(*v) > 1e-3));
         // Corrections conserve momentum (weights sum to zero).
         let s: f32 = (0..4).map(|i| d[i][2]).sum();

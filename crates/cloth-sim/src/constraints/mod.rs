@@ -13,8 +13,11 @@ pub(crate) trait Constraint: Send + Sync {
     type Delta: Send + Copy + Default;
     /// Particles touched by the constraint (for colouring).
     fn particles(&self) -> &[u32];
-    /// Computes the correction and updates the multiplier. `alpha_scale` is `1 / h²`.
-    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> Self::Delta;
+    /// Computes the correction and updates the multiplier, or `None` if the constraint is
+    /// satisfied (or cannot move), which spares writing zeros back. `alpha_scale` is
+    /// `1 / h²`.
+    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32)
+    -> Option<Self::Delta>;
     /// Adds the correction to the positions.
     fn apply(&self, d: &Self::Delta, x: &mut [V3]);
 }
@@ -26,7 +29,7 @@ pub(crate) struct Colored<C: Constraint> {
     pub lambda: Vec<f32>,
     /// Colour `k` is `items[ranges[k].0 .. ranges[k].1]`.
     pub ranges: Vec<(usize, usize)>,
-    pub scratch: Vec<C::Delta>,
+    pub scratch: Vec<Option<C::Delta>>,
 }
 
 impl<C: Constraint> Colored<C> {
@@ -145,7 +148,7 @@ fn project_color<C: Constraint>(
     w: &[f32],
     alpha_scale: f32,
     parallel_min: usize,
-    scratch: &mut Vec<C::Delta>,
+    scratch: &mut Vec<Option<C::Delta>>,
 ) {
     #[cfg(feature = "parallel")]
     if items.len() >= parallel_min {
@@ -156,16 +159,18 @@ fn project_color<C: Constraint>(
             .zip(lambda.par_iter_mut())
             .map(|(c, l)| c.solve(l, x_read, w, alpha_scale))
             .collect_into_vec(scratch);
-        items
-            .iter()
-            .zip(scratch.iter())
-            .for_each(|(c, d)| c.apply(d, x));
+        for (c, d) in items.iter().zip(scratch.iter()) {
+            if let Some(d) = d {
+                c.apply(d, x);
+            }
+        }
         return;
     }
     let _ = (parallel_min, scratch);
     for (c, l) in items.iter().zip(lambda.iter_mut()) {
-        let d = c.solve(l, x, w, alpha_scale);
-        c.apply(&d, x);
+        if let Some(d) = c.solve(l, x, w, alpha_scale) {
+            c.apply(&d, x);
+        }
     }
 }
 

@@ -47,7 +47,7 @@ impl Constraint for Attach {
     }
 
     #[inline]
-    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> V3 {
+    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> Option<V3> {
         let i = self.p[0] as usize;
         let target = match self.anchor {
             Anchor::Point(t) => t,
@@ -57,14 +57,14 @@ impl Constraint for Attach {
         let l = norm(d);
         let c = l - self.max_len;
         if c <= 0.0 || w[i] == 0.0 {
-            return [0.0; 3];
+            return None;
         }
         let at = self.compliance * alpha_scale;
         let dl = (-c - at * *lambda) / (w[i] + at);
         *lambda += dl;
         let mut out = [0.0; 3];
         axpy(&mut out, w[i] * dl / l, d);
-        out
+        Some(out)
     }
 
     #[inline]

@@ -70,12 +70,12 @@ impl Constraint for Distance {
     }
 
     #[inline]
-    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> [V3; 2] {
+    fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> Option<[V3; 2]> {
         let (a, b) = (self.p[0] as usize, self.p[1] as usize);
         let d = sub(x[a], x[b]);
         let l2 = norm2(d);
         if l2 <= self.hi2 && l2 >= self.lo2 {
-            return [[0.0; 3]; 2];
+            return None;
         }
         let l = l2.sqrt();
         let c = l - l.max(self.min_len).min(self.rest);
@@ -83,12 +83,12 @@ impl Constraint for Distance {
         let at = self.compliance * alpha_scale;
         let den = wa + wb + at;
         if den <= 0.0 || l <= 0.0 {
-            return [[0.0; 3]; 2];
+            return None;
         }
         let dl = (-c - at * *lambda) / den;
         *lambda += dl;
         let s = dl / l;
-        [scale(d, wa * s), scale(d, -wb * s)]
+        Some([scale(d, wa * s), scale(d, -wb * s)])
     }
 
     #[inline]
