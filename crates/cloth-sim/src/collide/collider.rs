@@ -169,35 +169,44 @@ impl Contacts {
         self.friction[i] = f;
     }
 
-    /// Coulomb friction on the velocity of particle `i` if it touched a collider during
-    /// the substep: the normal velocity change `depth / h` bounds the tangential one.
-    #[inline]
-    pub fn apply_friction(&self, i: usize, vi: &mut V3, inv_h: f32) {
-        let d = self.depth[i];
-        if d <= 0.0 {
-            return;
+    /// Coulomb friction on the velocities `v` (one per particle) of the particles that
+    /// touched a collider during the substep: the normal velocity change `depth / h`
+    /// bounds the tangential one.
+    pub fn apply_friction(&self, v: &mut [V3], inv_h: f32) {
+        let n = v.len();
+        let (depth, normal, friction) = (&self.depth[..n], &self.normal[..n], &self.friction[..n]);
+        for (((vi, &d), &n), &f) in v.iter_mut().zip(depth).zip(normal).zip(friction) {
+            if d <= 0.0 {
+                continue;
+            }
+            coulomb(vi, d * inv_h, n, f);
         }
-        let n = self.normal[i];
-        let vn = dot(*vi, n);
-        let mut vt = *vi;
-        axpy(&mut vt, -vn, n);
-        let s2 = norm2(vt);
-        if s2 <= 0.0 {
-            return;
-        }
-        let s = s2.sqrt();
-        let dvn = d * inv_h;
-        let Friction {
-            static_coefficient: mu_s,
-            dynamic_coefficient: mu_k,
-        } = self.friction[i];
-        let k = if s <= mu_s * dvn {
-            1.0
-        } else {
-            (mu_k * dvn / s).min(1.0)
-        };
-        axpy(vi, -k, vt);
     }
+}
+
+/// Coulomb friction on `vi` for a contact with normal `n` and normal velocity change
+/// `dvn` (m/s): tangential speed within `static * dvn` is cancelled, else reduced by
+/// `dynamic * dvn`.
+#[inline]
+fn coulomb(vi: &mut V3, dvn: f32, n: V3, f: Friction) {
+    let vn = dot(*vi, n);
+    let mut vt = *vi;
+    axpy(&mut vt, -vn, n);
+    let s2 = norm2(vt);
+    if s2 <= 0.0 {
+        return;
+    }
+    let s = s2.sqrt();
+    let Friction {
+        static_coefficient: mu_s,
+        dynamic_coefficient: mu_k,
+    } = f;
+    let k = if s <= mu_s * dvn {
+        1.0
+    } else {
+        (mu_k * dvn / s).min(1.0)
+    };
+    axpy(vi, -k, vt);
 }
 
 /// Pushes particles out of every collider to `radius`, recording the contacts.
@@ -212,11 +221,22 @@ pub(crate) fn project_colliders(
         if let Shape::HalfSpace { height } = col.shape {
             // The common table case, kept branch-light.
             let floor = height + radius;
-            for i in 0..x.len() {
-                let pen = floor - x[i][2];
-                if pen > 0.0 && w[i] > 0.0 {
-                    x[i][2] = floor;
-                    contacts.record(i, pen, [0.0, 0.0, 1.0], col.friction);
+            let n = x.len();
+            let c = &mut *contacts;
+            let (w, depth, normal, friction) = (
+                &w[..n],
+                &mut c.depth[..n],
+                &mut c.normal[..n],
+                &mut c.friction[..n],
+            );
+            let slots = depth.iter_mut().zip(normal).zip(friction);
+            for ((xi, &wi), ((d, nm), f)) in x.iter_mut().zip(w).zip(slots) {
+                let pen = floor - xi[2];
+                if pen > 0.0 && wi > 0.0 {
+                    xi[2] = floor;
+                    *d += pen;
+                    *nm = [0.0, 0.0, 1.0];
+                    *f = col.friction;
                 }
             }
             continue;

@@ -7,8 +7,9 @@ use crate::grasp::GraspRegistry;
 use crate::math::{V3, norm, norm2, sub};
 use crate::state::ClothState;
 
-/// `v = (x - prev) / h`, collider friction, then free particles slower than `sleep` lose
-/// their velocity, in one pass. Their position keeps the substep's corrections, so tension
+/// `v = (x - prev) / h`, collider and self-contact friction, then free particles slower
+/// than `sleep` lose
+/// their velocity. Their position keeps the substep's corrections, so tension
 /// still propagates through a slowly dragged cloth; only the velocity that would make
 /// resting cloth creep is dropped.
 #[allow(clippy::too_many_arguments)]
@@ -24,26 +25,22 @@ pub(super) fn run(
 ) {
     let inv_h = 1.0 / h;
     let sleep2 = sleep * sleep;
-    let sleep_now = self_contacts.is_none();
-    for i in 0..x.len() {
-        let mut vi = [
-            (x[i][0] - prev[i][0]) * inv_h,
-            (x[i][1] - prev[i][1]) * inv_h,
-            (x[i][2] - prev[i][2]) * inv_h,
+    let n = v.len();
+    let (x, prev, w) = (&x[..n], &prev[..n], &w[..n]);
+    for ((vi, xi), pi) in v.iter_mut().zip(x).zip(prev) {
+        *vi = [
+            (xi[0] - pi[0]) * inv_h,
+            (xi[1] - pi[1]) * inv_h,
+            (xi[2] - pi[2]) * inv_h,
         ];
-        contacts.apply_friction(i, &mut vi, inv_h);
-        v[i] = if sleep_now && w[i] > 0.0 && norm2(vi) < sleep2 {
-            [0.0; 3]
-        } else {
-            vi
-        };
     }
+    contacts.apply_friction(v, inv_h);
     if let Some((sc, mu)) = self_contacts {
         sc.apply_friction(v, w, inv_h, mu);
-        for (vi, &wi) in v.iter_mut().zip(w) {
-            if wi > 0.0 && norm2(*vi) < sleep2 {
-                *vi = [0.0; 3];
-            }
+    }
+    for (vi, &wi) in v.iter_mut().zip(w) {
+        if wi > 0.0 && norm2(*vi) < sleep2 {
+            *vi = [0.0; 3];
         }
     }
 }

@@ -23,16 +23,16 @@ pub(super) fn run(
 ) {
     let g = p.gravity;
     let damp = (1.0 - p.damping * h).max(0.0);
-    for i in 0..x.len() {
-        prev[i] = x[i];
-        if w[i] == 0.0 {
+    let n = x.len();
+    let (v, prev, w, accel) = (&mut v[..n], &mut prev[..n], &w[..n], &accel[..n]);
+    for ((((xi, vi), pi), &wi), a) in x.iter_mut().zip(v).zip(prev).zip(w).zip(accel) {
+        *pi = *xi;
+        if wi == 0.0 {
             continue;
         }
-        let a = accel[i];
-        let vi = &mut v[i];
         for k in 0..3 {
             vi[k] = (vi[k] + h * (g[k] + a[k])) * damp;
-            x[i][k] += h * vi[k];
+            xi[k] += h * vi[k];
         }
     }
 }
