@@ -8,10 +8,9 @@ use crate::math::{V3, norm, norm2, sub};
 use crate::state::ClothState;
 
 /// `v = (x - prev) / h`, collider and self-contact friction, then free particles slower
-/// than `sleep` lose
-/// their velocity. Their position keeps the substep's corrections, so tension
-/// still propagates through a slowly dragged cloth; only the velocity that would make
-/// resting cloth creep is dropped.
+/// than `sleep` lose their velocity. Their position keeps the substep's corrections, so
+/// tension still propagates through a slowly dragged cloth; only the velocity that would
+/// make resting cloth creep is dropped.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn run(
     x: &[V3],
