@@ -1390,6 +1390,19 @@ pub fn half_fold_trace(scene: &Scene) -> Trace {
 mod tests {
     use super::*;
 
+    /// docs/scenes.md lists every key with its default: the listing must parse, and
+    /// its `[params]` must be exactly the solver's defaults.
+    #[test]
+    fn the_documented_scene_listing_parses_and_shows_the_defaults() {
+        let doc = include_str!("../docs/scenes.md");
+        let start = doc.find("```toml\n").expect("a toml listing") + "```toml\n".len();
+        let len = doc[start..].find("```").expect("listing end");
+        let file = SceneFile::parse(&doc[start..start + len]).expect("the listing parses");
+        assert_eq!(file.params.as_ref(), Some(&SimParams::default()));
+        let named = file.build().expect("the listing builds a scene");
+        assert_eq!(named.name, "square-60cm");
+    }
+
     fn hand(x: f32) -> HandSample {
         HandSample {
             position: [x, 0.0, 0.3],
