@@ -1,5 +1,5 @@
 //! Quick frames/s of the drop scene without criterion, for profiling:
-//! `cargo run --release -p cloth-sim --example drop_timing -- [n] [self_collision 0|1] [repeats] [parallel_min_batch]`.
+//! `cargo run --release -p cloth-sim --example drop_timing -- [n] [self_collision 0|1] [repeats] [block_particles]`.
 
 use std::time::Instant;
 
@@ -23,7 +23,7 @@ fn main() {
     }
     s.params.contact.self_collision = sc;
     if let Some(b) = args.get(4).and_then(|s| s.parse().ok()) {
-        s.params.parallel_min_batch = b;
+        s.params.block_particles = b;
     }
     let mut best = f64::INFINITY;
     let mut last = None;

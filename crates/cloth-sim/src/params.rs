@@ -31,9 +31,14 @@ pub struct SimParams {
     pub grasp: GraspParams,
     /// Optional, costlier diagnostics.
     pub diagnostics: Diagnostics,
-    /// Colours with at least this many constraints are projected with rayon when the
-    /// `parallel` feature is on (results are identical either way).
-    pub parallel_min_batch: u32,
+    /// Particles per constraint block (at least 1). Stretch, shear and bending
+    /// constraints are grouped by their lowest particle index into blocks of this many
+    /// indices; blocks that touch disjoint particle ranges are swept at the same time with
+    /// the `parallel` feature, each block Gauss-Seidel colour by colour. A mesh with at
+    /// most this many particles is one block. The value sets the sweep order, so results
+    /// depend on it, but never on the feature or the thread count. Attachment colours
+    /// with at least this many constraints are projected with rayon too.
+    pub block_particles: u32,
 }
 
 impl Default for SimParams {
@@ -50,7 +55,7 @@ impl Default for SimParams {
             contact: ContactParams::default(),
             grasp: GraspParams::default(),
             diagnostics: Diagnostics::default(),
-            parallel_min_batch: 2048,
+            block_particles: 512,
         }
     }
 }
@@ -233,6 +238,11 @@ impl SimParams {
             (1..=1000).contains(&self.iterations),
             "iterations",
             self.iterations as f64,
+        )?;
+        check(
+            self.block_particles >= 1,
+            "block_particles",
+            self.block_particles as f64,
         )?;
         for g in self.gravity {
             check(fin(g), "gravity", g as f64)?;

@@ -1,17 +1,25 @@
-//! Golden hash of the state bits after a scripted corner fold. CI runs this with and
-//! without the `parallel` feature against the same constant; the parallel run forces
-//! every colour through rayon (`parallel_min_batch = 1`). A re-mint is its own commit.
+//! Golden hashes of the state bits after a scripted corner fold. CI runs this with and
+//! without the `parallel` feature against the same constants. The napkin as shipped is one
+//! constraint block (swept serially either way); split into blocks of 100 particles
+//! (`block_particles`: five rows, four blocks in two block colours), the parallel run sweeps
+//! two blocks at a time and projects the tether colours with rayon. A re-mint is its own
+//! commit.
 
 mod common;
 
 use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
+/// The napkin with default parameters.
 const GOLDEN: u64 = 0x6f5c_cdf5_5138_b377;
+/// The napkin in blocks of 100 particles.
+const GOLDEN_BLOCKS: u64 = 0x1cd2_2db4_e04a_170e;
 
-fn run() -> u64 {
+fn run(block_particles: Option<u32>) -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);
-    scene.params.parallel_min_batch = 1;
+    if let Some(b) = block_particles {
+        scene.params.block_particles = b;
+    }
     let mut solver = Solver::new(&scene).expect("valid scene");
     let mut st = scene.initial_state();
     let p0 = st.positions()[0];
@@ -22,11 +30,22 @@ fn run() -> u64 {
 
 #[test]
 fn state_hash_matches_golden_and_repeats() {
-    let a = run();
-    let b = run();
+    let a = run(None);
+    let b = run(None);
     assert_eq!(a, b, "two runs differ");
     assert_eq!(
         a, GOLDEN,
+        "state hash {a:#018x} differs from the golden value"
+    );
+}
+
+#[test]
+fn blocked_state_hash_matches_golden_and_repeats() {
+    let a = run(Some(100));
+    let b = run(Some(100));
+    assert_eq!(a, b, "two runs differ");
+    assert_eq!(
+        a, GOLDEN_BLOCKS,
         "state hash {a:#018x} differs from the golden value"
     );
 }

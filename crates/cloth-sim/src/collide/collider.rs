@@ -169,10 +169,38 @@ impl Contacts {
         self.friction[i] = f;
     }
 
-    /// Coulomb friction on the velocities `v` (one per particle) of the particles that
-    /// touched a collider during the substep: the normal velocity change `depth / h`
-    /// bounds the tangential one.
-    pub fn apply_friction(&self, v: &mut [V3], inv_h: f32) {
+    /// The contacts of particles `r`.
+    pub fn slices(&mut self, r: std::ops::Range<usize>) -> ContactsMut<'_> {
+        ContactsMut {
+            depth: &mut self.depth[r.clone()],
+            normal: &mut self.normal[r.clone()],
+            friction: &mut self.friction[r],
+        }
+    }
+}
+
+/// The contacts of a range of particles, for reading (friction).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ContactSlices<'a> {
+    depth: &'a [f32],
+    normal: &'a [V3],
+    friction: &'a [Friction],
+}
+
+impl<'a> ContactSlices<'a> {
+    /// The contacts of particles `r`.
+    pub fn of(c: &'a Contacts, r: std::ops::Range<usize>) -> Self {
+        Self {
+            depth: &c.depth[r.clone()],
+            normal: &c.normal[r.clone()],
+            friction: &c.friction[r],
+        }
+    }
+
+    /// Coulomb friction on the velocities `v` (one per particle of the range) of the
+    /// particles that touched a collider during the substep: the normal velocity change
+    /// `depth / h` bounds the tangential one.
+    pub fn apply_friction(self, v: &mut [V3], inv_h: f32) {
         let n = v.len();
         let (depth, normal, friction) = (&self.depth[..n], &self.normal[..n], &self.friction[..n]);
         for (((vi, &d), &n), &f) in v.iter_mut().zip(depth).zip(normal).zip(friction) {
@@ -181,6 +209,23 @@ impl Contacts {
             }
             coulomb(vi, d * inv_h, n, f);
         }
+    }
+}
+
+/// The contacts of a range of particles, for recording.
+#[derive(Debug)]
+pub(crate) struct ContactsMut<'a> {
+    depth: &'a mut [f32],
+    normal: &'a mut [V3],
+    friction: &'a mut [Friction],
+}
+
+impl ContactsMut<'_> {
+    #[inline]
+    fn record(&mut self, i: usize, pen: f32, n: V3, f: Friction) {
+        self.depth[i] += pen;
+        self.normal[i] = n;
+        self.friction[i] = f;
     }
 }
 
@@ -209,20 +254,59 @@ fn coulomb(vi: &mut V3, dvn: f32, n: V3, f: Friction) {
     axpy(vi, -k, vt);
 }
 
-/// Pushes particles out of every collider to `radius`, recording the contacts.
+/// Pushes particles out of every collider to `radius`, recording the contacts. With
+/// `par` (and the `parallel` feature) the particles are split into chunks run on the
+/// rayon pool; each particle meets the colliders in order either way, so the result is
+/// the same.
 pub(crate) fn project_colliders(
     colliders: &[Collider],
     x: &mut [V3],
     w: &[f32],
     radius: f32,
     contacts: &mut Contacts,
+    par: bool,
+) {
+    #[cfg(feature = "parallel")]
+    if par && rayon::current_num_threads() > 1 {
+        use rayon::prelude::*;
+        const C: usize = crate::solver::PARTICLE_CHUNK;
+        let Contacts {
+            depth,
+            normal,
+            friction,
+        } = contacts;
+        x.par_chunks_mut(C)
+            .zip(w.par_chunks(C))
+            .zip(depth.par_chunks_mut(C))
+            .zip(normal.par_chunks_mut(C))
+            .zip(friction.par_chunks_mut(C))
+            .for_each(|((((x, w), depth), normal), friction)| {
+                let c = ContactsMut {
+                    depth,
+                    normal,
+                    friction,
+                };
+                colliders_chunk(colliders, x, w, radius, c)
+            });
+        return;
+    }
+    let _ = par;
+    let n = x.len();
+    colliders_chunk(colliders, x, w, radius, contacts.slices(0..n));
+}
+
+fn colliders_chunk(
+    colliders: &[Collider],
+    x: &mut [V3],
+    w: &[f32],
+    radius: f32,
+    mut c: ContactsMut<'_>,
 ) {
     for col in colliders {
         if let Shape::HalfSpace { height } = col.shape {
             // The common table case, kept branch-light.
             let floor = height + radius;
             let n = x.len();
-            let c = &mut *contacts;
             let (w, depth, normal, friction) = (
                 &w[..n],
                 &mut c.depth[..n],
@@ -249,7 +333,7 @@ pub(crate) fn project_colliders(
             let pen = radius - d;
             if pen > 0.0 {
                 axpy(&mut x[i], pen, n);
-                contacts.record(i, pen, n, col.friction);
+                c.record(i, pen, n, col.friction);
             }
         }
     }

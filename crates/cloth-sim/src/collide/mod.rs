@@ -5,4 +5,6 @@ pub(crate) mod grid;
 pub(crate) mod self_collision;
 
 pub use collider::{Collider, Friction, Shape};
-pub(crate) use collider::{Contacts, count_contacts, project_capsule_edges, project_colliders};
+pub(crate) use collider::{
+    ContactSlices, Contacts, count_contacts, project_capsule_edges, project_colliders,
+};

@@ -6,6 +6,7 @@
 //! flat rest patch. Its gradient is `K_i n`, so a projection costs one square root.
 
 use super::Constraint;
+use super::blocked::Local;
 use crate::math::{V3, axpy, cross, dot, norm, scale, sub};
 
 #[derive(Debug, Clone, Copy)]
@@ -86,6 +87,15 @@ impl Bend {
         let excess = l2.sqrt() - self.rest;
         if excess.abs() > y {
             self.rest = (self.rest + fraction * (excess - y.copysign(excess))).max(0.0);
+        }
+    }
+}
+
+impl Local for Bend {
+    fn rebased(&self, base: u32) -> Self {
+        Self {
+            p: self.p.map(|i| i - base),
+            ..*self
         }
     }
 }

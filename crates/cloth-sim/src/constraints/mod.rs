@@ -1,6 +1,7 @@
 //! XPBD constraints, stored flat and grouped into colours of particle-disjoint batches.
 
 pub(crate) mod bend;
+pub(crate) mod blocked;
 pub(crate) mod pin;
 pub(crate) mod stretch;
 
@@ -10,7 +11,7 @@ use crate::math::V3;
 /// one colour can be solved in any order or in parallel and then applied.
 pub(crate) trait Constraint: Send + Sync {
     /// Position corrections, one per particle of the constraint.
-    type Delta: Send + Copy + Default;
+    type Delta: Send + Copy + Default + std::fmt::Debug;
     /// Particles touched by the constraint (for colouring).
     fn particles(&self) -> &[u32];
     /// Computes the correction and updates the multiplier, or `None` if the constraint is
@@ -96,8 +97,16 @@ impl<C: Constraint> Colored<C> {
         self.lambda.iter_mut().for_each(|l| *l = 0.0);
     }
 
-    /// One Gauss-Seidel sweep, colour by colour.
-    pub fn project(&mut self, x: &mut [V3], w: &[f32], alpha_scale: f32, parallel_min: usize) {
+    /// One Gauss-Seidel sweep, colour by colour, on this thread.
+    pub fn project(&mut self, x: &mut [V3], w: &[f32], alpha_scale: f32) {
+        for &(s, e) in &self.ranges {
+            sweep_color(&self.items[s..e], &mut self.lambda[s..e], x, w, alpha_scale);
+        }
+    }
+
+    /// One Gauss-Seidel sweep, colour by colour; with the `parallel` feature, colours of
+    /// at least `parallel_min` constraints are solved with rayon (same result).
+    pub fn project_wide(&mut self, x: &mut [V3], w: &[f32], alpha_scale: f32, parallel_min: usize) {
         for &(s, e) in &self.ranges {
             project_color(
                 &self.items[s..e],
@@ -112,30 +121,21 @@ impl<C: Constraint> Colored<C> {
     }
 }
 
-impl Colored<bend::Bend> {
-    /// Plastic creep of every bending constraint (see [`bend::Bend::creep`]).
-    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32) {
-        for b in &mut self.items {
-            b.creep(x, yield_ratio, fraction);
+/// Solves and applies the constraints of one colour in order. Kept apart from the rayon
+/// path so that the hot serial loop is compiled (and inlined) the same with or without
+/// the `parallel` feature.
+#[inline]
+fn sweep_color<C: Constraint>(
+    items: &[C],
+    lambda: &mut [f32],
+    x: &mut [V3],
+    w: &[f32],
+    alpha_scale: f32,
+) {
+    for (c, l) in items.iter().zip(lambda.iter_mut()) {
+        if let Some(d) = c.solve(l, x, w, alpha_scale) {
+            c.apply(&d, x);
         }
-    }
-}
-
-impl Colored<stretch::Distance> {
-    /// Up to `sweeps` strain-limiting sweeps (see [`stretch::Distance::limit`]), stopping
-    /// after the first sweep that moves nothing. Returns the sweeps run.
-    pub fn limit(&self, x: &mut [V3], prev: &mut [V3], w: &[f32], limit: f32, sweeps: u32) -> u32 {
-        let scale2 = (1.0 + limit) * (1.0 + limit);
-        for k in 0..sweeps {
-            let mut moved = false;
-            for c in &self.items {
-                moved |= c.limit(x, prev, w, limit, scale2);
-            }
-            if !moved {
-                return k + 1;
-            }
-        }
-        sweeps
     }
 }
 
@@ -151,7 +151,7 @@ fn project_color<C: Constraint>(
     scratch: &mut Vec<Option<C::Delta>>,
 ) {
     #[cfg(feature = "parallel")]
-    if items.len() >= parallel_min {
+    if items.len() >= parallel_min && rayon::current_num_threads() > 1 {
         use rayon::prelude::*;
         let x_read: &[V3] = x;
         items
@@ -167,11 +167,7 @@ fn project_color<C: Constraint>(
         return;
     }
     let _ = (parallel_min, scratch);
-    for (c, l) in items.iter().zip(lambda.iter_mut()) {
-        if let Some(d) = c.solve(l, x, w, alpha_scale) {
-            c.apply(&d, x);
-        }
-    }
+    sweep_color(items, lambda, x, w, alpha_scale);
 }
 
 #[cfg(test)]

@@ -2,6 +2,7 @@
 //! (quad cross diagonals).
 
 use super::Constraint;
+use super::blocked::Local;
 use crate::math::{V3, axpy, norm2, scale, sub};
 
 /// Keeps `|x_a - x_b|` within `[min_len, rest]` (a one-sided slack below the rest length).
@@ -58,6 +59,15 @@ impl Distance {
             axpy(&mut prev[p], f, d);
         }
         true
+    }
+}
+
+impl Local for Distance {
+    fn rebased(&self, base: u32) -> Self {
+        Self {
+            p: self.p.map(|i| i - base),
+            ..*self
+        }
     }
 }
 

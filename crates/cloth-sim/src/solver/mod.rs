@@ -8,6 +8,7 @@ use crate::collide::self_collision::SelfCollision;
 use crate::collide::{Collider, Contacts};
 use crate::constraints::Colored;
 use crate::constraints::bend::Bend;
+use crate::constraints::blocked::Blocked;
 use crate::constraints::pin::Attach;
 use crate::constraints::stretch::Distance;
 use crate::drive::{Drive, Hand};
@@ -73,8 +74,8 @@ pub struct Solver {
     w: Vec<f32>,
     /// Mesh edges `(a, b, 1 / rest)` for the strain report.
     edge_inv_rest: Vec<(u32, u32, f32)>,
-    distance: Colored<Distance>,
-    bend: Colored<Bend>,
+    distance: Blocked<Distance>,
+    bend: Blocked<Bend>,
     attach: Colored<Attach>,
     /// Compliant pins (the static ones are kinematic particles instead).
     pins: Vec<Attach>,
@@ -87,10 +88,18 @@ pub struct Solver {
     has_capsule: bool,
     /// Longest mesh edge at rest (m).
     max_edge: f32,
+    /// Some block colour has more than one block (work for parallel sweeps).
+    #[cfg_attr(not(feature = "parallel"), allow(dead_code))]
+    parallel_blocks: bool,
     /// The last step ended with an edge over `material.strain_limit`: limit strain in
     /// the last substep of the next one.
     relax: bool,
 }
+
+/// Particles per chunk of the per-particle passes run in parallel (solvers with
+/// parallel blocks only; chunks never change a result).
+#[cfg(feature = "parallel")]
+pub(crate) const PARTICLE_CHUNK: usize = 1024;
 
 /// Steps between two plastic-creep updates of the bending rest values.
 const CREEP_EVERY: u64 = 4;
@@ -185,9 +194,12 @@ impl Solver {
             .collect();
         let mean_edge = edge_rest.iter().map(|e| e.2).sum::<f32>() / edge_rest.len().max(1) as f32;
         let edge_inv_rest = edge_rest.iter().map(|&(a, b, l)| (a, b, 1.0 / l)).collect();
+        let distance = Blocked::new(distance, n, params.block_particles as usize);
+        let bend = Blocked::new(bend, n, params.block_particles as usize);
         let mut solver = Self {
-            distance: Colored::new(distance, n),
-            bend: Colored::new(bend, n),
+            parallel_blocks: distance.has_parallel_work() || bend.has_parallel_work(),
+            distance,
+            bend,
             attach: Colored::new(Vec::new(), n),
             pins,
             w: base_w.clone(),
@@ -258,11 +270,12 @@ impl Solver {
         &self.mesh
     }
 
-    /// Number of constraint colours (distance, bending, attachments).
+    /// Number of constraint colours (distance, bending, attachments); for distance and
+    /// bending the most in one block (see [`SimParams::block_particles`]).
     pub fn color_counts(&self) -> [usize; 3] {
         [
-            self.distance.ranges.len(),
-            self.bend.ranges.len(),
+            self.distance.max_colors(),
+            self.bend.max_colors(),
             self.attach.ranges.len(),
         ]
     }
@@ -273,6 +286,20 @@ impl Solver {
     /// # Panics
     /// If `state` was made for a mesh with a different particle count.
     pub fn step(&mut self, state: &mut ClothState, drive: &Drive) -> StepReport {
+        // Called from outside the rayon pool with blocks to sweep in parallel: run the
+        // whole step on a pool thread, so each parallel sweep is a cheap local
+        // `rayon::join` rather than a job sent to the pool and waited for.
+        #[cfg(feature = "parallel")]
+        if self.parallel_blocks
+            && rayon::current_thread_index().is_none()
+            && rayon::current_num_threads() > 1
+        {
+            return rayon::scope(|_| self.step_here(state, drive));
+        }
+        self.step_here(state, drive)
+    }
+
+    fn step_here(&mut self, state: &mut ClothState, drive: &Drive) -> StepReport {
         assert_eq!(
             state.x.len(),
             self.masses.len(),
@@ -330,6 +357,7 @@ impl Solver {
                 &self.accel,
                 p,
                 h,
+                self.parallel_blocks,
             );
             predict::move_held(&mut state.x, &state.holds, &poses, t);
             self.distance.reset();
@@ -347,6 +375,7 @@ impl Solver {
                         capsule_edges: self
                             .has_capsule
                             .then_some((self.mesh.edges(), self.max_edge)),
+                        par: self.parallel_blocks,
                     },
                     &self.colliders,
                     &mut state.x,
@@ -368,6 +397,7 @@ impl Solver {
                 self_contacts,
                 p.sleep_threshold,
                 h,
+                self.parallel_blocks,
             );
         }
         for hand in Hand::BOTH {

@@ -11,7 +11,10 @@ use crate::state::Hold;
 pub(super) type FramePoses = ((V3, Quat), (V3, Quat));
 
 /// `v += h (g + a)`, damping, `prev = x`, `x += h v` for free particles; kinematic
-/// particles only record `prev`.
+/// particles only record `prev`. With `par` (and the `parallel` feature) the particles
+/// are split into chunks run on the rayon pool; each particle is independent, so the
+/// result is the same.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn run(
     x: &mut [V3],
     v: &mut [V3],
@@ -20,9 +23,38 @@ pub(super) fn run(
     accel: &[V3],
     p: &SimParams,
     h: f32,
+    par: bool,
 ) {
     let g = p.gravity;
     let damp = (1.0 - p.damping * h).max(0.0);
+    #[cfg(feature = "parallel")]
+    if par && rayon::current_num_threads() > 1 {
+        use rayon::prelude::*;
+        const C: usize = super::PARTICLE_CHUNK;
+        x.par_chunks_mut(C)
+            .zip(v.par_chunks_mut(C))
+            .zip(prev.par_chunks_mut(C))
+            .zip(w.par_chunks(C))
+            .zip(accel.par_chunks(C))
+            .for_each(|((((x, v), prev), w), a)| chunk(x, v, prev, w, a, g, damp, h));
+        return;
+    }
+    let _ = par;
+    chunk(x, v, prev, w, accel, g, damp, h);
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn chunk(
+    x: &mut [V3],
+    v: &mut [V3],
+    prev: &mut [V3],
+    w: &[f32],
+    accel: &[V3],
+    g: V3,
+    damp: f32,
+    h: f32,
+) {
     let n = x.len();
     let (v, prev, w, accel) = (&mut v[..n], &mut prev[..n], &w[..n], &accel[..n]);
     for ((((xi, vi), pi), &wi), a) in x.iter_mut().zip(v).zip(prev).zip(w).zip(accel) {

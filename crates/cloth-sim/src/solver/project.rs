@@ -4,6 +4,7 @@ use crate::collide::self_collision::SelfCollision;
 use crate::collide::{Collider, Contacts, project_capsule_edges, project_colliders};
 use crate::constraints::Colored;
 use crate::constraints::bend::Bend;
+use crate::constraints::blocked::Blocked;
 use crate::constraints::pin::Attach;
 use crate::constraints::stretch::Distance;
 use crate::math::V3;
@@ -13,12 +14,14 @@ use crate::params::SimParams;
 pub(super) type CapsuleEdges<'a> = Option<(&'a [[u32; 2]], f32)>;
 
 pub(super) struct Batches<'a> {
-    pub distance: &'a mut Colored<Distance>,
-    pub bend: &'a mut Colored<Bend>,
+    pub distance: &'a mut Blocked<Distance>,
+    pub bend: &'a mut Blocked<Bend>,
     pub attach: &'a mut Colored<Attach>,
     pub self_collision: &'a mut SelfCollision,
     pub contacts: &'a mut Contacts,
     pub capsule_edges: CapsuleEdges<'a>,
+    /// Run per-particle passes in parallel chunks (`PARTICLE_CHUNK` particles each).
+    pub par: bool,
 }
 
 /// Strain-limiting sweeps per frame at most (they stop as soon as no edge is over).
@@ -39,12 +42,12 @@ pub(super) fn run(
     relax: bool,
 ) {
     let alpha_scale = 1.0 / (h * h);
-    let par_min = p.parallel_min_batch as usize;
-    b.distance.project(x, w, alpha_scale, par_min);
-    b.bend.project(x, w, alpha_scale, par_min);
-    b.attach.project(x, w, alpha_scale, par_min);
+    b.distance.project(x, w, alpha_scale);
+    b.bend.project(x, w, alpha_scale);
+    b.attach
+        .project_wide(x, w, alpha_scale, p.block_particles as usize);
     let radius = 0.5 * p.contact.thickness;
-    project_colliders(colliders, x, w, radius, b.contacts);
+    project_colliders(colliders, x, w, radius, b.contacts, b.par);
     if let Some((edges, max_edge)) = b.capsule_edges {
         project_capsule_edges(colliders, edges, max_edge, x, w, radius, b.contacts);
     }
@@ -52,7 +55,7 @@ pub(super) fn run(
         let c = &p.contact;
         b.self_collision
             .project(x, w, c.thickness, c.thickness + c.margin);
-        project_colliders(colliders, x, w, radius, b.contacts);
+        project_colliders(colliders, x, w, radius, b.contacts, b.par);
     } else {
         b.self_collision.active = 0;
     }
@@ -60,6 +63,6 @@ pub(super) fn run(
     // stretched: the limit wins, and the tangle can come undone.
     if let (true, Some(limit)) = (relax, p.material.strain_limit) {
         b.distance.limit(x, prev, w, limit, LIMIT_SWEEPS);
-        project_colliders(colliders, x, w, radius, b.contacts);
+        project_colliders(colliders, x, w, radius, b.contacts, b.par);
     }
 }
