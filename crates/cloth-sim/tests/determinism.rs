@@ -49,3 +49,18 @@ fn blocked_state_hash_matches_golden_and_repeats() {
         "state hash {a:#018x} differs from the golden value"
     );
 }
+
+/// The same blocked run on pools of 1, 2 and 3 threads (steps called from inside the
+/// pool, where the parallel sweeps join on the calling thread).
+#[cfg(feature = "parallel")]
+#[test]
+fn blocked_state_hash_is_the_same_on_any_thread_count() {
+    for threads in 1..=3 {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool");
+        let h = pool.install(|| run(Some(100)));
+        assert_eq!(h, GOLDEN_BLOCKS, "{threads} threads: state hash {h:#018x}");
+    }
+}

@@ -85,11 +85,6 @@ impl<C: Local> Blocked<C> {
 }
 
 impl<C: Constraint> Blocked<C> {
-    /// Resets the multipliers (start of a substep).
-    pub fn reset(&mut self) {
-        self.blocks.iter_mut().for_each(|b| b.c.reset());
-    }
-
     /// True if some block colour has more than one block.
     pub fn has_parallel_work(&self) -> bool {
         self.ranges.iter().any(|&(s, e)| e - s > 1)
@@ -106,22 +101,34 @@ impl<C: Constraint> Blocked<C> {
 
     /// One Gauss-Seidel sweep: block colours in order, the blocks of one colour at the
     /// same time with the `parallel` feature (on more than one rayon thread).
-    pub fn project(&mut self, x: &mut [V3], w: &[f32], alpha_scale: f32) {
+    /// With `reset`, each block resets its multipliers first (the first iteration of a
+    /// substep), on the thread that sweeps it.
+    pub fn project(&mut self, x: &mut [V3], w: &[f32], alpha_scale: f32, reset: bool) {
         for &(s, e) in &self.ranges {
-            sweep_blocks(&mut self.blocks[s..e], x, w, alpha_scale);
+            sweep_blocks(&mut self.blocks[s..e], x, w, alpha_scale, reset);
         }
     }
 }
 
 impl Blocked<super::bend::Bend> {
     /// Plastic creep of every bending constraint (see [`super::bend::Bend::creep`]).
-    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32) {
-        for b in &mut self.blocks {
+    /// Each constraint only changes itself, so with `par` (and the `parallel` feature)
+    /// the blocks run on the rayon pool, with the same result.
+    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32, par: bool) {
+        let creep = |b: &mut Block<super::bend::Bend>| {
             let x = &x[b.lo..b.hi];
             for c in &mut b.c.items {
                 c.creep(x, yield_ratio, fraction);
             }
+        };
+        #[cfg(feature = "parallel")]
+        if par && rayon::current_num_threads() > 1 {
+            use rayon::prelude::*;
+            self.blocks.par_iter_mut().for_each(creep);
+            return;
         }
+        let _ = par;
+        self.blocks.iter_mut().for_each(creep);
     }
 }
 
@@ -148,14 +155,31 @@ impl Blocked<super::stretch::Distance> {
 }
 
 /// Sweeps the blocks of one block colour (disjoint spans, sorted by `lo`).
-fn sweep_blocks<C: Constraint>(blocks: &mut [Block<C>], x: &mut [V3], w: &[f32], alpha: f32) {
+fn sweep_blocks<C: Constraint>(
+    blocks: &mut [Block<C>],
+    x: &mut [V3],
+    w: &[f32],
+    alpha: f32,
+    reset: bool,
+) {
     #[cfg(feature = "parallel")]
     if blocks.len() > 1 && rayon::current_num_threads() > 1 {
-        sweep_parallel(blocks, x, 0, w, alpha);
+        sweep_parallel(blocks, x, 0, w, alpha, reset);
         return;
     }
     for b in blocks {
-        b.c.project(&mut x[b.lo..b.hi], &w[b.lo..b.hi], alpha);
+        b.sweep(&mut x[b.lo..b.hi], w, alpha, reset);
+    }
+}
+
+impl<C: Constraint> Block<C> {
+    /// Sweeps this block; `x` is the block's span, `w` the full inverse masses.
+    #[inline]
+    fn sweep(&mut self, x: &mut [V3], w: &[f32], alpha: f32, reset: bool) {
+        if reset {
+            self.c.reset();
+        }
+        self.c.project(x, &w[self.lo..self.hi], alpha);
     }
 }
 
@@ -168,18 +192,19 @@ fn sweep_parallel<C: Constraint>(
     base: usize,
     w: &[f32],
     alpha: f32,
+    reset: bool,
 ) {
     if let [b] = blocks {
         let (lo, hi) = (b.lo - base, b.hi - base);
-        b.c.project(&mut x[lo..hi], &w[b.lo..b.hi], alpha);
+        b.sweep(&mut x[lo..hi], w, alpha, reset);
         return;
     }
     let (left, right) = blocks.split_at_mut(blocks.len() / 2);
     let cut = right[0].lo;
     let (xl, xr) = x.split_at_mut(cut - base);
     rayon::join(
-        || sweep_parallel(left, xl, base, w, alpha),
-        || sweep_parallel(right, xr, cut, w, alpha),
+        || sweep_parallel(left, xl, base, w, alpha, reset),
+        || sweep_parallel(right, xr, cut, w, alpha, reset),
     );
 }
 

@@ -89,30 +89,111 @@ fn fall_asleep(v: &mut [V3], w: &[f32], sleep2: f32) {
     }
 }
 
-/// Diagnostics of the finished step.
-pub(super) fn report(s: &mut Solver, state: &ClothState, step: u64) -> StepReport {
-    let (x, v) = (&state.x, &state.v);
-    let first_non_finite = x
+/// Sums and extremes of the report over one chunk of particles and edges.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Tally {
+    first_non_finite: Option<u32>,
+    max_strain: f32,
+    sum_strain: f32,
+    ke: f32,
+    vmax2: f32,
+    contacts: u32,
+}
+
+/// The tally of particles `r` and of `edges`; `x` and `v` are the full arrays.
+fn tally(
+    s: &Solver,
+    x: &[V3],
+    v: &[V3],
+    r: std::ops::Range<usize>,
+    edges: &[(u32, u32, f32)],
+) -> Tally {
+    let base = r.start as u32;
+    let (xr, vr) = (&x[r.clone()], &v[r.clone()]);
+    let first_non_finite = xr
         .iter()
-        .zip(v)
+        .zip(vr)
         .position(|(p, q)| !p.iter().chain(q.iter()).all(|c| c.is_finite()))
-        .map(|i| i as u32);
+        .map(|i| base + i as u32);
     let mut max_strain = 0.0f32;
     let mut sum_strain = 0.0f32;
-    for &(a, b, inv_rest) in &s.edge_inv_rest {
+    for &(a, b, inv_rest) in edges {
         let e = (norm(sub(x[a as usize], x[b as usize])) * inv_rest - 1.0).max(0.0);
         max_strain = max_strain.max(e);
         sum_strain += e;
     }
     let mut ke = 0.0f32;
     let mut vmax2 = 0.0f32;
-    for (vi, &m) in v.iter().zip(&s.masses) {
+    for (vi, &m) in vr.iter().zip(&s.masses[r]) {
         let v2 = norm2(*vi);
         ke += 0.5 * m * v2;
         vmax2 = vmax2.max(v2);
     }
     let c = &s.params.contact;
-    let contact_count = count_contacts(&s.colliders, x, 0.5 * c.thickness + c.margin);
+    let contacts = count_contacts(&s.colliders, xr, 0.5 * c.thickness + c.margin);
+    Tally {
+        first_non_finite,
+        max_strain,
+        sum_strain,
+        ke,
+        vmax2,
+        contacts,
+    }
+}
+
+/// Diagnostics of the finished step. A solver with parallel blocks tallies chunks of
+/// `PARTICLE_CHUNK` particles (and as many chunks of edges), on the rayon pool with the
+/// `parallel` feature, and adds the chunk sums in order, so the figures do not depend on
+/// the feature or the thread count; any other solver tallies in one pass.
+pub(super) fn report(s: &mut Solver, state: &ClothState, step: u64) -> StepReport {
+    let (x, v) = (&state.x, &state.v);
+    let n = x.len();
+    let chunks = if s.parallel_blocks {
+        n.div_ceil(super::PARTICLE_CHUNK).max(1)
+    } else {
+        1
+    };
+    let ne = s.edge_inv_rest.len();
+    let mut tallies = std::mem::take(&mut s.tallies);
+    {
+        let s: &Solver = s;
+        let chunk = |k: usize| {
+            let r = k * n / chunks..(k + 1) * n / chunks;
+            tally(
+                s,
+                x,
+                v,
+                r,
+                &s.edge_inv_rest[k * ne / chunks..(k + 1) * ne / chunks],
+            )
+        };
+        #[cfg(feature = "parallel")]
+        if chunks > 1 && rayon::current_num_threads() > 1 {
+            use rayon::prelude::*;
+            (0..chunks)
+                .into_par_iter()
+                .map(chunk)
+                .collect_into_vec(&mut tallies);
+        } else {
+            tallies.clear();
+            tallies.extend((0..chunks).map(chunk));
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            tallies.clear();
+            tallies.extend((0..chunks).map(chunk));
+        }
+    }
+    let mut t = Tally::default();
+    for c in &tallies {
+        t.first_non_finite = t.first_non_finite.or(c.first_non_finite);
+        t.max_strain = t.max_strain.max(c.max_strain);
+        t.sum_strain += c.sum_strain;
+        t.ke += c.ke;
+        t.vmax2 = t.vmax2.max(c.vmax2);
+        t.contacts += c.contacts;
+    }
+    s.tallies = tallies;
     let min_gap = if s.params.diagnostics.min_gap {
         let mesh = &s.mesh;
         Some(min_gap(&mut s.self_collision.grid, x, 0.02, |a, b| {
@@ -123,12 +204,12 @@ pub(super) fn report(s: &mut Solver, state: &ClothState, step: u64) -> StepRepor
     };
     StepReport {
         step,
-        first_non_finite,
-        max_strain,
-        mean_strain: sum_strain / s.edge_inv_rest.len().max(1) as f32,
-        kinetic_energy: ke,
-        max_speed: vmax2.sqrt(),
-        contact_count,
+        first_non_finite: t.first_non_finite,
+        max_strain: t.max_strain,
+        mean_strain: t.sum_strain / ne.max(1) as f32,
+        kinetic_energy: t.ke,
+        max_speed: t.vmax2.sqrt(),
+        contact_count: t.contacts,
         self_contact_count: s.self_collision.active,
         min_gap,
         grasp: GraspRegistry::from_state(s.mesh.grasp_points(), state),

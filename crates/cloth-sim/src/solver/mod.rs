@@ -88,8 +88,13 @@ pub struct Solver {
     has_capsule: bool,
     /// Longest mesh edge at rest (m).
     max_edge: f32,
+    /// Triangles per particle, for solvers with parallel blocks.
+    aero_gather: Option<predict::Incidence>,
+    /// Per-triangle aerodynamic forces (reused by the parallel path).
+    tri_forces: Vec<Option<V3>>,
+    /// Per-chunk report tallies (reused).
+    tallies: Vec<finalize::Tally>,
     /// Some block colour has more than one block (work for parallel sweeps).
-    #[cfg_attr(not(feature = "parallel"), allow(dead_code))]
     parallel_blocks: bool,
     /// The last step ended with an edge over `material.strain_limit`: limit strain in
     /// the last substep of the next one.
@@ -98,7 +103,6 @@ pub struct Solver {
 
 /// Particles per chunk of the per-particle passes run in parallel (solvers with
 /// parallel blocks only; chunks never change a result).
-#[cfg(feature = "parallel")]
 pub(crate) const PARTICLE_CHUNK: usize = 1024;
 
 /// Steps between two plastic-creep updates of the bending rest values.
@@ -196,8 +200,13 @@ impl Solver {
         let edge_inv_rest = edge_rest.iter().map(|&(a, b, l)| (a, b, 1.0 / l)).collect();
         let distance = Blocked::new(distance, n, params.block_particles as usize);
         let bend = Blocked::new(bend, n, params.block_particles as usize);
+        let parallel_blocks = distance.has_parallel_work() || bend.has_parallel_work();
         let mut solver = Self {
-            parallel_blocks: distance.has_parallel_work() || bend.has_parallel_work(),
+            tallies: Vec::new(),
+            aero_gather: (cfg!(feature = "parallel") && parallel_blocks)
+                .then(|| predict::Incidence::new(mesh.triangles(), n)),
+            tri_forces: Vec::new(),
+            parallel_blocks,
             distance,
             bend,
             attach: Colored::new(Vec::new(), n),
@@ -331,6 +340,9 @@ impl Solver {
             &self.masses,
             &self.w,
             &p.aero,
+            self.aero_gather
+                .as_ref()
+                .map(|inc| (inc, &mut self.tri_forces)),
         );
         if p.contact.self_collision {
             let c = &p.contact;
@@ -360,11 +372,9 @@ impl Solver {
                 self.parallel_blocks,
             );
             predict::move_held(&mut state.x, &state.holds, &poses, t);
-            self.distance.reset();
-            self.bend.reset();
             self.attach.reset();
             self.contacts.clear();
-            for _ in 0..p.iterations {
+            for it in 0..p.iterations {
                 project::run(
                     &mut project::Batches {
                         distance: &mut self.distance,
@@ -384,6 +394,7 @@ impl Solver {
                     p,
                     h,
                     self.relax && s + 1 == substeps,
+                    it == 0,
                 );
             }
             let self_contacts = (p.contact.self_collision && self.self_collision.active > 0)
@@ -409,7 +420,8 @@ impl Solver {
         if m.bend_creep > 0.0 && state.steps.is_multiple_of(CREEP_EVERY) {
             let per_step = (m.bend_creep * p.dt).min(1.0);
             let fraction = 1.0 - (1.0 - per_step).powi(CREEP_EVERY as i32);
-            self.bend.creep(&state.x, m.bend_yield, fraction);
+            self.bend
+                .creep(&state.x, m.bend_yield, fraction, self.parallel_blocks);
         }
         let step = state.steps;
         state.steps += 1;

@@ -27,7 +27,8 @@ pub(super) struct Batches<'a> {
 /// Strain-limiting sweeps per frame at most (they stop as soon as no edge is over).
 const LIMIT_SWEEPS: u32 = 8;
 
-/// Stretch and shear, bending, attachments, colliders, then self-collision (followed by
+/// `first` is the first iteration of a substep: stretch, shear and bending multipliers
+/// start from zero. Stretch and shear, bending, attachments, colliders, then self-collision (followed by
 /// a second collider pass, so a layer pushed down by the one above cannot end the
 /// substep inside the table), then strain limiting if `relax` (and colliders again).
 #[allow(clippy::too_many_arguments)]
@@ -40,10 +41,11 @@ pub(super) fn run(
     p: &SimParams,
     h: f32,
     relax: bool,
+    first: bool,
 ) {
     let alpha_scale = 1.0 / (h * h);
-    b.distance.project(x, w, alpha_scale);
-    b.bend.project(x, w, alpha_scale);
+    b.distance.project(x, w, alpha_scale, first);
+    b.bend.project(x, w, alpha_scale, first);
     b.attach
         .project_wide(x, w, alpha_scale, p.block_particles as usize);
     let radius = 0.5 * p.contact.thickness;
