@@ -167,9 +167,17 @@ impl Scene {
         }
     }
 
-    /// The tablecloth (1.70 x 2.50 m) hanging over a bar 1.3 m above a 2.0 x 3.0 m table.
+    /// The tablecloth (1.70 x 2.50 m) hanging over a bar 1.3 m above a 2.0 x 3.0 m table,
+    /// at 8 substeps x 1 iteration. Each side hangs from the bar on 25 rows with no
+    /// kinematic particle to tether to, and one Gauss-Seidel sweep per substep only
+    /// carries the weight a few rows up: at the default 4 substeps the hanging cloth
+    /// settles 10-12 % stretched (strain limiting included), at 8 about 3 %, for a third
+    /// more time per frame (a hanging napkin's 10 rows need no more than 4).
     pub fn tablecloth() -> Self {
-        let params = SimParams::default();
+        let params = SimParams {
+            substeps: 8,
+            ..SimParams::default()
+        };
         let bar_r = 0.02;
         let bar = Collider {
             shape: Shape::Capsule {

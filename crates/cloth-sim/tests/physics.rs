@@ -443,18 +443,20 @@ fn tablecloth_hangs_from_the_bar_without_falling_through() {
         })
         .fold(f32::INFINITY, f32::min);
     assert!(inside > -1e-3, "a particle is {inside} m inside the bar");
-    // Still draped over it: both halves hang, and the cloth still touches the top.
+    // Still draped over it: both halves hang, and the cloth still touches the top (the
+    // bar's top is at 1.32 m; a 5 cm edge kept out of the 2 cm bar rides up to about
+    // 1 cm above it).
     let top = x.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
-    assert!(top > 1.3 && top < 1.33, "highest particle at {top} m");
+    assert!(top > 1.3 && top < 1.34, "highest particle at {top} m");
     let (front, back) = (x[0], x[x.len() - 1]);
     assert!(
         front[1] < -0.01 && back[1] > 0.01 && front[2] < 0.5 && back[2] < 0.5,
         "not hanging on both sides: {front:?} {back:?}"
     );
-    // 25 rows hanging on each side at 4 x 1, with no kinematic particle to tether to:
-    // one sweep per substep plus the 8 strain-limiting sweeps leave about 13 % (measured)
-    // near the bar. Bounded, not small; more iterations or substeps reduce it.
-    assert!(worst < 0.15, "max strain {worst}");
+    // 25 rows hanging on each side with no kinematic particle to tether to: at the
+    // default 4 x 1 one sweep per substep left 12 % (strain limiting included); the
+    // scene's 8 x 1 leaves about 3 % (measured) once hanging (from frame 30).
+    assert!(worst < 0.05, "max strain {worst}");
 }
 
 #[test]
@@ -470,7 +472,9 @@ fn tablecloth_lifted_by_two_corners_comes_off_the_bar() {
     let corners = [gp[0].particles[0] as usize, gp[1].particles[0] as usize];
     let start = corners.map(|p| st.positions()[p]);
     let mut drive = Drive::idle();
-    // Over 2 s, raise both hands to 3 m and pull them 0.6 m to the front; hold 1 s.
+    // Over 2 s, raise both hands to 3 m and pull them 2 m to the front, 2.6 m from the
+    // bar, farther than the 2.5 m cloth is long (at 0.6 m to the front, 1.8 m from it,
+    // the back 0.7 m of a nearly inextensible cloth still hangs over the bar); hold 1 s.
     let frames = 180;
     for f in 0..frames {
         let s = (f as f32 / 120.0).min(1.0);
@@ -479,16 +483,16 @@ fn tablecloth_lifted_by_two_corners_comes_off_the_bar() {
             let c = drive.hand_mut(hand);
             c.trigger = 1.0;
             c.mode = GraspMode::Point;
-            c.position = [p[0], p[1] - 0.6 * m, p[2] + (3.0 - p[2]) * m];
+            c.position = [p[0], p[1] - 2.0 * m, p[2] + (3.0 - p[2]) * m];
         }
         let rep = solver.step(&mut st, &drive);
         assert_eq!(rep.first_non_finite, None, "diverged at step {f}");
         if f == frames - 1 {
             assert_eq!(rep.grasp.holder(0), Some(Hand::Left));
             assert_eq!(rep.grasp.holder(1), Some(Hand::Right));
-            // 2.5 m hanging from two points at 4 x 1: tethers to the held corners and
-            // strain limiting keep it bounded (about 12 % measured, while sliding off).
-            assert!(rep.max_strain < 0.15, "strain {}", rep.max_strain);
+            // 2.5 m hanging from two points at the scene's 8 x 1: tethers to the held
+            // corners and strain limiting keep it under 2 % (1.5 % measured).
+            assert!(rep.max_strain < 0.05, "strain {}", rep.max_strain);
         }
     }
     let x = st.positions();
