@@ -146,17 +146,23 @@ fn episode_fps(s: &Scene, threads: usize, reps: usize) -> f64 {
     EPISODE as f64 / best
 }
 
-/// Real-time factors of the headline rows, from whole episodes (best of 5).
+/// Real-time factors of the headline rows, from whole episodes (best of 5), plus a
+/// 128 x 128 cloth at 4 x 1 with self-collision (not in the criterion group: too slow
+/// at 10 x 10).
 fn real_time_factors() {
-    for (n, sc, threads) in [(20, true, 1), (20, false, 1), (64, true, 1), (64, false, 1)]
-        .into_iter()
-        .chain(
-            thread_counts()
-                .into_iter()
-                .skip(1)
-                .flat_map(|t| [(64, true, t), (64, false, t)]),
-        )
-    {
+    let rows = [
+        (20, true, 1),
+        (20, false, 1),
+        (64, true, 1),
+        (64, false, 1),
+        (128, true, 1),
+    ];
+    for (n, sc, threads) in rows.into_iter().chain(
+        thread_counts()
+            .into_iter()
+            .skip(1)
+            .flat_map(|t| [(64, true, t), (64, false, t), (128, true, t)]),
+    ) {
         let fps = episode_fps(&scene(n, 4, 1, sc), threads, 5);
         println!(
             "sim/real_time: drop {} {fps:.0} frames/s = {:.1}x real time",

@@ -1,5 +1,5 @@
 //! Quick frames/s of the drop scene without criterion, for profiling:
-//! `cargo run --release -p cloth-sim --example drop_timing -- [n] [self_collision 0|1] [repeats] [block_particles]`.
+//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles]`.
 
 use std::time::Instant;
 
@@ -7,11 +7,17 @@ use cloth_sim::{ClothMesh, Drive, GridSpec, Scene, Solver};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    // `tablecloth` instead of a size runs the tablecloth hanging over its bar.
+    let tablecloth = args.get(1).is_some_and(|s| s == "tablecloth");
     let n: u32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
     let sc = args.get(2).is_none_or(|s| s != "0");
     let repeats: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(5);
-    let mut s = Scene::drop();
-    if n != 20 {
+    let mut s = if tablecloth {
+        Scene::tablecloth()
+    } else {
+        Scene::drop()
+    };
+    if n != 20 && !tablecloth {
         s.mesh = ClothMesh::grid(GridSpec {
             rows: n,
             cols: n,
@@ -37,8 +43,13 @@ fn main() {
         best = best.min(t0.elapsed().as_secs_f64());
     }
     let fps = 600.0 / best;
+    let name = if tablecloth {
+        "tablecloth".to_string()
+    } else {
+        format!("{n}x{n}")
+    };
     println!(
-        "{n}x{n} self_collision={sc}: {fps:.0} frames/s, {:.1}x real time, {:.2} us/substep; last {:?}",
+        "{name} self_collision={sc}: {fps:.0} frames/s, {:.1}x real time, {:.2} us/substep; last {:?}",
         fps / 60.0,
         best / 600.0 / 4.0 * 1e6,
         last.map(|r| (r.max_strain, r.self_contact_count, r.contact_count))
