@@ -1,18 +1,19 @@
 //! Frames/s and real-time factor of the cloth-sim `drop` scene (the napkin held flat
 //! 0.3 m over a floor plane, released at t = 0, 600-frame episodes at 60 Hz), for the
 //! napkin (20 x 20) and a 64 x 64 cloth, at 4 x 1 and 10 x 10 substeps x iterations,
-//! self-collision on and off, on 1 thread and on all threads (the thread count only
-//! matters with the `cloth-sim/parallel` feature). Then the same scene in MuJoCo flex
-//! (`benches/python/mujoco_drop.py`) in the same run, with both MuJoCo self-collision
-//! settings, and the ratio.
+//! self-collision on and off, on 1 thread and on all threads. clothtool enables the
+//! `cloth-sim/parallel` feature: the napkin is one constraint block and runs serially at
+//! any thread count, larger cloths sweep their blocks in parallel. Then the same scene in
+//! MuJoCo flex (`benches/python/mujoco_drop.py`) in the same run, with both MuJoCo
+//! self-collision settings, and the ratio.
 //!
 //! One criterion iteration is one frame, so its `elem/s` is frames/s; the real-time
 //! factor is that divided by 60, printed per scene after the criterion runs.
 //!
-//! `cargo bench --bench sim [--features cloth-sim/parallel]`. The MuJoCo comparison runs
-//! when `CLOTHTOOL_BENCH_PYTHON` (default `python3`) can `import mujoco`; it is skipped
-//! with a message otherwise (`python3 -m venv /tmp/venv-mj && /tmp/venv-mj/bin/pip install
-//! mujoco`, then `CLOTHTOOL_BENCH_PYTHON=/tmp/venv-mj/bin/python`).
+//! `cargo bench --bench sim`. The MuJoCo comparison runs when `CLOTHTOOL_BENCH_PYTHON`
+//! (default `python3`) can `import mujoco`; it is skipped with a message otherwise
+//! (`python3 -m venv /tmp/venv-mj && /tmp/venv-mj/bin/pip install mujoco`, then
+//! `CLOTHTOOL_BENCH_PYTHON=/tmp/venv-mj/bin/python`).
 //!
 //! Targets (issue 4): the napkin at 4 x 1 with self-collision and table friction at least
 //! 150x real time on one core, and at least 50x MuJoCo flex on the same scene.
