@@ -51,7 +51,7 @@ fn main() {
     println!(
         "{name} self_collision={sc}: {fps:.0} frames/s, {:.1}x real time, {:.2} us/substep; last {:?}",
         fps / 60.0,
-        best / 600.0 / 4.0 * 1e6,
+        best / 600.0 / s.params.substeps as f64 * 1e6,
         last.map(|r| (r.max_strain, r.self_contact_count, r.contact_count))
     );
 }
