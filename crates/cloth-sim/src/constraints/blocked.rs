@@ -103,6 +103,7 @@ impl<C: Constraint> Blocked<C> {
     /// same time with the `parallel` feature (on more than one rayon thread).
     /// With `reset`, each block resets its multipliers first (the first iteration of a
     /// substep), on the thread that sweeps it.
+    #[inline]
     pub fn project(&mut self, x: &mut [V3], w: &[f32], alpha_scale: f32, reset: bool) {
         for &(s, e) in &self.ranges {
             sweep_blocks(&mut self.blocks[s..e], x, w, alpha_scale, reset);
@@ -155,6 +156,7 @@ impl Blocked<super::stretch::Distance> {
 }
 
 /// Sweeps the blocks of one block colour (disjoint spans, sorted by `lo`).
+#[inline]
 fn sweep_blocks<C: Constraint>(
     blocks: &mut [Block<C>],
     x: &mut [V3],
