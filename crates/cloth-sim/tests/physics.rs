@@ -126,9 +126,18 @@ fn check_corner_fold(scene: &Scene, travel: f32) {
         "{what}: corner not on the base layer: {:?}",
         x[0]
     );
+    assert_corner_flap_layered(&what, scene, x, 10);
+}
+
+/// Layer order and no interpenetration after a corner-0 fold of the 20 x 20 napkin: at
+/// least `min_over` flap particles (those with row + column < 10) lie over the base, at
+/// least a thickness above it, and no two non-neighbouring particles are closer than a
+/// thickness (less [`GAP_TOLERANCE`]).
+fn assert_corner_flap_layered(what: &str, scene: &Scene, x: &[[f32; 3]], min_over: usize) {
+    let t = scene.params.contact.thickness;
     let (clearance, over) = flap_clearance(&scene.mesh, x, &|p| p % 20 + p / 20 < 10);
     assert!(
-        over >= 10,
+        over >= min_over,
         "{what}: only {over} flap particles over the base"
     );
     assert!(
@@ -193,18 +202,9 @@ fn corner_fold_settles_flat_with_the_corner_at_its_target() {
     assert!(off < 0.019, "corner {off} m from its target, at {:?}", x[0]);
     // On the base layer: one thickness over the base under it.
     assert!((x[0][2] - 1.5 * t).abs() < 0.5e-3, "corner at {:?}", x[0]);
-    // Layer order everywhere and no interpenetration, as for the other folds.
-    let (clearance, over) = flap_clearance(&scene.mesh, x, &|p| p % 20 + p / 20 < 10);
-    assert!(over >= 20, "only {over} flap particles over the base"); // 27 measured
-    assert!(
-        clearance > t - GAP_TOLERANCE,
-        "flap {clearance} m above base"
-    );
-    let (gap, a, b) = min_non_neighbour_gap(&scene.mesh, x);
-    assert!(
-        gap > t - GAP_TOLERANCE,
-        "particles {a} and {b} are {gap} m apart"
-    );
+    // Layer order everywhere and no interpenetration, as for the other folds (27 flap
+    // particles over the base measured).
+    assert_corner_flap_layered("corner fold", &scene, x, 20);
 }
 
 #[test]
