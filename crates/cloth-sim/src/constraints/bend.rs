@@ -61,16 +61,11 @@ impl Bend {
 }
 
 impl Bend {
-    /// Plastic creep: where `|K x|` differs from the rest value by more than
-    /// `yield_ratio * edge`, the rest value moves toward it by `fraction` of the excess.
-    #[inline]
-    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32) {
-        let [i0, i1, i2, i3] = [
-            self.p[0] as usize,
-            self.p[1] as usize,
-            self.p[2] as usize,
-            self.p[3] as usize,
-        ];
+    /// The particle indices and `K0 x0 + K1 x1 + K2 x2 + K3 x3`, whose length is the
+    /// bending measure (shared by the projection and the creep update).
+    #[inline(always)]
+    fn kx(&self, x: &[V3]) -> ([usize; 4], V3) {
+        let [i0, i1, i2, i3] = self.p.map(|i| i as usize);
         let k = self.k;
         let (x0, x1, x2, x3) = (x[i0], x[i1], x[i2], x[i3]);
         let v = [
@@ -78,6 +73,14 @@ impl Bend {
             k[0] * x0[1] + k[1] * x1[1] + k[2] * x2[1] + k[3] * x3[1],
             k[0] * x0[2] + k[1] * x1[2] + k[2] * x2[2] + k[3] * x3[2],
         ];
+        ([i0, i1, i2, i3], v)
+    }
+
+    /// Plastic creep: where `|K x|` differs from the rest value by more than
+    /// `yield_ratio * edge`, the rest value moves toward it by `fraction` of the excess.
+    #[inline]
+    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32) {
+        let (_, v) = self.kx(x);
         let l2 = dot(v, v);
         let y = yield_ratio * self.edge;
         // Flat rest and within the yield: the common case, without a square root.
@@ -110,19 +113,8 @@ impl Constraint for Bend {
 
     #[inline]
     fn solve(&self, lambda: &mut f32, x: &[V3], w: &[f32], alpha_scale: f32) -> Option<[V3; 4]> {
-        let [i0, i1, i2, i3] = [
-            self.p[0] as usize,
-            self.p[1] as usize,
-            self.p[2] as usize,
-            self.p[3] as usize,
-        ];
+        let ([i0, i1, i2, i3], v) = self.kx(x);
         let k = self.k;
-        let (x0, x1, x2, x3) = (x[i0], x[i1], x[i2], x[i3]);
-        let v = [
-            k[0] * x0[0] + k[1] * x1[0] + k[2] * x2[0] + k[3] * x3[0],
-            k[0] * x0[1] + k[1] * x1[1] + k[2] * x2[1] + k[3] * x3[1],
-            k[0] * x0[2] + k[1] * x1[2] + k[2] * x2[2] + k[3] * x3[2],
-        ];
         let l2 = dot(v, v);
         // A flat patch (the common resting case) needs no square root.
         if l2 < 1e-18 || l2 < self.skip2 {
