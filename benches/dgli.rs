@@ -10,13 +10,14 @@
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use clothtool::features::{ExtractOptions, extract_dgli};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group};
 use dgli::{BatchOptions, Border, Kernel, Method, coords_batch_f32};
 
 mod common;
+
+use common::best_of;
 
 const N: usize = 20;
 /// Frames per kernel batch: one recording of the end-to-end case (2.9 MB of f32, fits L3).
@@ -149,17 +150,6 @@ fn end_to_end(c: &mut Criterion) {
         group.bench_function(format!("{name}_frames"), run);
     }
     group.finish();
-}
-
-/// Best-of-`n` wall time of `f`, seconds.
-fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
-    (0..n)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 /// Runs one Python pipeline on the folder; its best wall time in seconds.

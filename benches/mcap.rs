@@ -7,13 +7,14 @@
 use std::hint::black_box;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use clothtool::features::{ExtractOptions, extract_dgli};
 use criterion::{Criterion, Throughput, criterion_group};
 use dataset::{McapIndexedReader, McapReader, McapWriter, ReadOptions, Recording};
 
 mod common;
+
+use common::best_of;
 
 const FRAMES: u32 = 600;
 
@@ -111,17 +112,6 @@ fn benches(c: &mut Criterion) {
         b.iter(|| black_box(indexed.read_range(300..364).expect("range").len()))
     });
     g.finish();
-}
-
-/// Best-of-`n` wall time of `f`, seconds.
-fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
-    (0..n)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 /// Same-run figures for both recordings: sizes, `dataset::open` + full iteration and

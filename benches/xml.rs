@@ -5,12 +5,13 @@
 //! set `CLOTHTOOL_BENCH_PYTHON` to choose the interpreter).
 
 use std::hint::black_box;
-use std::time::Instant;
 
 use criterion::{Criterion, Throughput, criterion_group};
 use dataset::{Frame, ReadOptions, XmlReader, XmlWriter};
 
 mod common;
+
+use common::best_of;
 
 const FRAMES: u32 = 600;
 
@@ -55,17 +56,6 @@ fn benches(c: &mut Criterion) {
         b.iter(|| black_box(read_all(&bytes)))
     });
     g.finish();
-}
-
-/// Best-of-`n` wall time of `f`, seconds.
-fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
-    (0..n)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 /// Same-run ratio against ElementTree: both read the same file from disk, single thread.

@@ -3,6 +3,7 @@
 #![allow(dead_code)] // each bench uses a different subset
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use dataset::{ClothInfo, Frame, Header, Holder, RIGHT, Recording, XmlWriter};
 
@@ -57,4 +58,15 @@ pub fn write_xml(path: &Path, rec: &Recording) -> u64 {
         w.write_frame(f).expect("frame");
     }
     w.finish().expect("finish").bytes
+}
+
+/// Best-of-`n` wall time of `f`, seconds.
+pub fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
+    (0..n)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
 }
