@@ -1,0 +1,266 @@
+"""clothtool.rerun: a recording logged to an .rrd file reads back equal with the Rerun SDK.
+
+The recording is simulated in the test (the built-in corner fold on the napkin), written as
+XML, logged by path to an .rrd file, and read back with ``rerun.chunk.RrdReader``; every
+per-frame value is compared with what ``clothtool.read`` and ``clothtool.dgli`` return.
+``rerun rrd verify`` (the SDK's own CLI) must accept the file too.
+
+Needs: the clothtool package, rerun-sdk (the ``rerun`` extra; also in ``test``).
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import clothtool
+
+rr = pytest.importorskip("rerun")
+import clothtool.rerun as ctr  # noqa: E402
+
+import pyarrow as pa  # noqa: E402  (a dependency of rerun-sdk)
+
+GRASP_POINTS = ["c0", "c1", "c2", "c3", "m01", "m12", "m23", "m30"]
+
+
+@pytest.fixture(scope="module")
+def fold_xml(tmp_path_factory) -> Path:
+    rec = clothtool.simulate(clothtool.Trace.builtin("corner_fold"), scene="napkin")
+    path = tmp_path_factory.mktemp("rerun") / "corner_fold.xml"
+    clothtool.write(path, rec)
+    return path
+
+
+@pytest.fixture(scope="module")
+def rec(fold_xml):
+    return clothtool.read(fold_xml)
+
+
+def frame_labels(rec):
+    """A label per frame from the grasp flags: FL before the first grasp, FO_1C after."""
+    held = rec.grasped.any(axis=1)
+    first = int(np.argmax(held)) if held.any() else len(rec)
+    return ["FL" if k < first else ("" if held[k] else "FO_1C") for k in range(len(rec))]
+
+
+@pytest.fixture(scope="module")
+def rrd(fold_xml, rec, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("rrd") / "fold.rrd"
+    # A small batch so the columns of one entity span several send_columns calls.
+    ctr.save(fold_xml, out, dgli=True, labels=frame_labels(rec), batch_frames=16)
+    return out
+
+
+def read_columns(path: Path):
+    """{entity: {component: [(frame, value as a Python list), ...]}} plus static components."""
+    store = rr.chunk.RrdReader(path).stream().collect()
+    temporal, static = {}, {}
+    for chunk in store.stream():
+        batch = chunk.to_record_batch()
+        entity = chunk.entity_path
+        names = batch.schema.names
+        frames = batch.column("frame").to_pylist() if "frame" in names else None
+        for name in names:
+            if ":" not in name or name in ("frame", "time") or name.startswith("rerun."):
+                continue
+            component = name.split(":", 1)[1] if name.startswith(entity + ":") else name
+            values = batch.column(name).to_pylist()
+            if chunk.is_static:
+                static.setdefault(entity, {})[component] = values[-1]
+            else:
+                rows = temporal.setdefault(entity, {}).setdefault(component, [])
+                rows.extend((f, v) for f, v in zip(frames, values) if v is not None)
+    for components in temporal.values():
+        for rows in components.values():
+            rows.sort(key=lambda fv: fv[0])
+    return static, temporal
+
+
+@pytest.fixture(scope="module")
+def columns(rrd):
+    return read_columns(rrd)
+
+
+def component(table, entity, name):
+    """Component `name` (archetype:field, e.g. 'Mesh3D:vertex_positions') of `entity`."""
+    assert entity in table, f"no entity {entity} in {sorted(table)}"
+    assert name in table[entity], f"{entity}: components {sorted(table[entity])}, wanted {name}"
+    return table[entity][name]
+
+
+def test_mesh_positions_of_every_frame_equal_the_recording(rec, columns):
+    static, temporal = columns
+    rows = component(temporal, "/world/cloth", "Mesh3D:vertex_positions")
+    assert [f for f, _ in rows] == [int(i) for i in rec.index]
+    mid = len(rec) // 2
+    np.testing.assert_array_equal(np.asarray(rows[mid][1], dtype=np.float32), rec.positions[mid])
+    for k, (_, value) in enumerate(rows):
+        assert np.array_equal(np.asarray(value, dtype=np.float32), rec.positions[k]), f"frame {k}"
+    # Topology once, static, and both faces drawn.
+    triangles = np.asarray(component(static, "/world/cloth", "Mesh3D:triangle_indices"), dtype=np.uint32)
+    np.testing.assert_array_equal(triangles, rec.triangles)
+    assert "Mesh3D:triangle_indices" not in temporal["/world/cloth"]
+    face = component(static, "/world/cloth", "Mesh3D:face_rendering")
+    assert face == [rr.components.MeshFaceRendering.DoubleSided.value]
+
+
+def test_grasped_particles_are_coloured_by_holder(rec, columns):
+    _, temporal = columns
+    rows = component(temporal, "/world/cloth", "Mesh3D:vertex_colors")
+    header_points = rec.header["grasp_points"]
+    corner = [int(p) for p in np.ravel(header_points[0]["particles"])]
+    held = np.flatnonzero(rec.grasped[:, 0] > 0)
+    free = np.flatnonzero(~rec.grasped.any(axis=1))
+    assert held.size and free.size, "the corner fold holds c0 for a while and releases it"
+    held_colors = np.asarray(rows[held[0]][1], dtype=np.uint32)
+    free_colors = np.asarray(rows[free[0]][1], dtype=np.uint32)
+    assert len(set(held_colors[corner])) == 1
+    assert held_colors[corner][0] != free_colors[corner][0]
+    others = np.setdiff1d(np.arange(rec.particle_count), corner)
+    np.testing.assert_array_equal(held_colors[others], free_colors[others])
+
+
+def test_controllers_and_triggers_are_there(rec, columns):
+    _, temporal = columns
+    for c, name in enumerate(["left", "right"]):
+        entity = f"/world/controllers/{name}"
+        translation = component(temporal, entity, "Transform3D:translation")
+        quaternion = component(temporal, entity, "Transform3D:quaternion")
+        assert len(translation) == len(quaternion) == len(rec)
+        got = np.asarray([v[0] for _, v in translation], dtype=np.float32)
+        np.testing.assert_array_equal(got, rec.controller_positions[:, c])
+        got_q = np.asarray([v[0] for _, v in quaternion], dtype=np.float32)
+        np.testing.assert_array_equal(got_q, rec.controller_orientations[:, c])
+    triggers = component(temporal, "/controllers/trigger", "Scalars:scalars")
+    np.testing.assert_array_equal(
+        np.asarray([v for _, v in triggers], dtype=np.float32), rec.triggers
+    )
+
+
+def test_grasp_points_and_flags_are_there(rec, columns):
+    static, temporal = columns
+    assert component(static, "/world/grasp_points", "Points3D:labels") == GRASP_POINTS
+    positions = component(temporal, "/world/grasp_points", "Points3D:positions")
+    got = np.asarray([v for _, v in positions], dtype=np.float32)
+    np.testing.assert_array_equal(got, rec.grasp_positions)
+    holder = component(temporal, "/grasp/holder", "Scalars:scalars")
+    np.testing.assert_array_equal(np.asarray([v for _, v in holder]), rec.grasped.astype(float))
+    assert component(static, "/grasp/holder", "SeriesLines:names") == GRASP_POINTS
+    any_held = np.asarray([v[0] for _, v in component(temporal, "/grasp/any_held", "Scalars:scalars")])
+    np.testing.assert_array_equal(any_held, rec.grasped.any(axis=1).astype(float))
+    assert 0 < any_held.sum() < len(rec)
+
+
+def test_dgli_scalars_match_clothtool_dgli(rec, columns):
+    static, temporal = columns
+    expected = clothtool.dgli(rec.positions, grid=rec.grid)
+    rows = component(temporal, "/dgli", "Scalars:scalars")
+    got = np.asarray([v for _, v in rows], dtype=np.float64)
+    assert got.shape == expected.shape == (len(rec), 28)
+    np.testing.assert_array_equal(got, expected)  # NaN == NaN here; same float64 bits
+    names = component(static, "/dgli", "SeriesLines:names")
+    assert len(names) == 28 and names[0] == "d_1_0" and names[-1] == "d_7_6"
+
+
+def test_time_lines_are_seconds_and_frame_index(rec, rrd):
+    store = rr.chunk.RrdReader(rrd).stream().collect()
+    for chunk in store.stream():
+        if chunk.entity_path != "/world/cloth" or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        times = batch.column("time")
+        assert pa.types.is_duration(times.type)
+        ns = np.asarray(times.cast(pa.duration("ns")).to_numpy(zero_copy_only=False), dtype=np.int64)
+        frames = np.asarray(batch.column("frame").to_pylist())
+        np.testing.assert_array_equal(ns, rec.t_ns[frames - int(rec.index[0])].astype(np.int64))
+
+
+def test_labels_are_logged_on_labelled_frames(rec, columns):
+    _, temporal = columns
+    expected = [(int(f), v) for f, v in zip(rec.index, frame_labels(rec)) if v]
+    rows = component(temporal, "/labels", "TextLog:text")
+    assert [(f, v[0] if isinstance(v, list) else v) for f, v in rows] == expected
+
+
+def test_rerun_cli_verifies_the_file(rrd):
+    exe = shutil.which("rerun", path=os.path.dirname(sys.executable)) or shutil.which("rerun")
+    if exe is None:
+        pytest.skip("the rerun CLI is not on PATH")
+    proc = subprocess.run([exe, "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_command_line_writes_one_file_for_several_recordings(fold_xml, rec, tmp_path):
+    second = tmp_path / "again.xml"
+    shutil.copy(fold_xml, second)
+    out = tmp_path / "both.rrd"
+    proc = subprocess.run(
+        [sys.executable, "-m", "clothtool.rerun", str(fold_xml), str(second), "--save", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert out.is_file() and not list(tmp_path.glob(".both.rrd.tmp-*"))
+    _, temporal = read_columns(out)
+    for prefix in ("/corner_fold", "/again"):
+        rows = component(temporal, f"{prefix}/world/cloth", "Mesh3D:vertex_positions")
+        np.testing.assert_array_equal(np.asarray(rows[-1][1], dtype=np.float32), rec.positions[-1])
+
+
+def test_command_line_reports_a_bad_recording(tmp_path):
+    bad = tmp_path / "broken.xml"
+    bad.write_text("<recording>")
+    out = tmp_path / "out.rrd"
+    proc = subprocess.run(
+        [sys.executable, "-m", "clothtool.rerun", str(bad), "--save", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 1
+    assert "broken.xml" in proc.stderr
+    assert not out.exists() and not list(tmp_path.glob(".out.rrd.tmp-*"))
+
+
+def test_labels_that_do_not_fit_are_refused(rec, tmp_path):
+    with pytest.raises(ValueError, match="entries"):
+        ctr.save(rec, tmp_path / "x.rrd", labels=["FL"] * (len(rec) + 1))
+    with pytest.raises(ValueError, match="frame 99999"):
+        ctr.save(rec, tmp_path / "x.rrd", labels={99999: "FL"})
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_labels_csv(rec, tmp_path):
+    csv = tmp_path / "labels.csv"
+    csv.write_text("recording,frame,interval,label\n0,0,0,FL\n0,1,0,FL\n")
+    assert ctr.read_labels(csv) == {0: "FL", 1: "FL"}
+    csv.write_text("frame,label\nzero,FL\n")
+    with pytest.raises(ValueError, match=r"labels.csv:2: frame 'zero'"):
+        ctr.read_labels(csv)
+
+
+def test_missing_rerun_sdk_names_the_extra():
+    code = (
+        "import sys; sys.modules['rerun'] = None\n"
+        "try:\n"
+        "    import clothtool.rerun\n"
+        "except ImportError as err:\n"
+        "    print(err)\n"
+        "else:\n"
+        "    raise SystemExit('imported without rerun')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    assert "pip install .[rerun]" in proc.stdout
+
+
+def test_nothing_else_in_the_package_imports_rerun():
+    code = (
+        "import sys, clothtool, clothtool.dask\n"
+        "assert 'rerun' not in sys.modules, 'rerun imported'\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
