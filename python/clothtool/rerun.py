@@ -53,6 +53,7 @@ import numpy as np
 
 try:
     import rerun as rr
+    import rerun.blueprint as rrb
 except ImportError as _err:  # pragma: no cover - exercised by a subprocess test
     raise ImportError(
         "clothtool.rerun needs the Rerun SDK, which is not installed: "
@@ -65,7 +66,7 @@ import clothtool
 PathLike = Union[str, "os.PathLike[str]"]
 Labels = Union[PathLike, Sequence[Optional[str]], Mapping[int, str], None]
 
-__all__ = ["log", "save", "spawn", "read_labels", "main", "APPLICATION_ID"]
+__all__ = ["log", "save", "spawn", "blueprint", "read_labels", "main", "APPLICATION_ID"]
 
 APPLICATION_ID = "clothtool"
 """The Rerun application id of the streams this module creates."""
@@ -112,6 +113,8 @@ def log(
     header = rec.header
 
     _log_static(rec, header, stream)
+    if dgli:
+        _static(stream, "dgli", rr.SeriesLines(names=_dgli_names()))
 
     frames = len(rec)
     dgli_values = clothtool.dgli(rec.positions, grid=rec.grid) if dgli and frames else None
@@ -150,8 +153,9 @@ def save(
     target = Path(path)
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
     stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id or target.stem)
+    layout = blueprint(_prefixes(items), dgli=dgli, labels=labels is not None)
     try:
-        stream.save(tmp)
+        stream.save(tmp, default_blueprint=layout)
         _log_many(items, stream, dgli=dgli, labels=labels, batch_frames=batch_frames)
         stream.flush()
         stream.disconnect()
@@ -175,10 +179,51 @@ def spawn(
     if labels is not None and len(items) != 1:
         raise ValueError("labels= applies to a single recording; log several one at a time")
     stream = rr.RecordingStream(APPLICATION_ID)
-    stream.spawn()
+    stream.spawn(default_blueprint=blueprint(_prefixes(items), dgli=dgli, labels=labels is not None))
     _log_many(items, stream, dgli=dgli, labels=labels, batch_frames=batch_frames)
     stream.flush()
     return stream
+
+
+def blueprint(
+    prefixes: Sequence[str] = ("",), *, dgli: bool = False, labels: bool = False
+) -> "rrb.Blueprint":
+    """The viewer layout :func:`save` and :func:`spawn` send: a 3D view of the cloth beside
+    plots of the triggers, the grasp holders and (``dgli=True``) the dGLI coordinates, and
+    the recording's description (and ``labels=True``: its labels) below them.
+
+    ``prefixes`` are the entity prefixes of the recordings (``""`` for one logged at the
+    root); several get one tab each. Pass the result to ``rr.send_blueprint`` when you log
+    with :func:`log` into a stream of your own.
+    """
+
+    def layout(prefix: str) -> "rrb.Container":
+        plots: List[Any] = [
+            rrb.TimeSeriesView(origin=f"{prefix}/controllers", name="trigger (0..1)"),
+            rrb.TimeSeriesView(origin=f"{prefix}/grasp", name="grasp holder (0 none, 1 left, 2 right)"),
+        ]
+        if dgli:
+            plots.append(rrb.TimeSeriesView(origin=f"{prefix}/dgli", name="dGLI (1/m)"))
+        notes: List[Any] = [rrb.TextDocumentView(origin=f"{prefix}/recording", name="recording")]
+        if labels:
+            notes.append(rrb.TextLogView(origin=f"{prefix}/labels", name="labels"))
+        plots.append(rrb.Tabs(*notes) if len(notes) > 1 else notes[0])
+        name = prefix.strip("/") or "cloth"
+        return rrb.Horizontal(
+            rrb.Spatial3DView(origin=f"{prefix}/world", name=name),
+            rrb.Vertical(*plots),
+            column_shares=[3, 2],
+            name=name,
+        )
+
+    views = [layout(p) for p in prefixes]
+    root = views[0] if len(views) == 1 else rrb.Tabs(*views)
+    return rrb.Blueprint(
+        root,
+        rrb.TimePanel(timeline="time"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
 
 
 def read_labels(path: PathLike) -> Dict[int, str]:
@@ -211,6 +256,12 @@ def _as_list(recordings: Any) -> List[Any]:
     if isinstance(recordings, (str, os.PathLike, clothtool.Recording)):
         return [recordings]
     return list(recordings)
+
+
+def _prefixes(items: List[Any]) -> List[str]:
+    if len(items) == 1:
+        return [""]
+    return ["/" + rr.escape_entity_path_part(name) for name in _unique_names(items)]
 
 
 def _log_many(
@@ -314,12 +365,15 @@ def _log_static(rec: "clothtool.Recording", header: Mapping[str, Any], stream: A
     )
     for name in _CONTROLLER_NAMES:
         _static(stream, f"world/controllers/{name}", rr.TransformAxes3D(axis_length=0.06, show_frame=False))
-    _static(stream, "controllers/trigger", rr.SeriesLines(names=list(_CONTROLLER_NAMES)))
+    _static(
+        stream,
+        "controllers/trigger",
+        rr.SeriesLines(names=list(_CONTROLLER_NAMES), colors=_HOLDER_COLORS[1:]),
+    )
     names = _grasp_point_names(header, rec.grasp_positions.shape[1])
     _static(stream, "world/grasp_points", rr.Points3D.from_fields(labels=names, radii=0.008, show_labels=True))
     _static(stream, "grasp/holder", rr.SeriesLines(names=names))
     _static(stream, "grasp/any_held", rr.SeriesLines(names="any held"))
-    _static(stream, "dgli", rr.SeriesLines(names=_dgli_names()))
     _static(stream, "recording", rr.TextDocument(_describe(rec, header), media_type=rr.MediaType.MARKDOWN))
 
 
@@ -393,7 +447,9 @@ def _log_batch(
         "world/cloth",
         times,
         rr.Mesh3D.columns(
-            vertex_positions=positions.reshape(-1, 3), vertex_colors=colors.reshape(-1)
+            vertex_positions=positions.reshape(-1, 3),
+            vertex_normals=vertex_normals(positions, rec.triangles).reshape(-1, 3),
+            vertex_colors=colors.reshape(-1),
         ).partition([particles] * n),
     )
 
@@ -428,6 +484,29 @@ def _log_batch(
     )
     if dgli_values is not None:
         _columns(stream, "dgli", times, rr.Scalars.columns(scalars=dgli_values[batch]))
+
+
+def vertex_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Unit vertex normals, (F, N, 3) float32, for (F, N, 3) positions and (T, 3) triangles.
+
+    Each vertex gets the sum of its triangles' area-weighted normals (the cross products),
+    so the shading shows folds and wrinkles; a vertex whose sum vanishes gets (0, 0, 0).
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    tri = np.asarray(triangles, dtype=np.int64)
+    frames, count = p.shape[0], p.shape[1]
+    a, b, c = p[:, tri[:, 0]], p[:, tri[:, 1]], p[:, tri[:, 2]]
+    face = np.cross(b - a, c - a)  # (F, T, 3), length = twice the area
+    # Scatter-add each face normal to its 3 corners, all frames at once.
+    slots = (np.arange(frames)[:, None, None] * count + tri[None, :, :]).reshape(-1)
+    weights = np.repeat(face, 3, axis=1).reshape(-1, 3)
+    out = np.stack(
+        [np.bincount(slots, weights=weights[:, d], minlength=frames * count) for d in range(3)],
+        axis=1,
+    ).reshape(frames, count, 3)
+    length = np.linalg.norm(out, axis=2, keepdims=True)
+    np.divide(out, length, out=out, where=length > 0)
+    return out.astype(np.float32)
 
 
 def _frame_labels(labels: Labels, rec: "clothtool.Recording") -> Optional[List[Optional[str]]]:

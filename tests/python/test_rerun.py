@@ -264,3 +264,21 @@ def test_nothing_else_in_the_package_imports_rerun():
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_vertex_normals_are_the_area_weighted_sum_of_face_normals(rec, columns):
+    _, temporal = columns
+    k = len(rec) // 2
+    p = rec.positions[k].astype(np.float64)
+    expected = np.zeros_like(p)
+    for a, b, c in rec.triangles.astype(np.int64):
+        n = np.cross(p[b] - p[a], p[c] - p[a])
+        expected[[a, b, c]] += n
+    expected /= np.linalg.norm(expected, axis=1, keepdims=True)
+    got = ctr.vertex_normals(rec.positions[k : k + 1], rec.triangles)[0]
+    np.testing.assert_allclose(got, expected, atol=1e-6)  # float32 output of float64 sums
+    logged = np.asarray(component(temporal, "/world/cloth", "Mesh3D:vertex_normals")[k][1])
+    np.testing.assert_array_equal(logged.astype(np.float32), got)
+    # The first frame lies flat on the table: every normal is vertical.
+    flat = ctr.vertex_normals(rec.positions[:1], rec.triangles)[0]
+    np.testing.assert_allclose(np.abs(flat[:, 2]), 1.0, atol=1e-4)
