@@ -489,22 +489,26 @@ def _log_batch(
 def vertex_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Unit vertex normals, (F, N, 3) float32, for (F, N, 3) positions and (T, 3) triangles.
 
-    Each vertex gets the sum of its triangles' area-weighted normals (the cross products),
-    so the shading shows folds and wrinkles; a vertex whose sum vanishes gets (0, 0, 0).
+    Each vertex gets the sum of its triangles' area-weighted normals (float32 cross products,
+    summed in float64), so the shading shows folds and wrinkles; a vertex whose sum
+    vanishes gets (0, 0, 0).
     """
-    p = np.asarray(positions, dtype=np.float64)
-    tri = np.asarray(triangles, dtype=np.int64)
+    p = np.asarray(positions, dtype=np.float32)
+    tri = np.asarray(triangles, dtype=np.intp)
     frames, count = p.shape[0], p.shape[1]
-    a, b, c = p[:, tri[:, 0]], p[:, tri[:, 1]], p[:, tri[:, 2]]
-    face = np.cross(b - a, c - a)  # (F, T, 3), length = twice the area
+    a = p[:, tri[:, 0]]
+    face = np.cross(p[:, tri[:, 1]] - a, p[:, tri[:, 2]] - a)  # (F, T, 3), |n| = 2 area
     # Scatter-add each face normal to its 3 corners, all frames at once.
-    slots = (np.arange(frames)[:, None, None] * count + tri[None, :, :]).reshape(-1)
-    weights = np.repeat(face, 3, axis=1).reshape(-1, 3)
-    out = np.stack(
-        [np.bincount(slots, weights=weights[:, d], minlength=frames * count) for d in range(3)],
-        axis=1,
-    ).reshape(frames, count, 3)
-    length = np.linalg.norm(out, axis=2, keepdims=True)
+    base = (np.arange(frames, dtype=np.intp) * count)[:, None]
+    out = np.zeros((frames * count, 3), dtype=np.float64)
+    for corner in range(3):
+        slots = (base + tri[None, :, corner]).ravel()
+        for axis in range(3):
+            out[:, axis] += np.bincount(
+                slots, weights=face[..., axis].ravel(), minlength=frames * count
+            )
+    out = out.reshape(frames, count, 3)
+    length = np.sqrt(np.einsum("fnd,fnd->fn", out, out))[..., None]
     np.divide(out, length, out=out, where=length > 0)
     return out.astype(np.float32)
 

@@ -276,7 +276,8 @@ def test_vertex_normals_are_the_area_weighted_sum_of_face_normals(rec, columns):
         expected[[a, b, c]] += n
     expected /= np.linalg.norm(expected, axis=1, keepdims=True)
     got = ctr.vertex_normals(rec.positions[k : k + 1], rec.triangles)[0]
-    np.testing.assert_allclose(got, expected, atol=1e-6)  # float32 output of float64 sums
+    # The cross products are float32 (relative error ~1e-7 of each face normal).
+    np.testing.assert_allclose(got, expected, atol=1e-5)
     logged = np.asarray(component(temporal, "/world/cloth", "Mesh3D:vertex_normals")[k][1])
     np.testing.assert_array_equal(logged.astype(np.float32), got)
     # The first frame lies flat on the table: every normal is vertical.
