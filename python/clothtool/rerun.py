@@ -95,7 +95,8 @@ def log(
     ``dgli=True`` also logs the 28 dGLI coordinates of every frame (:func:`clothtool.dgli`).
     ``labels`` gives each frame's semantic label: a sequence of ``len(recording)`` strings
     (``None`` or ``""`` for unlabelled frames), a mapping from frame index to label, or the
-    path of a CSV file with ``frame`` and ``label`` columns (see :func:`read_labels`).
+    path of a CSV file with ``frame`` and ``label`` columns (see :func:`read_labels`; its
+    rows for this recording's path are used when it has a ``recording`` column).
 
     Raises ``ValueError`` for labels that do not fit the recording, ``RuntimeError`` when
     ``recording_stream`` is ``None`` and no Rerun recording is active, and clothtool's
@@ -109,7 +110,8 @@ def log(
         else clothtool.read(recording_or_path)
     )
     stream = _resolve_stream(recording_stream)
-    frame_labels = _frame_labels(labels, rec)
+    source = None if isinstance(recording_or_path, clothtool.Recording) else os.fspath(recording_or_path)
+    frame_labels = _frame_labels(labels, rec, source)
     header = rec.header
 
     _log_static(rec, header, stream)
@@ -226,26 +228,52 @@ def blueprint(
     )
 
 
-def read_labels(path: PathLike) -> Dict[int, str]:
-    """Reads per-frame labels from a CSV file with a header row naming ``frame`` and ``label``.
+def read_labels(path: PathLike, recording: Optional[str] = None) -> Dict[int, str]:
+    """Reads per-frame labels from a CSV file whose header row names ``frame`` and ``label``.
 
-    Other columns (``recording``, ``interval``, ...) are ignored. Raises ``ValueError`` naming
-    the file and line of a malformed row.
+    A ``recording`` column (as in a table of several recordings) selects rows: with
+    ``recording=None`` the file may name only one recording; otherwise the rows kept are
+    those whose value equals ``recording``, its file name or its stem. Other columns
+    (``interval``, ...) are ignored. Raises ``ValueError`` naming the file and line of a
+    malformed row, a frame labelled twice, or a selection that matches no row.
     """
-    labels: Dict[int, str] = {}
+    wanted = None
+    if recording is not None:
+        wanted = {str(recording), Path(recording).name, Path(recording).stem}
+    rows: List[tuple] = []  # (line, row)
+    seen_recordings: List[str] = []
     with open(path, newline="", encoding="utf-8") as f:
         reader = csv.DictReader(f)
-        missing = {"frame", "label"} - set(reader.fieldnames or [])
+        columns = set(reader.fieldnames or [])
+        missing = {"frame", "label"} - columns
         if missing:
             raise ValueError(f"{path}:1: labels CSV lacks column(s) {', '.join(sorted(missing))}")
         for row in reader:
-            try:
-                frame = int(row["frame"])
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"{path}:{reader.line_num}: frame {row['frame']!r} is not an integer"
-                ) from None
-            labels[frame] = row["label"]
+            if "recording" in columns:
+                name = row["recording"] or ""
+                if name not in seen_recordings:
+                    seen_recordings.append(name)
+                if wanted is not None and not ({name, Path(name).name, Path(name).stem} & wanted):
+                    continue
+            rows.append((reader.line_num, row))
+    if wanted is None and len(seen_recordings) > 1:
+        raise ValueError(
+            f"{path}: labels of {len(seen_recordings)} recordings "
+            f"({', '.join(seen_recordings[:3])}{', ...' if len(seen_recordings) > 3 else ''}); "
+            "say which one (recording=)"
+        )
+    if wanted is not None and seen_recordings and not rows:
+        raise ValueError(f"{path}: no rows for recording {recording}")
+    labels: Dict[int, str] = {}
+    lines: Dict[int, int] = {}
+    for line, row in rows:
+        try:
+            frame = int(row["frame"])
+        except (TypeError, ValueError):
+            raise ValueError(f"{path}:{line}: frame {row['frame']!r} is not an integer") from None
+        if frame in labels:
+            raise ValueError(f"{path}:{line}: frame {frame} is labelled twice (line {lines[frame]})")
+        labels[frame], lines[frame] = row["label"], line
     return labels
 
 
@@ -513,13 +541,15 @@ def vertex_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def _frame_labels(labels: Labels, rec: "clothtool.Recording") -> Optional[List[Optional[str]]]:
+def _frame_labels(
+    labels: Labels, rec: "clothtool.Recording", source: Optional[str]
+) -> Optional[List[Optional[str]]]:
     """Labels aligned with the recording's frames (None where a frame has none)."""
     if labels is None:
         return None
     index = [int(i) for i in rec.index]
     if isinstance(labels, (str, os.PathLike)):
-        labels = read_labels(labels)
+        labels = read_labels(labels, recording=source)
     if isinstance(labels, Mapping):
         known = set(index)
         unknown = sorted(int(f) for f in labels if int(f) not in known)

@@ -233,13 +233,118 @@ def test_labels_that_do_not_fit_are_refused(rec, tmp_path):
     assert not (tmp_path / "x.rrd").exists()
 
 
-def test_labels_csv(rec, tmp_path):
+def test_labels_csv(tmp_path):
     csv = tmp_path / "labels.csv"
     csv.write_text("recording,frame,interval,label\n0,0,0,FL\n0,1,0,FL\n")
     assert ctr.read_labels(csv) == {0: "FL", 1: "FL"}
     csv.write_text("frame,label\nzero,FL\n")
     with pytest.raises(ValueError, match=r"labels.csv:2: frame 'zero'"):
         ctr.read_labels(csv)
+    csv.write_text("frame,label\n3,FL\n3,FO_1C\n")
+    with pytest.raises(ValueError, match=r"labels.csv:3: frame 3 is labelled twice \(line 2\)"):
+        ctr.read_labels(csv)
+    csv.write_text("frame,name\n3,FL\n")
+    with pytest.raises(ValueError, match=r"labels.csv:1: .*lacks column\(s\) label"):
+        ctr.read_labels(csv)
+
+
+def test_labels_csv_of_several_recordings_picks_the_one_logged(tmp_path):
+    csv = tmp_path / "labels.csv"
+    csv.write_text(
+        "recording,frame,interval,label\n"
+        "runs/a.xml,0,0,FL\nruns/b.xml,0,0,FO_H\nruns/b.xml,1,0,FO_H\n"
+    )
+    with pytest.raises(ValueError, match="labels of 2 recordings"):
+        ctr.read_labels(csv)
+    assert ctr.read_labels(csv, recording="/data/runs/b.xml") == {0: "FO_H", 1: "FO_H"}
+    assert ctr.read_labels(csv, recording="a.mcap") == {0: "FL"}  # same stem
+    with pytest.raises(ValueError, match="no rows for recording c.xml"):
+        ctr.read_labels(csv, recording="c.xml")
+
+
+def test_command_line_logs_labels_from_a_csv(fold_xml, rec, tmp_path):
+    csv = tmp_path / "labels.csv"
+    rows = [f"{fold_xml},{int(f)},0,{v}" for f, v in zip(rec.index, frame_labels(rec)) if v]
+    rows.append(f"other.xml,0,0,FO_H")
+    csv.write_text("recording,frame,interval,label\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "labelled.rrd"
+    proc = subprocess.run(
+        [sys.executable, "-m", "clothtool.rerun", str(fold_xml), "--labels", str(csv),
+         "--save", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    _, temporal = read_columns(out)
+    got = [(f, v[0]) for f, v in component(temporal, "/labels", "TextLog:text")]
+    assert got == [(int(f), v) for f, v in zip(rec.index, frame_labels(rec)) if v]
+
+
+def test_labels_need_one_recording(fold_xml, tmp_path):
+    with pytest.raises(ValueError, match="single recording"):
+        ctr.save([fold_xml, fold_xml], tmp_path / "x.rrd", labels=["FL"])
+
+
+def with_header(rec, **changes):
+    """A copy of `rec` whose header has `changes`; `frames` keeps that many frames."""
+    keep = slice(0, changes.pop("frames", len(rec)))
+    header = dict(rec.header, **changes)
+    return clothtool.Recording(
+        header, rec.positions[keep], t_ns=rec.t_ns[keep], index=rec.index[keep],
+        triangles=rec.triangles, controller_positions=rec.controller_positions[keep],
+        controller_orientations=rec.controller_orientations[keep], triggers=rec.triggers[keep],
+        buttons=rec.buttons[keep], trackpad_axes=rec.trackpad_axes[keep],
+        grasp_positions=rec.grasp_positions[keep],
+        grasp_orientations=rec.grasp_orientations[keep], grasped=rec.grasped[keep],
+    )
+
+
+def test_y_up_recording_gets_y_up_view_and_table(rec, tmp_path):
+    yup = with_header(rec, up_axis="y")  # positions unchanged: only the table and view move
+    assert yup.header["up_axis"] == "y"
+    out = ctr.save(yup, tmp_path / "yup.rrd")
+    static, _ = read_columns(out)
+    z_up = static_view(ctr, "z")
+    y_up = static_view(ctr, "y")
+    assert component(static, "/world", "ViewCoordinates:xyz")[0] == y_up != z_up
+    half = component(static, "/world/table", "Boxes3D:half_sizes")[0]
+    assert half[1] == pytest.approx(0.01) and half[2] > 0.2  # thin along y
+
+
+def static_view(module, up):
+    coords = rr.ViewCoordinates.RIGHT_HAND_Y_UP if up == "y" else rr.ViewCoordinates.RIGHT_HAND_Z_UP
+    return coords.as_component_batches()[0].as_arrow_array().to_pylist()[0]
+
+
+def test_an_empty_recording_logs_its_static_parts(rec, tmp_path):
+    out = ctr.save(with_header(rec, frames=0), tmp_path / "empty.rrd", dgli=True)
+    static, temporal = read_columns(out)
+    np.testing.assert_array_equal(
+        np.asarray(component(static, "/world/cloth", "Mesh3D:triangle_indices")), rec.triangles
+    )
+    assert "/world/cloth" not in temporal
+
+
+def test_log_without_a_stream_needs_an_active_recording(rec, tmp_path):
+    code = (
+        "import clothtool, clothtool.rerun as ctr, rerun as rr, sys\n"
+        "try:\n"
+        "    ctr.log(sys.argv[1])\n"
+        "except RuntimeError as err:\n"
+        "    print(err)\n"
+        "rr.init('clothtool-test', recording_id='active')\n"
+        "rr.save(sys.argv[2])\n"
+        "ctr.log(sys.argv[1])\n"
+        "rr.disconnect()\n"
+    )
+    path = tmp_path / "rec.xml"
+    clothtool.write(path, with_header(rec, frames=5))
+    out = tmp_path / "active.rrd"
+    proc = subprocess.run([sys.executable, "-c", code, str(path), str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "no active Rerun recording" in proc.stdout
+    _, temporal = read_columns(out)
+    assert len(component(temporal, "/world/cloth", "Mesh3D:vertex_positions")) == 5
 
 
 def test_missing_rerun_sdk_names_the_extra():
