@@ -66,10 +66,13 @@ import clothtool
 PathLike = Union[str, "os.PathLike[str]"]
 Labels = Union[PathLike, Sequence[Optional[str]], Mapping[int, str], None]
 
-__all__ = ["log", "save", "spawn", "blueprint", "read_labels", "main", "APPLICATION_ID"]
+__all__ = ["log", "save", "spawn", "connect", "blueprint", "read_labels", "main", "APPLICATION_ID"]
 
 APPLICATION_ID = "clothtool"
 """The Rerun application id of the streams this module creates."""
+
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+"""Where :func:`connect` sends by default: a viewer on this machine's default port."""
 
 # Colours as 0xRRGGBBAA. Held particles use the same orange as the Foxglove `/cloth` channel.
 _CLOTH = 0x4C84D9FF
@@ -175,16 +178,49 @@ def spawn(
     dgli: bool = False,
     labels: Labels = None,
     batch_frames: int = 256,
+    port: int = 9876,
 ) -> "rr.RecordingStream":
-    """Starts a Rerun viewer (or connects to the one running) and logs recordings to it."""
+    """Starts a Rerun viewer on ``port`` (or uses the one already listening there) and logs
+    recordings to it, with the layout of :func:`blueprint`. Returns the stream, flushed."""
+    return _live(recordings, ("spawn", port), dgli=dgli, labels=labels, batch_frames=batch_frames)
+
+
+def connect(
+    recordings: Union["clothtool.Recording", PathLike, Sequence[Union["clothtool.Recording", PathLike]]],
+    url: str = DEFAULT_URL,
+    *,
+    dgli: bool = False,
+    labels: Labels = None,
+    batch_frames: int = 256,
+) -> "rr.RecordingStream":
+    """Logs recordings to a running Rerun viewer or server at ``url`` (gRPC, e.g.
+    ``rerun+http://127.0.0.1:9876/proxy``). Returns the stream, flushed."""
+    return _live(recordings, ("connect", url), dgli=dgli, labels=labels, batch_frames=batch_frames)
+
+
+def _live(recordings: Any, sink: "tuple[str, Any]", *, dgli: bool, labels: Labels, batch_frames: int) -> Any:
     items = _as_list(recordings)
+    if not items:
+        raise ValueError("no recordings to log")
     if labels is not None and len(items) != 1:
         raise ValueError("labels= applies to a single recording; log several one at a time")
-    stream = rr.RecordingStream(APPLICATION_ID)
-    stream.spawn(default_blueprint=blueprint(_prefixes(items), dgli=dgli, labels=labels is not None))
+    layout = blueprint(_prefixes(items), dgli=dgli, labels=labels is not None)
+    stream = rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(items))
+    kind, where = sink
+    if kind == "spawn":
+        stream.spawn(port=where, default_blueprint=layout)
+    else:
+        stream.connect_grpc(where, default_blueprint=layout)
     _log_many(items, stream, dgli=dgli, labels=labels, batch_frames=batch_frames)
     stream.flush()
     return stream
+
+
+def _recording_id(items: List[Any]) -> Optional[str]:
+    """The file stem of a single recording path, else None (a fresh id)."""
+    if len(items) == 1 and not isinstance(items[0], clothtool.Recording):
+        return Path(items[0]).stem
+    return None
 
 
 def blueprint(
@@ -582,7 +618,7 @@ def _log_labels(rec: "clothtool.Recording", labels: List[Optional[str]], stream:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m clothtool.rerun REC... [--save out.rrd | --spawn]``; returns the exit code."""
+    """``python -m clothtool.rerun REC... [--save OUT.rrd | --spawn | --connect [URL]]``: the exit code."""
     parser = argparse.ArgumentParser(
         prog="python -m clothtool.rerun",
         description="Log clothtool recordings (.xml, .mcap, or folders of them) to the Rerun "
@@ -592,6 +628,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     sink = parser.add_mutually_exclusive_group()
     sink.add_argument("--save", metavar="OUT.rrd", help="write an .rrd file (atomically)")
     sink.add_argument("--spawn", action="store_true", help="start a viewer and log to it (default)")
+    sink.add_argument(
+        "--connect",
+        nargs="?",
+        const=DEFAULT_URL,
+        metavar="URL",
+        help=f"log to a running viewer or server (default URL {DEFAULT_URL})",
+    )
     parser.add_argument("--dgli", action="store_true", help="also log the 28 dGLI coordinates")
     parser.add_argument(
         "--labels", metavar="CSV", help="per-frame labels (columns frame, label); one REC only"
@@ -618,7 +661,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             out = save(paths, args.save, **options)
             print(f"wrote {out} ({len(paths)} recording{'s' if len(paths) != 1 else ''})")
         else:
-            spawn(paths, **options)
+            stream = connect(paths, args.connect, **options) if args.connect else spawn(paths, **options)
+            stream.disconnect()
     except (clothtool.ClothtoolError, OSError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1

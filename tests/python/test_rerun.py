@@ -9,9 +9,12 @@ Needs: the clothtool package, rerun-sdk (the ``rerun`` extra; also in ``test``).
 """
 
 import os
+import signal
+import socket
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -388,3 +391,53 @@ def test_vertex_normals_are_the_area_weighted_sum_of_face_normals(rec, columns):
     # The first frame lies flat on the table: every normal is vertical.
     flat = ctr.vertex_normals(rec.positions[:1], rec.triangles)[0]
     np.testing.assert_allclose(np.abs(flat[:, 2]), 1.0, atol=1e-4)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_command_line_streams_to_a_running_viewer(fold_xml, rec, tmp_path):
+    """--connect: a Rerun process on loopback (no window; it saves what it receives)."""
+    exe = shutil.which("rerun", path=os.path.dirname(sys.executable)) or shutil.which("rerun")
+    if exe is None:
+        pytest.skip("the rerun CLI is not on PATH")
+    port, received = free_port(), tmp_path / "received.rrd"
+    server = subprocess.Popen(
+        [exe, "--bind", "127.0.0.1", "--port", str(port), "--save", str(received)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        for line in server.stderr:  # wait until it listens (bounded by the process' output)
+            if "Listening for gRPC connections" in line:
+                break
+        else:
+            pytest.fail("the rerun server exited before listening")
+        url = f"rerun+http://127.0.0.1:{port}/proxy"
+        proc = subprocess.run(
+            [sys.executable, "-m", "clothtool.rerun", str(fold_xml), "--connect", url],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert proc.returncode == 0, proc.stderr
+    finally:
+        server.send_signal(signal.SIGINT)
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
+        server.stderr.close()
+    with warnings.catch_warnings():
+        # A server stopped by SIGINT may leave the file without its footer (index); the
+        # stream reader reads it whole either way.
+        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        _, temporal = read_columns(received)
+    rows = component(temporal, "/world/cloth", "Mesh3D:vertex_positions")
+    assert len(rows) == len(rec)
+    np.testing.assert_array_equal(np.asarray(rows[-1][1], dtype=np.float32), rec.positions[-1])
