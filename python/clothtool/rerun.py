@@ -1,7 +1,7 @@
 """Log clothtool recordings to the Rerun viewer or to an ``.rrd`` file.
 
-Needs the optional extra: ``pip install .[rerun]`` (the ``rerun-sdk`` package). Nothing else
-in clothtool imports Rerun.
+Needs the optional extra: ``pip install .[rerun]`` (the ``rerun-sdk`` package, Python 3.10+).
+Nothing else in clothtool imports Rerun. docs/rerun.md has the whole picture.
 
 >>> import rerun as rr                                              # doctest: +SKIP
 >>> import clothtool.rerun
@@ -13,31 +13,30 @@ From the command line::
 
     python -m clothtool.rerun clothtool-demo/corner_fold.xml --save fold.rrd --dgli
     python -m clothtool.rerun clothtool-demo/corner_fold.xml --spawn
+    python -m clothtool.rerun recordings/ --connect rerun+http://127.0.0.1:9876/proxy
 
-What is logged (entity paths; every per-frame entity sits on two time lines, ``time``
-(duration since the recording's start, from ``t_ns``) and ``frame`` (the stored frame index)):
+What is logged, by entity path. Every per-frame entity sits on two time lines: ``time``
+(a duration since the recording's start, from ``t_ns``) and ``frame`` (the stored index).
 
-==============================  =========================================================
-``world``                       static view coordinates from the header's up axis
-``world/table``                 static box whose top face is the plane up = 0
-``world/cloth``                 ``Mesh3D``: triangle indices, face rendering (both sides)
-                                and albedo static; vertex positions and vertex colours per
-                                frame (particles of held grasp points coloured by holder)
-``world/controllers/left|right``  ``Transform3D`` per frame (translation, quaternion), static
-                                ``TransformAxes3D``
-``controllers/trigger``         ``Scalars``, 2 series (left, right), 0..1
-``world/grasp_points``          ``Points3D``, 8 points per frame, coloured by holder, labelled
-``grasp/holder``                ``Scalars``, 8 series (one per grasp point): 0 none, 1 left,
-                                2 right
-``grasp/any_held``              ``Scalars``: 1 while any grasp point is held
-``dgli``                        with ``dgli=True``: ``Scalars``, 28 series ``d_i_j``
-                                (``clothtool.dgli`` of every frame, 1/m; NaN is a gap)
-``labels``                      with labels: ``TextLog`` of each labelled frame's label
-``recording``                   static ``TextDocument``: cloth, sampling, task and its path
-==============================  =========================================================
+- ``world``: static view coordinates from the header's up axis.
+- ``world/table``: a static slab whose top face is the plane up = 0.
+- ``world/cloth``: ``Mesh3D``; triangle indices, face rendering (both sides) and albedo
+  static; vertex positions, normals and colours per frame (the particles of held grasp
+  points in the holder's colour).
+- ``world/controllers/left``, ``.../right``: ``Transform3D`` per frame (translation and
+  quaternion), static ``TransformAxes3D``.
+- ``controllers/trigger``: ``Scalars``, 2 series (left, right), 0..1.
+- ``world/grasp_points``: ``Points3D``, the 8 grasp points per frame, labelled, coloured
+  by holder.
+- ``grasp/holder``: ``Scalars``, one series per grasp point: 0 none, 1 left, 2 right;
+  ``grasp/any_held``: 1 while any grasp point is held.
+- ``dgli`` (``dgli=True``): ``Scalars``, 28 series ``d_i_j``, :func:`clothtool.dgli` of
+  every frame in 1/m (NaN, a singular pair, is a gap).
+- ``labels`` (with labels): ``TextLog``, each labelled frame's label.
+- ``recording``: static ``TextDocument``: cloth, sampling, task and its intended path.
 
 Per-frame data goes through Rerun's columnar API (``send_columns``) in batches of
-``batch_frames`` frames, one call per entity per batch, never one call per frame.
+``batch_frames`` frames: one call per entity per batch, never one call per frame.
 """
 
 from __future__ import annotations
@@ -45,6 +44,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import shutil
 import sys
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
@@ -208,12 +208,25 @@ def _live(recordings: Any, sink: "tuple[str, Any]", *, dgli: bool, labels: Label
     stream = rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(items))
     kind, where = sink
     if kind == "spawn":
-        stream.spawn(port=where, default_blueprint=layout)
+        rr.spawn(port=where, default_blueprint=layout, recording=stream, executable_path=_viewer())
     else:
         stream.connect_grpc(where, default_blueprint=layout)
     _log_many(items, stream, dgli=dgli, labels=labels, batch_frames=batch_frames)
     stream.flush()
     return stream
+
+
+def _viewer() -> Optional[str]:
+    """The viewer rerun-sdk ships (``rerun_cli/rerun``) when ``rerun`` is not on PATH, as in
+    a virtual environment that is not activated; None lets Rerun search PATH."""
+    if shutil.which("rerun"):
+        return None
+    try:
+        import rerun_cli
+    except ImportError:
+        return None
+    bundled = Path(rerun_cli.__file__).parent / ("rerun.exe" if os.name == "nt" else "rerun")
+    return str(bundled) if bundled.is_file() else None
 
 
 def _recording_id(items: List[Any]) -> Optional[str]:
@@ -341,9 +354,16 @@ def _log_many(
 
 
 def _unique_names(items: List[Any]) -> List[str]:
+    """Entity prefixes: file stems, file names where stems clash, then a counter."""
+    stems = [
+        Path(item).stem if not isinstance(item, clothtool.Recording) else f"recording_{k}"
+        for k, item in enumerate(items)
+    ]
     names: List[str] = []
-    for k, item in enumerate(items):
-        base = Path(item).stem if not isinstance(item, clothtool.Recording) else f"recording_{k}"
+    for item, stem in zip(items, stems):
+        base = stem
+        if stems.count(stem) > 1 and not isinstance(item, clothtool.Recording):
+            base = Path(item).name
         name, n = base, 1
         while name in names:
             n += 1
@@ -663,7 +683,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         else:
             stream = connect(paths, args.connect, **options) if args.connect else spawn(paths, **options)
             stream.disconnect()
-    except (clothtool.ClothtoolError, OSError, ValueError) as err:
+    except (clothtool.ClothtoolError, OSError, ValueError, RuntimeError) as err:
+        # RuntimeError: Rerun's own (no viewer executable, a sink that fails).
         print(f"error: {err}", file=sys.stderr)
         return 1
     return 0
