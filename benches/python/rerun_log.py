@@ -36,7 +36,12 @@ def per_frame(path, out):
     rec = clothtool.read(path)
     stream = rr.RecordingStream(ctr.APPLICATION_ID, recording_id="per_frame")
     stream.save(out)
-    rr.log("world/cloth", rr.Mesh3D.from_fields(triangle_indices=rec.triangles), static=True, recording=stream)
+    rr.log(
+        "world/cloth",
+        rr.Mesh3D.from_fields(triangle_indices=rec.triangles),
+        static=True,
+        recording=stream,
+    )
     holders = ctr._particle_holders(rec.header, rec.particle_count)
     for k in range(len(rec)):
         stream.set_time("time", duration=np.timedelta64(int(rec.t_ns[k]), "ns"))
@@ -49,7 +54,9 @@ def per_frame(path, out):
         normals = ctr.vertex_normals(rec.positions[k : k + 1], rec.triangles)[0]
         rr.log(
             "world/cloth",
-            rr.Mesh3D.from_fields(vertex_positions=rec.positions[k], vertex_normals=normals, vertex_colors=colors),
+            rr.Mesh3D.from_fields(
+                vertex_positions=rec.positions[k], vertex_normals=normals, vertex_colors=colors
+            ),
             recording=stream,
         )
         for c, name in enumerate(("left", "right")):

@@ -76,7 +76,9 @@ DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 
 # Colours as 0xRRGGBBAA. Held particles use the same orange as the Foxglove `/cloth` channel.
 _CLOTH = 0x4C84D9FF
-_HOLDER_COLORS = np.array([0x9A9A9AFF, 0xF28C28FF, 0xD6337FFF], dtype=np.uint32)  # none, left, right
+_HOLDER_COLORS = np.array(
+    [0x9A9A9AFF, 0xF28C28FF, 0xD6337FFF], dtype=np.uint32
+)  # none, left, right
 _TABLE = 0x8B6B4AFF
 _CONTROLLER_NAMES = ("left", "right")
 
@@ -113,7 +115,11 @@ def log(
         else clothtool.read(recording_or_path)
     )
     stream = _resolve_stream(recording_stream)
-    source = None if isinstance(recording_or_path, clothtool.Recording) else os.fspath(recording_or_path)
+    source = (
+        None
+        if isinstance(recording_or_path, clothtool.Recording)
+        else os.fspath(recording_or_path)
+    )
     frame_labels = _frame_labels(labels, rec, source)
     header = rec.header
 
@@ -133,7 +139,9 @@ def log(
 
 
 def save(
-    recordings: Union["clothtool.Recording", PathLike, Sequence[Union["clothtool.Recording", PathLike]]],
+    recordings: Union[
+        "clothtool.Recording", PathLike, Sequence[Union["clothtool.Recording", PathLike]]
+    ],
     path: PathLike,
     *,
     dgli: bool = False,
@@ -173,7 +181,9 @@ def save(
 
 
 def spawn(
-    recordings: Union["clothtool.Recording", PathLike, Sequence[Union["clothtool.Recording", PathLike]]],
+    recordings: Union[
+        "clothtool.Recording", PathLike, Sequence[Union["clothtool.Recording", PathLike]]
+    ],
     *,
     dgli: bool = False,
     labels: Labels = None,
@@ -186,7 +196,9 @@ def spawn(
 
 
 def connect(
-    recordings: Union["clothtool.Recording", PathLike, Sequence[Union["clothtool.Recording", PathLike]]],
+    recordings: Union[
+        "clothtool.Recording", PathLike, Sequence[Union["clothtool.Recording", PathLike]]
+    ],
     url: str = DEFAULT_URL,
     *,
     dgli: bool = False,
@@ -198,7 +210,9 @@ def connect(
     return _live(recordings, ("connect", url), dgli=dgli, labels=labels, batch_frames=batch_frames)
 
 
-def _live(recordings: Any, sink: "tuple[str, Any]", *, dgli: bool, labels: Labels, batch_frames: int) -> Any:
+def _live(
+    recordings: Any, sink: "tuple[str, Any]", *, dgli: bool, labels: Labels, batch_frames: int
+) -> Any:
     items = _as_list(recordings)
     if not items:
         raise ValueError("no recordings to log")
@@ -251,7 +265,9 @@ def blueprint(
     def layout(prefix: str) -> "rrb.Container":
         plots: List[Any] = [
             rrb.TimeSeriesView(origin=f"{prefix}/controllers", name="trigger (0..1)"),
-            rrb.TimeSeriesView(origin=f"{prefix}/grasp", name="grasp holder (0 none, 1 left, 2 right)"),
+            rrb.TimeSeriesView(
+                origin=f"{prefix}/grasp", name="grasp holder (0 none, 1 left, 2 right)"
+            ),
         ]
         if dgli:
             plots.append(rrb.TimeSeriesView(origin=f"{prefix}/dgli", name="dGLI (1/m)"))
@@ -321,7 +337,9 @@ def read_labels(path: PathLike, recording: Optional[str] = None) -> Dict[int, st
         except (TypeError, ValueError):
             raise ValueError(f"{path}:{line}: frame {row['frame']!r} is not an integer") from None
         if frame in labels:
-            raise ValueError(f"{path}:{line}: frame {frame} is labelled twice (line {lines[frame]})")
+            raise ValueError(
+                f"{path}:{line}: frame {frame} is labelled twice (line {lines[frame]})"
+            )
         labels[frame], lines[frame] = row["label"], line
     return labels
 
@@ -342,7 +360,12 @@ def _prefixes(items: List[Any]) -> List[str]:
 
 
 def _log_many(
-    items: List[Any], stream: "rr.RecordingStream", *, dgli: bool, labels: Labels, batch_frames: int
+    items: List[Any],
+    stream: "rr.RecordingStream",
+    *,
+    dgli: bool,
+    labels: Labels,
+    batch_frames: int,
 ) -> None:
     if len(items) == 1:
         log(items[0], stream, dgli=dgli, labels=labels, batch_frames=batch_frames)
@@ -400,12 +423,13 @@ def _target(stream: Any, entity: str) -> "tuple[Any, str]":
 
 def _static(stream: Any, entity: str, archetype: Any) -> None:
     target, path = _target(stream, entity)
-    rr.log(path, archetype, static=True, recording=target)
+    # strict: a malformed batch raises here instead of becoming a warning and a gap.
+    rr.log(path, archetype, static=True, recording=target, strict=True)
 
 
 def _columns(stream: Any, entity: str, indexes: List[Any], columns: Any) -> None:
     target, path = _target(stream, entity)
-    rr.send_columns(path, indexes=indexes, columns=columns, recording=target)
+    rr.send_columns(path, indexes=indexes, columns=columns, recording=target, strict=True)
 
 
 def _up_axis(header: Mapping[str, Any]) -> str:
@@ -436,7 +460,11 @@ def _particle_holders(header: Mapping[str, Any], particles: int) -> List[np.ndar
 
 def _log_static(rec: "clothtool.Recording", header: Mapping[str, Any], stream: Any) -> None:
     up = _up_axis(header)
-    _static(stream, "world", rr.ViewCoordinates.RIGHT_HAND_Y_UP if up == "y" else rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+    _static(
+        stream,
+        "world",
+        rr.ViewCoordinates.RIGHT_HAND_Y_UP if up == "y" else rr.ViewCoordinates.RIGHT_HAND_Z_UP,
+    )
     _static(stream, "world/table", _table(rec, up))
     _static(
         stream,
@@ -448,17 +476,29 @@ def _log_static(rec: "clothtool.Recording", header: Mapping[str, Any], stream: A
         ),
     )
     for name in _CONTROLLER_NAMES:
-        _static(stream, f"world/controllers/{name}", rr.TransformAxes3D(axis_length=0.06, show_frame=False))
+        _static(
+            stream,
+            f"world/controllers/{name}",
+            rr.TransformAxes3D(axis_length=0.06, show_frame=False),
+        )
     _static(
         stream,
         "controllers/trigger",
         rr.SeriesLines(names=list(_CONTROLLER_NAMES), colors=_HOLDER_COLORS[1:]),
     )
     names = _grasp_point_names(header, rec.grasp_positions.shape[1])
-    _static(stream, "world/grasp_points", rr.Points3D.from_fields(labels=names, radii=0.008, show_labels=True))
+    _static(
+        stream,
+        "world/grasp_points",
+        rr.Points3D.from_fields(labels=names, radii=0.008, show_labels=True),
+    )
     _static(stream, "grasp/holder", rr.SeriesLines(names=names))
     _static(stream, "grasp/any_held", rr.SeriesLines(names="any held"))
-    _static(stream, "recording", rr.TextDocument(_describe(rec, header), media_type=rr.MediaType.MARKDOWN))
+    _static(
+        stream,
+        "recording",
+        rr.TextDocument(_describe(rec, header), media_type=rr.MediaType.MARKDOWN),
+    )
 
 
 def _table(rec: "clothtool.Recording", up: str) -> "rr.Boxes3D":
@@ -491,7 +531,10 @@ def _describe(rec: "clothtool.Recording", header: Mapping[str, Any]) -> str:
     rows, cols = rec.grid
     lines = ["# clothtool recording", ""]
     size = cloth.get("size_m") or ["?", "?"]
-    lines.append(f"- cloth: {cloth.get('name', 'cloth')}, {size[0]} x {size[1]} m, {rows} x {cols} particles")
+    lines.append(
+        f"- cloth: {cloth.get('name', 'cloth')}, {size[0]} x {size[1]} m, "
+        f"{rows} x {cols} particles"
+    )
     duration = f", {rec.times[-1]:.2f} s" if len(rec) else ""
     lines.append(f"- frames: {len(rec)}{duration}, {header.get('sample_rate_hz', '?')} Hz")
     task = header.get("task") or {}
@@ -638,7 +681,10 @@ def _log_labels(rec: "clothtool.Recording", labels: List[Optional[str]], stream:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m clothtool.rerun REC... [--save OUT.rrd | --spawn | --connect [URL]]``: the exit code."""
+    """``python -m clothtool.rerun REC... [--save OUT.rrd | --spawn | --connect [URL]]``.
+
+    Returns the exit code: 0 success, 1 error (2, usage, comes from argparse's exit).
+    """
     parser = argparse.ArgumentParser(
         prog="python -m clothtool.rerun",
         description="Log clothtool recordings (.xml, .mcap, or folders of them) to the Rerun "
@@ -647,7 +693,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("recordings", nargs="+", metavar="REC", help="recording files or folders")
     sink = parser.add_mutually_exclusive_group()
     sink.add_argument("--save", metavar="OUT.rrd", help="write an .rrd file (atomically)")
-    sink.add_argument("--spawn", action="store_true", help="start a viewer and log to it (default)")
+    sink.add_argument(
+        "--spawn", action="store_true", help="start a viewer and log to it (default)"
+    )
     sink.add_argument(
         "--connect",
         nargs="?",
@@ -671,7 +719,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 1
     if not paths:
-        print(f"error: no .xml or .mcap recordings in {', '.join(args.recordings)}", file=sys.stderr)
+        print(
+            f"error: no .xml or .mcap recordings in {', '.join(args.recordings)}", file=sys.stderr
+        )
         return 1
     if args.labels and len(paths) != 1:
         parser.error(f"--labels needs exactly one recording, got {len(paths)}")
@@ -681,7 +731,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             out = save(paths, args.save, **options)
             print(f"wrote {out} ({len(paths)} recording{'s' if len(paths) != 1 else ''})")
         else:
-            stream = connect(paths, args.connect, **options) if args.connect else spawn(paths, **options)
+            stream = (
+                connect(paths, args.connect, **options)
+                if args.connect
+                else spawn(paths, **options)
+            )
             stream.disconnect()
     except (clothtool.ClothtoolError, OSError, ValueError, RuntimeError) as err:
         # RuntimeError: Rerun's own (no viewer executable, a sink that fails).

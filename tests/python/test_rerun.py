@@ -104,7 +104,9 @@ def test_mesh_positions_of_every_frame_equal_the_recording(rec, columns):
     for k, (_, value) in enumerate(rows):
         assert np.array_equal(np.asarray(value, dtype=np.float32), rec.positions[k]), f"frame {k}"
     # Topology once, static, and both faces drawn.
-    triangles = np.asarray(component(static, "/world/cloth", "Mesh3D:triangle_indices"), dtype=np.uint32)
+    triangles = np.asarray(
+        component(static, "/world/cloth", "Mesh3D:triangle_indices"), dtype=np.uint32
+    )
     np.testing.assert_array_equal(triangles, rec.triangles)
     assert "Mesh3D:triangle_indices" not in temporal["/world/cloth"]
     face = component(static, "/world/cloth", "Mesh3D:face_rendering")
@@ -153,7 +155,9 @@ def test_grasp_points_and_flags_are_there(rec, columns):
     holder = component(temporal, "/grasp/holder", "Scalars:scalars")
     np.testing.assert_array_equal(np.asarray([v for _, v in holder]), rec.grasped.astype(float))
     assert component(static, "/grasp/holder", "SeriesLines:names") == GRASP_POINTS
-    any_held = np.asarray([v[0] for _, v in component(temporal, "/grasp/any_held", "Scalars:scalars")])
+    any_held = np.asarray(
+        [v[0] for _, v in component(temporal, "/grasp/any_held", "Scalars:scalars")]
+    )
     np.testing.assert_array_equal(any_held, rec.grasped.any(axis=1).astype(float))
     assert 0 < any_held.sum() < len(rec)
 
@@ -177,7 +181,9 @@ def test_time_lines_are_seconds_and_frame_index(rec, rrd):
         batch = chunk.to_record_batch()
         times = batch.column("time")
         assert pa.types.is_duration(times.type)
-        ns = np.asarray(times.cast(pa.duration("ns")).to_numpy(zero_copy_only=False), dtype=np.int64)
+        ns = np.asarray(
+            times.cast(pa.duration("ns")).to_numpy(zero_copy_only=False), dtype=np.int64
+        )
         frames = np.asarray(batch.column("frame").to_pylist())
         np.testing.assert_array_equal(ns, rec.t_ns[frames - int(rec.index[0])].astype(np.int64))
 
@@ -272,8 +278,16 @@ def test_command_line_logs_labels_from_a_csv(fold_xml, rec, tmp_path):
     csv.write_text("recording,frame,interval,label\n" + "\n".join(rows) + "\n")
     out = tmp_path / "labelled.rrd"
     proc = subprocess.run(
-        [sys.executable, "-m", "clothtool.rerun", str(fold_xml), "--labels", str(csv),
-         "--save", str(out)],
+        [
+            sys.executable,
+            "-m",
+            "clothtool.rerun",
+            str(fold_xml),
+            "--labels",
+            str(csv),
+            "--save",
+            str(out),
+        ],
         capture_output=True,
         text=True,
     )
@@ -293,12 +307,19 @@ def with_header(rec, **changes):
     keep = slice(0, changes.pop("frames", len(rec)))
     header = dict(rec.header, **changes)
     return clothtool.Recording(
-        header, rec.positions[keep], t_ns=rec.t_ns[keep], index=rec.index[keep],
-        triangles=rec.triangles, controller_positions=rec.controller_positions[keep],
-        controller_orientations=rec.controller_orientations[keep], triggers=rec.triggers[keep],
-        buttons=rec.buttons[keep], trackpad_axes=rec.trackpad_axes[keep],
+        header,
+        rec.positions[keep],
+        t_ns=rec.t_ns[keep],
+        index=rec.index[keep],
+        triangles=rec.triangles,
+        controller_positions=rec.controller_positions[keep],
+        controller_orientations=rec.controller_orientations[keep],
+        triggers=rec.triggers[keep],
+        buttons=rec.buttons[keep],
+        trackpad_axes=rec.trackpad_axes[keep],
         grasp_positions=rec.grasp_positions[keep],
-        grasp_orientations=rec.grasp_orientations[keep], grasped=rec.grasped[keep],
+        grasp_orientations=rec.grasp_orientations[keep],
+        grasped=rec.grasped[keep],
     )
 
 
@@ -315,7 +336,9 @@ def test_y_up_recording_gets_y_up_view_and_table(rec, tmp_path):
 
 
 def static_view(module, up):
-    coords = rr.ViewCoordinates.RIGHT_HAND_Y_UP if up == "y" else rr.ViewCoordinates.RIGHT_HAND_Z_UP
+    coords = (
+        rr.ViewCoordinates.RIGHT_HAND_Y_UP if up == "y" else rr.ViewCoordinates.RIGHT_HAND_Z_UP
+    )
     return coords.as_component_batches()[0].as_arrow_array().to_pylist()[0]
 
 
@@ -343,7 +366,9 @@ def test_log_without_a_stream_needs_an_active_recording(rec, tmp_path):
     path = tmp_path / "rec.xml"
     clothtool.write(path, with_header(rec, frames=5))
     out = tmp_path / "active.rrd"
-    proc = subprocess.run([sys.executable, "-c", code, str(path), str(out)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(path), str(out)], capture_output=True, text=True
+    )
     assert proc.returncode == 0, proc.stderr
     assert "no active Rerun recording" in proc.stdout
     _, temporal = read_columns(out)
@@ -441,3 +466,13 @@ def test_command_line_streams_to_a_running_viewer(fold_xml, rec, tmp_path):
     rows = component(temporal, "/world/cloth", "Mesh3D:vertex_positions")
     assert len(rows) == len(rec)
     np.testing.assert_array_equal(np.asarray(rows[-1][1], dtype=np.float32), rec.positions[-1])
+
+
+def test_recordings_whose_stems_clash_keep_their_file_names(rec, tmp_path):
+    clothtool.write(tmp_path / "take.xml", rec)
+    clothtool.write(tmp_path / "take.mcap", rec)
+    out = ctr.save([tmp_path / "take.xml", tmp_path / "take.mcap"], tmp_path / "both.rrd")
+    _, temporal = read_columns(out)
+    for prefix in ("/take.xml", "/take.mcap"):
+        rows = component(temporal, f"{prefix}/world/cloth", "Mesh3D:vertex_positions")
+        np.testing.assert_array_equal(np.asarray(rows[0][1], dtype=np.float32), rec.positions[0])
