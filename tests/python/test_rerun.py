@@ -114,19 +114,22 @@ def test_mesh_positions_of_every_frame_equal_the_recording(rec, columns):
 
 
 def test_grasped_particles_are_coloured_by_holder(rec, columns):
-    _, temporal = columns
+    static, temporal = columns
     rows = component(temporal, "/world/cloth", "Mesh3D:vertex_colors")
-    header_points = rec.header["grasp_points"]
-    corner = [int(p) for p in np.ravel(header_points[0]["particles"])]
+    points = component(temporal, "/world/grasp_points", "Points3D:colors")
+    cloth = component(static, "/world/cloth", "Mesh3D:albedo_factor")[0]
+    corner = [int(p) for p in np.ravel(rec.header["grasp_points"][0]["particles"])]
     held = np.flatnonzero(rec.grasped[:, 0] > 0)
-    free = np.flatnonzero(~rec.grasped.any(axis=1))
-    assert held.size and free.size, "the corner fold holds c0 for a while and releases it"
-    held_colors = np.asarray(rows[held[0]][1], dtype=np.uint32)
-    free_colors = np.asarray(rows[free[0]][1], dtype=np.uint32)
-    assert len(set(held_colors[corner])) == 1
-    assert held_colors[corner][0] != free_colors[corner][0]
-    others = np.setdiff1d(np.arange(rec.particle_count), corner)
-    np.testing.assert_array_equal(held_colors[others], free_colors[others])
+    assert held.size and not rec.grasped[-1].any(), "the corner fold holds c0, then lets go"
+    for k in range(len(rec)):
+        colors = np.asarray(rows[k][1], dtype=np.uint32)
+        others = np.setdiff1d(np.arange(rec.particle_count), corner)
+        assert (colors[others] == cloth).all(), f"frame {k}: only c0 is ever held"
+        if k in held:
+            # The holder's colour: the one the grasp point itself has in that frame.
+            assert set(colors[corner]) == {points[k][1][0]} and points[k][1][0] != cloth
+        else:
+            assert (colors[corner] == cloth).all(), f"frame {k}"
 
 
 def test_controllers_and_triggers_are_there(rec, columns):
