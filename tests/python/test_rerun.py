@@ -14,6 +14,7 @@ import socket
 import shutil
 import subprocess
 import sys
+import threading
 import warnings
 from pathlib import Path
 
@@ -427,6 +428,24 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def wait_for_line(pipe, text: str, timeout: float) -> threading.Thread:
+    """Reads `pipe` on a thread (to its end, so the writer never blocks on a full pipe, then
+    closes it) until a line contains `text`; fails after `timeout` s. Returns the thread."""
+    found = threading.Event()
+
+    def read():
+        with pipe:
+            for line in pipe:
+                if text in line:
+                    found.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    if not found.wait(timeout):
+        pytest.fail(f"no line with {text!r} from the rerun server within {timeout} s")
+    return reader
+
+
 def test_command_line_streams_to_a_running_viewer(fold_xml, rec, tmp_path):
     """--connect: a Rerun process on loopback (no window; it saves what it receives)."""
     exe = shutil.which("rerun", path=os.path.dirname(sys.executable)) or shutil.which("rerun")
@@ -439,12 +458,9 @@ def test_command_line_streams_to_a_running_viewer(fold_xml, rec, tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
+    reader = None
     try:
-        for line in server.stderr:  # wait until it listens (bounded by the process' output)
-            if "Listening for gRPC connections" in line:
-                break
-        else:
-            pytest.fail("the rerun server exited before listening")
+        reader = wait_for_line(server.stderr, "Listening for gRPC connections", timeout=60)
         url = f"rerun+http://127.0.0.1:{port}/proxy"
         proc = subprocess.run(
             [sys.executable, "-m", "clothtool.rerun", str(fold_xml), "--connect", url],
@@ -460,7 +476,10 @@ def test_command_line_streams_to_a_running_viewer(fold_xml, rec, tmp_path):
         except subprocess.TimeoutExpired:
             server.kill()
             server.wait()
-        server.stderr.close()
+        if reader is not None:
+            reader.join(timeout=10)
+        else:
+            server.stderr.close()
     with warnings.catch_warnings():
         # A server stopped by SIGINT may leave the file without its footer (index); the
         # stream reader reads it whole either way.
