@@ -710,7 +710,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument(
         "--batch-frames", type=int, default=256, metavar="N", help="frames per send_columns call"
     )
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)  # REC... may follow the options too
     if args.batch_frames < 1:
         parser.error(f"--batch-frames must be at least 1, got {args.batch_frames}")
     try:

@@ -498,3 +498,26 @@ def test_recordings_whose_stems_clash_keep_their_file_names(rec, tmp_path):
     for prefix in ("/take.xml", "/take.mcap"):
         rows = component(temporal, f"{prefix}/world/cloth", "Mesh3D:vertex_positions")
         np.testing.assert_array_equal(np.asarray(rows[0][1], dtype=np.float32), rec.positions[0])
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--save", "x.rrd", "--spawn"], "not allowed with argument"),
+        (["--labels", "l.csv", "--save", "x.rrd", "SECOND"], "--labels needs exactly one"),
+        (["--batch-frames", "0", "--save", "x.rrd"], "--batch-frames must be at least 1"),
+    ],
+)
+def test_command_line_usage_errors_exit_2(fold_xml, tmp_path, args, message):
+    second = tmp_path / "second.xml"
+    shutil.copy(fold_xml, second)
+    argv = [str(second) if a == "SECOND" else a for a in args]
+    proc = subprocess.run(
+        [sys.executable, "-m", "clothtool.rerun", str(fold_xml), *argv],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert not list(tmp_path.glob("*.rrd"))
