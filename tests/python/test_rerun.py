@@ -9,9 +9,9 @@ Needs: the clothtool package, rerun-sdk (the ``rerun`` extra; also in ``test``).
 """
 
 import os
+import shutil
 import signal
 import socket
-import shutil
 import subprocess
 import sys
 import threading
