@@ -102,6 +102,20 @@ pub enum DatasetError {
         /// File involved.
         file: Arc<str>,
     },
+    /// The recording identity stored in a file does not match its header and frames
+    /// (the file was changed after it was written).
+    #[error(
+        "{file}: the stored identity ({stored}) does not match the recording ({computed}); \
+         was the file edited after it was written?"
+    )]
+    IdentityMismatch {
+        /// File involved.
+        file: Arc<str>,
+        /// The identity the file stores.
+        stored: crate::identity::RecordingId,
+        /// The identity of what was read.
+        computed: crate::identity::RecordingId,
+    },
     /// A writer was used after an earlier write failed.
     #[error("{file}: writer is unusable after an earlier error")]
     Poisoned {

@@ -26,6 +26,7 @@
 
 mod atomic;
 mod error;
+mod identity;
 mod mcap;
 mod model;
 mod recording;
@@ -38,11 +39,14 @@ pub use crate::mcap::{
 };
 pub use atomic::{AtomicFile, Commit};
 pub use error::{DatasetError, Location, Result};
+pub use identity::{
+    IDENTITY_METADATA, IdentityHasher, RecordingId, compute_identity, identity, stored_identity,
+};
 pub use model::{
     ClothInfo, Controller, Frame, GRASP_POINT_NAMES, GRASP_POINTS, GraspPointDef, GraspPointKind,
     GraspPointState, Header, Holder, LEFT, RIGHT, SCHEMA_VERSION, TaskInfo, UpAxis,
     grid_grasp_points, seconds_to_ns, writer_version,
 };
-pub use recording::{Format, FrameSource, Recording, open, read, write};
+pub use recording::{Format, FrameSource, Recording, open, read, special_file_kind, write};
 pub use segment::{Interval, Segmenter};
 pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};

@@ -89,12 +89,48 @@ impl FrameSource for McapIndexedReader {
     }
 }
 
+/// What kind of special file `file_type` is (`FIFO`, `socket`, `character device`,
+/// `block device`), or `None` for regular files, directories and links.
+///
+/// Recordings are read from regular files only: opening a FIFO blocks until another
+/// program writes to it, so directory walks skip special files and [`open`] refuses
+/// them.
+pub fn special_file_kind(file_type: &std::fs::FileType) -> Option<&'static str> {
+    if file_type.is_file() || file_type.is_dir() || file_type.is_symlink() {
+        return None;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if file_type.is_fifo() {
+            return Some("FIFO");
+        } else if file_type.is_socket() {
+            return Some("socket");
+        } else if file_type.is_char_device() {
+            return Some("character device");
+        } else if file_type.is_block_device() {
+            return Some("block device");
+        }
+    }
+    Some("special file")
+}
+
 /// Opens a recording for streaming, choosing the reader by extension.
 ///
 /// # Errors
-/// If the file cannot be opened, has an unknown extension, or its header is invalid.
+/// If the file cannot be opened, is a special file (a FIFO, say; see
+/// [`special_file_kind`]), has an unknown extension, or its header is invalid.
 pub fn open(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Box<dyn FrameSource>> {
     let path = path.as_ref();
+    if let Ok(meta) = std::fs::metadata(path)
+        && let Some(kind) = special_file_kind(&meta.file_type())
+    {
+        let msg = format!("a {kind}, not a regular file (recordings are read from files)");
+        return Err(DatasetError::Io {
+            file: path.display().to_string().into(),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidInput, msg),
+        });
+    }
     match Format::from_path(path)? {
         Format::Xml => Ok(Box::new(XmlReader::open(path, opts.clone())?)),
         // The indexed reader skips the visual chunks; a file without a valid summary

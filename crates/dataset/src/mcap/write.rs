@@ -14,6 +14,7 @@ use super::visual::{self, VisualEncoder};
 use super::{FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA, mcap_error};
 use crate::atomic::{AtomicFile, Commit};
 use crate::error::{DatasetError, Result};
+use crate::identity::{IDENTITY_METADATA, IdentityHasher};
 use crate::model::{Frame, Header, UpAxis};
 use crate::xml::{WriteSummary, check_frame, check_header};
 
@@ -62,6 +63,7 @@ pub struct McapWriter<W: Write + Seek> {
     pending_bytes: Vec<u8>,
     buf: Vec<u8>,
     poisoned: bool,
+    identity: IdentityHasher,
 }
 
 impl McapWriter<AtomicFile> {
@@ -144,6 +146,7 @@ impl<W: Write + Seek> McapWriter<W> {
             pending_bytes: Vec::new(),
             buf: Vec::new(),
             poisoned: false,
+            identity: IdentityHasher::new(header),
         })
     }
 
@@ -203,6 +206,7 @@ impl<W: Write + Seek> McapWriter<W> {
             self.push_pending(tf, frame.t_ns, start);
         }
         self.queue_visual(frame);
+        self.identity.update(frame);
         self.frames += 1;
         self.last_t_ns = Some(frame.t_ns);
         self.in_group += 1;
@@ -331,6 +335,12 @@ impl<W: Write + Seek> McapWriter<W> {
                 });
             }
         };
+        // The identity is known only now: a metadata record after the last chunk.
+        mcap.write_metadata(&Metadata {
+            name: IDENTITY_METADATA.to_owned(),
+            metadata: self.identity.identity().mcap_metadata(),
+        })
+        .map_err(|e| mcap_error(&self.file, "writing the identity", e))?;
         mcap.finish()
             .map_err(|e| mcap_error(&self.file, "writing the summary", e))?;
         let mut out = mcap.into_inner();

@@ -8,6 +8,7 @@ use quick_xml::escape::escape;
 
 use crate::atomic::{AtomicFile, Commit};
 use crate::error::{DatasetError, Result};
+use crate::identity::IdentityHasher;
 use crate::model::{Controller, Frame, GRASP_POINTS, Header, SCHEMA_VERSION};
 
 /// What a finished writer wrote.
@@ -154,6 +155,7 @@ pub struct XmlWriter<W: Write> {
     last_t_ns: Option<u64>,
     poisoned: bool,
     line: Vec<u8>,
+    identity: IdentityHasher,
 }
 
 impl XmlWriter<AtomicFile> {
@@ -195,6 +197,7 @@ impl<W: Write> XmlWriter<W> {
             last_t_ns: None,
             poisoned: false,
             line: Vec::with_capacity(1 << 16),
+            identity: IdentityHasher::new(header),
         };
         w.write_prologue()?;
         Ok(w)
@@ -345,6 +348,7 @@ impl<W: Write> XmlWriter<W> {
         }
         b.extend_from_slice(b"     </vertices>\n    </mesh>\n   </cloth>\n  </frame>\n");
         self.flush_line()?;
+        self.identity.update(frame);
         self.frames += 1;
         self.last_t_ns = Some(frame.t_ns);
         Ok(())
@@ -357,6 +361,10 @@ impl<W: Write> XmlWriter<W> {
             });
         }
         self.line.extend_from_slice(b" </frames>\n</recording>\n");
+        // The identity is known only now, so it follows the root element.
+        let id = self.identity.identity().xml_instruction();
+        self.line.extend_from_slice(id.as_bytes());
+        self.line.push(b'\n');
         self.flush_line()?;
         self.out
             .flush()
