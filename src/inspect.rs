@@ -39,6 +39,9 @@ pub struct RecordingInfo {
     pub released_intervals: usize,
     /// What the reader had to assume (positional mode).
     pub notes: Vec<String>,
+    /// The recording identity of what was read (`dataset::RecordingId`'s 64 hex
+    /// digits), when every frame was valid; equal for copies in any format.
+    pub identity: Option<String>,
 }
 
 /// One grasp interval as shown by `info`.
@@ -84,6 +87,8 @@ pub struct Inspection {
     pub problems: Vec<DatasetError>,
     /// Problems beyond `max_problems` that were counted but not kept.
     pub more_problems: usize,
+    /// The identity of the frames read, when the file is valid.
+    pub identity: Option<dataset::RecordingId>,
 }
 
 impl Inspection {
@@ -113,14 +118,17 @@ pub fn inspect(
                 info: None,
                 problems: vec![e],
                 more_problems: 0,
+                identity: None,
             };
         }
     };
     let mut seg = Segmenter::new();
     let (mut frames, mut first_ns, mut last_ns) = (0u64, None, 0u64);
+    let mut hasher = dataset::IdentityHasher::new(src.header());
     while let Some(item) = src.next() {
         match item {
             Ok(f) => {
+                hasher.update(&f);
                 seg.push(&f);
                 frames += 1;
                 first_ns.get_or_insert(f.t_ns);
@@ -139,6 +147,20 @@ pub fn inspect(
         }
     }
     on_progress(src.bytes_read());
+    // A stored identity that the frames do not match (a file edited after writing)
+    // would make directory jobs skip a copy that differs.
+    let identity = problems.is_empty().then(|| hasher.identity());
+    if let Some(computed) = identity
+        && let Ok(Some(stored)) = dataset::stored_identity(path)
+        && stored != computed
+    {
+        problems.push(DatasetError::IdentityMismatch {
+            file: path.display().to_string().into(),
+            stored,
+            computed,
+        });
+    }
+    let identity = identity.filter(|_| problems.is_empty());
     let h = src.header();
     let info = RecordingInfo {
         path: path.display().to_string(),
@@ -157,10 +179,12 @@ pub fn inspect(
         grasp_intervals: seg.grasp_intervals().iter().map(GraspSpan::from).collect(),
         released_intervals: seg.released_intervals().len(),
         notes: src.notes(),
+        identity: identity.map(|i| i.digest_hex()),
     };
     Inspection {
         info: Some(info),
         problems,
         more_problems,
+        identity,
     }
 }

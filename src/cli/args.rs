@@ -12,6 +12,10 @@ pub struct Args {
     /// No progress bars.
     #[arg(long, short, global = true)]
     pub quiet: bool,
+    /// Read both copies of a recording found as XML and MCAP with the same name (by
+    /// default directory jobs read the MCAP copy only, and say which files they skipped).
+    #[arg(long, global = true)]
+    pub all_formats: bool,
     #[command(subcommand)]
     pub command: Command,
 }

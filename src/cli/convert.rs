@@ -57,7 +57,7 @@ fn other(f: Format) -> Format {
 }
 
 /// The (input, output) pairs of one invocation.
-fn plan(args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
+fn plan(ctx: &Context, args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
     let meta = std::fs::metadata(&args.input)
         .with_context(|| format!("reading {}", args.input.display()))?;
     if !meta.is_dir() {
@@ -81,8 +81,7 @@ fn plan(args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
             args.output.display()
         );
     }
-    let files = clothtool::files::collect_recordings(std::slice::from_ref(&args.input))
-        .context("listing inputs")?;
+    let files = super::recordings(ctx, std::slice::from_ref(&args.input), args.mode, false)?.files;
     let mut out = Vec::with_capacity(files.len());
     for f in files {
         let in_format = Format::from_path(&f)?;
@@ -152,7 +151,7 @@ pub fn render_text(done: &[(PathBuf, PathBuf, WriteSummary, u64)], failed: usize
 }
 
 pub fn run(ctx: &Context, args: ConvertArgs) -> anyhow::Result<Outcome> {
-    let jobs = plan(&args)?;
+    let jobs = plan(ctx, &args)?;
     if jobs.is_empty() {
         anyhow::bail!(
             "no .xml or .mcap recordings found in {}",

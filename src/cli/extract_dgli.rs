@@ -119,7 +119,7 @@ pub fn run(ctx: &Context, args: ExtractDgliArgs) -> anyhow::Result<Outcome> {
     if args.image_size == 0 {
         anyhow::bail!("--image-size must be at least 1");
     }
-    let files = clothtool::files::collect_recordings(&args.inputs).context("listing inputs")?;
+    let files = super::recordings(ctx, &args.inputs, args.mode, false)?.files;
     if files.is_empty() {
         anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
     }

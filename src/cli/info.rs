@@ -23,12 +23,12 @@ pub struct InfoArgs {
 }
 
 pub fn run(ctx: &Context, args: InfoArgs) -> anyhow::Result<Outcome> {
-    let (_, results) = super::inspect_inputs(ctx, &args.inputs, args.mode, 1, "reading")?;
+    let (found, results) = super::inspect_inputs(ctx, &args.inputs, args.mode, 1, "reading")?;
     let failed = results.iter().any(|r| !r.is_valid());
     let text = if args.json {
         render_json(&results)?
     } else {
-        render_text(&results)
+        render_text(&results) + &super::render_pairs(&found, &results)
     };
     print(&text)?;
     Ok(if failed {

@@ -44,11 +44,14 @@ impl Outcome {
 pub struct Context {
     /// Draw progress bars (stderr is a terminal and `--quiet` is off).
     pub progress: bool,
+    /// Read both copies of recordings stored in two formats (`--all-formats`).
+    pub all_formats: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<Outcome> {
     let ctx = Context {
         progress: !args.quiet && std::io::stderr().is_terminal(),
+        all_formats: args.all_formats,
     };
     if let Some(n) = args.threads {
         rayon::ThreadPoolBuilder::new()
@@ -84,18 +87,77 @@ pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
     })
 }
 
+/// Notes of one kind printed before they are counted instead.
+const NOTES_SHOWN: usize = 10;
+
+/// The recordings under `inputs` to read (`clothtool::files::expand`: a recording stored
+/// as XML and MCAP is read once unless `--all-formats`), its notes printed on stderr.
+///
+/// `every_file` lists every file whatever `--all-formats` says (`info`, `validate`: they
+/// check files, not recordings), pairing same-named copies without comparing them.
+pub fn recordings(
+    ctx: &Context,
+    inputs: &[std::path::PathBuf],
+    mode: args::ModeArg,
+    every_file: bool,
+) -> anyhow::Result<clothtool::files::Expansion> {
+    use anyhow::Context as _;
+    let opts = clothtool::files::ExpandOptions {
+        all_formats: ctx.all_formats || every_file,
+        read: dataset::ReadOptions {
+            mode: mode.into(),
+            ..dataset::ReadOptions::default()
+        },
+    };
+    let found = clothtool::files::expand(inputs, &opts).context("listing inputs")?;
+    eprint!("{}", render_notes(&found));
+    Ok(found)
+}
+
+/// The expansion's notes, one `note: ` line each, the first [`NOTES_SHOWN`] in full.
+pub fn render_notes(found: &clothtool::files::Expansion) -> String {
+    use std::fmt::Write as _;
+    let notes = found.notes();
+    let mut s = String::new();
+    for n in notes.iter().take(NOTES_SHOWN) {
+        let _ = writeln!(s, "note: {n}");
+    }
+    if notes.len() > NOTES_SHOWN {
+        let _ = writeln!(
+            s,
+            "note: ... and {} more like these",
+            notes.len() - NOTES_SHOWN
+        );
+    }
+    match found.skipped_copies() {
+        0 => {}
+        n => {
+            let _ = writeln!(
+                s,
+                "note: {n} XML {} of MCAP recordings skipped; --all-formats reads both",
+                if n == 1 { "copy" } else { "copies" }
+            );
+        }
+    }
+    s
+}
+
 /// Inspects every recording under `inputs` in parallel (input order kept), with a
-/// progress bar; `max_problems` per file.
+/// progress bar; `max_problems` per file. Every file is inspected, copies included;
+/// the expansion's pairs say which files share a name.
 pub fn inspect_inputs(
     ctx: &Context,
     inputs: &[std::path::PathBuf],
     mode: args::ModeArg,
     max_problems: usize,
     what: &str,
-) -> anyhow::Result<(Vec<std::path::PathBuf>, Vec<clothtool::inspect::Inspection>)> {
-    use anyhow::Context as _;
+) -> anyhow::Result<(
+    clothtool::files::Expansion,
+    Vec<clothtool::inspect::Inspection>,
+)> {
     use rayon::prelude::*;
-    let files = clothtool::files::collect_recordings(inputs).context("listing inputs")?;
+    let found = recordings(ctx, inputs, mode, true)?;
+    let files = &found.files;
     if files.is_empty() {
         anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
     }
@@ -113,7 +175,33 @@ pub fn inspect_inputs(
         })
         .collect();
     pb.finish_and_clear();
-    Ok((files, results))
+    Ok((found, results))
+}
+
+/// How the copies of each same-named XML/MCAP pair compare, from their inspections:
+/// `info` and `validate` of a folder list these.
+pub fn render_pairs(
+    found: &clothtool::files::Expansion,
+    results: &[clothtool::inspect::Inspection],
+) -> String {
+    use std::fmt::Write as _;
+    let index = |p: &std::path::Path| found.files.iter().position(|f| f == p);
+    let mut s = String::new();
+    for pair in &found.pairs {
+        let id = |p: &std::path::Path| index(p).and_then(|i| results[i].identity);
+        let verdict = match (id(&pair.xml), id(&pair.mcap)) {
+            (Some(a), Some(b)) if a == b => format!("the same recording ({a})"),
+            (Some(_), Some(_)) => "different recordings".to_owned(),
+            _ => "not compared (a copy is invalid)".to_owned(),
+        };
+        let _ = writeln!(
+            s,
+            "pair     {} + {}: {verdict}",
+            pair.xml.display(),
+            pair.mcap.display()
+        );
+    }
+    s
 }
 
 /// A progress bar over `len` items (hidden unless progress is on and there is more than one).

@@ -26,18 +26,22 @@ pub struct ValidateArgs {
 }
 
 pub fn run(ctx: &Context, args: ValidateArgs) -> anyhow::Result<Outcome> {
-    let (files, results) = super::inspect_inputs(
+    let (found, results) = super::inspect_inputs(
         ctx,
         &args.inputs,
         args.mode,
         args.max_problems,
         "validating",
     )?;
-    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    let names: Vec<String> = found
+        .files
+        .iter()
+        .map(|f| f.display().to_string())
+        .collect();
     let text = if args.json {
         render_json(&names, &results)?
     } else {
-        render_text(&names, &results)
+        render_text(&names, &results) + &super::render_pairs(&found, &results)
     };
     print(&text)?;
     Ok(if results.iter().all(Inspection::is_valid) {
@@ -81,6 +85,7 @@ fn render_json(names: &[String], results: &[Inspection]) -> anyhow::Result<Strin
                 "frames": r.info.as_ref().map_or(0, |i| i.frames),
                 "problems": r.problems.iter().map(ToString::to_string).collect::<Vec<_>>(),
                 "more_problems": r.more_problems,
+                "identity": r.identity.map(|i| i.digest_hex()),
             })
         })
         .collect();
