@@ -167,7 +167,7 @@ def border_image(
     y_range: Tuple[float, float] = (-0.5, 0.5),
     line_width: float = 1.0,
 ) -> npt.NDArray[np.uint8]: ...
-def collect_recordings(paths: Sequence[_Path]) -> list[str]: ...
+def collect_recordings(paths: Sequence[_Path], *, all_formats: bool = False) -> list[str]: ...
 def extract_dgli(
     paths: Union[_Path, Sequence[_Path]],
     threads: Optional[int] = None,
@@ -178,6 +178,7 @@ def extract_dgli(
     eps: Optional[float] = None,
     image_size: int = 64,
     errors: str = "raise",
+    all_formats: bool = False,
 ) -> dict[str, Any]:
     """Keys: recording (R,) uint32, frame (R,) uint32, time (R,) float64, grasp_state (R,)
     int8, features (R, W) float64, columns list[str], files list[str], failures

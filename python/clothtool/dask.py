@@ -83,11 +83,12 @@ def extract_dgli_bag(
     """A ``dask.bag.Bag`` with one partition per recording, each item the
     :func:`clothtool.extract_dgli` dict of that one file. ``options`` are
     ``extract_dgli``'s keyword arguments (``repr``, ``method``, ``offset``, ``eps``,
-    ``image_size``)."""
+    ``image_size``; ``all_formats`` applies to the directory expansion)."""
     import dask.bag as db
 
     files = clothtool.collect_recordings(
-        [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
+        [paths] if isinstance(paths, (str, os.PathLike)) else list(paths),
+        all_formats=options.pop("all_formats", False),
     )
     bag = db.from_sequence(files, npartitions=max(1, len(files)))
     return bag.map(_extract_one, rayon_threads, options)

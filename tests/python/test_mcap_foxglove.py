@@ -90,7 +90,10 @@ def test_schemas_channels_and_counts(recording):
         assert summary.statistics.chunk_count >= 2
         assert all(c.compression == "zstd" for c in summary.chunk_indexes)
         metadata = list(reader.iter_metadata())
-        assert [m.name for m in metadata] == ["clothtool.header"]
+        # The header first; the recording identity (known at the end) after the frames.
+        assert [m.name for m in metadata] == ["clothtool.header", "clothtool.identity"]
+        identity = metadata[1].metadata
+        assert identity["frames"] == str(frames) and len(identity["blake3"]) == 64
         meta = metadata[0].metadata
         assert meta["schema_version"] == "1" and meta["layout_version"] == "1"
         h = json.loads(meta["header_json"])

@@ -12,15 +12,57 @@ use pyo3::types::PyDict;
 use crate::dgli::parse_method;
 use crate::errors::{Failure, to_py};
 
+/// Notes of one kind written in full before they are counted instead.
+const NOTES_SHOWN: usize = 10;
+
+/// Expands `inputs` as every command does and writes its notes (copies skipped,
+/// same-named different recordings, special files skipped) to `sys.stderr`.
+fn expand(py: Python<'_>, inputs: Vec<PathBuf>, all_formats: bool) -> PyResult<Vec<PathBuf>> {
+    let opts = clothtool::files::ExpandOptions {
+        all_formats,
+        ..clothtool::files::ExpandOptions::default()
+    };
+    let found = py
+        .detach(move || clothtool::files::expand(&inputs, &opts))
+        .map_err(|e| PyOSError::new_err(format!("listing inputs: {e}")))?;
+    let notes = found.notes();
+    let mut text = String::new();
+    for n in notes.iter().take(NOTES_SHOWN) {
+        text.push_str(&format!("clothtool: note: {n}\n"));
+    }
+    if notes.len() > NOTES_SHOWN {
+        let more = notes.len() - NOTES_SHOWN;
+        text.push_str(&format!(
+            "clothtool: note: ... and {more} more like these\n"
+        ));
+    }
+    if found.skipped_copies() > 0 {
+        text.push_str("clothtool: note: all_formats=True reads both copies\n");
+    }
+    if !text.is_empty() {
+        py.import("sys")?
+            .getattr("stderr")?
+            .call_method1("write", (text,))?;
+    }
+    Ok(found.files)
+}
+
 /// The recordings (`.xml`, `.mcap`) in `paths`: files as given, directories searched
 /// recursively, in the stable order the CLI uses. Returns a list of `str`.
 ///
-/// Raises `OSError` if a path cannot be listed.
+/// A recording stored as both XML and MCAP with the same name (the same recording
+/// identity) is listed once, as its MCAP file, unless `all_formats=True`; special files
+/// (FIFOs, ...) in directories are skipped. Notes saying so go to `sys.stderr`.
+///
+/// Raises `OSError` if a path cannot be listed or a given path is a special file.
 #[pyfunction]
-pub fn collect_recordings(py: Python<'_>, paths: Vec<PathBuf>) -> PyResult<Vec<String>> {
-    let found = py
-        .detach(move || clothtool::files::collect_recordings(&paths))
-        .map_err(|e| PyOSError::new_err(format!("listing inputs: {e}")))?;
+#[pyo3(signature = (paths, *, all_formats=false))]
+pub fn collect_recordings(
+    py: Python<'_>,
+    paths: Vec<PathBuf>,
+    all_formats: bool,
+) -> PyResult<Vec<String>> {
+    let found = expand(py, paths, all_formats)?;
     Ok(found.iter().map(|p| p.display().to_string()).collect())
 }
 
@@ -50,6 +92,8 @@ fn parse_repr(repr: &str) -> PyResult<Representation> {
 ///
 /// - `paths`: a path or a sequence of paths; directories are searched recursively for
 ///   `.xml` / `.mcap` recordings (see `collect_recordings`).
+/// - `all_formats`: read both copies of a recording stored as XML and MCAP (by default
+///   only the MCAP copy is read, with a note on `sys.stderr`).
 /// - `threads`: worker threads (default: all cores, or `RAYON_NUM_THREADS`). The result
 ///   does not depend on it.
 /// - `repr`: "dgli" (28 coordinates, 1/m), "normalized_border" (3 L values, metres) or
@@ -65,7 +109,7 @@ fn parse_repr(repr: &str) -> PyResult<Representation> {
 /// feature names), "files" (list of str), "failures" (list of (file, message) tuples).
 #[pyfunction]
 #[pyo3(signature = (paths, threads=None, *, repr="dgli", method="fd", offset=1, eps=None,
-    image_size=64, errors="raise"))]
+    image_size=64, errors="raise", all_formats=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn extract_dgli<'py>(
     py: Python<'py>,
@@ -77,6 +121,7 @@ pub fn extract_dgli<'py>(
     eps: Option<f64>,
     image_size: usize,
     errors: &str,
+    all_formats: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let raise = match errors {
         "raise" => true,
@@ -101,12 +146,8 @@ pub fn extract_dgli<'py>(
     opts.image.width = image_size;
     opts.image.height = image_size;
     let worker_opts = opts.clone();
-    let (table, failures) = py
-        .detach(move || {
-            let files = clothtool::files::collect_recordings(&inputs)?;
-            Ok::<_, std::io::Error>(features::extract_dgli(&files, &worker_opts, || {}))
-        })
-        .map_err(|e| PyOSError::new_err(format!("listing inputs: {e}")))?;
+    let files = expand(py, inputs, all_formats)?;
+    let (table, failures) = py.detach(move || features::extract_dgli(&files, &worker_opts, || {}));
     if raise && !failures.is_empty() {
         let lines: Vec<String> = failures.iter().map(|f| f.error.clone()).collect();
         return Err(to_py(Failure::Feature(format!(
