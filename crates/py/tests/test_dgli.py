@@ -103,19 +103,16 @@ def test_extract_dgli_equals_the_cli_npy(tmp_path, clothtool_bin, demo_dir, demo
     cli = np.load(out)
     py = clothtool.extract_dgli([demo_dir])
     assert py["files"] == clothtool.collect_recordings([demo_dir])
-    assert str(demo_dir / "corner_fold.xml") in py["files"]
+    # The demo's XML and MCAP copies are one recording, read once from the MCAP (issue 17).
+    assert py["files"] == [str(demo_dir / "corner_fold.mcap")]
     assert cli.shape == (len(py["frame"]), 4 + 28)
     np.testing.assert_array_equal(cli[:, 0], py["recording"])
     np.testing.assert_array_equal(cli[:, 1], py["frame"])
     np.testing.assert_array_equal(cli[:, 2], py["time"])
     np.testing.assert_array_equal(cli[:, 3], py["grasp_state"])
     np.testing.assert_array_equal(cli[:, 4:], py["features"])
-    # And the same numbers as the per-array API on the XML recording.
-    xml_id = py["files"].index(str(demo_dir / "corner_fold.xml"))
-    rows = py["recording"] == xml_id
-    np.testing.assert_array_equal(
-        py["features"][rows], clothtool.dgli(demo_rec.positions, (20, 20))
-    )
+    # And the same numbers as the per-array API on the XML copy's frames.
+    np.testing.assert_array_equal(py["features"], clothtool.dgli(demo_rec.positions, (20, 20)))
     assert len(py["columns"]) == 28 and py["columns"][0].startswith("d_")
 
 
