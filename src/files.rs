@@ -353,6 +353,41 @@ mod tests {
         );
     }
 
+    /// A folder converted into a sibling folder, both given: the copies are found by
+    /// stem and identity across directories; same-named files elsewhere that differ are
+    /// read without a note (only same-directory pairs are noted).
+    #[test]
+    fn copies_in_sibling_folders_are_found_and_other_same_names_are_quiet() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let rec = crate::procedural::corner_fold(&crate::procedural::CornerFoldParams::default());
+        let mut other = rec.clone();
+        other.frames.truncate(10);
+        for (path, r) in [
+            ("xml/a.xml", &rec),
+            ("mcap/a.mcap", &rec),
+            ("s1/b.xml", &rec),
+            ("s2/b.mcap", &other),
+        ] {
+            let path = dir.path().join(path);
+            std::fs::create_dir_all(path.parent().expect("parent")).expect("mkdir");
+            dataset::write(&path, r).expect("write");
+        }
+        let e = expand(&[dir.path().to_path_buf()], &ExpandOptions::default()).expect("walk");
+        assert_eq!(
+            names(dir.path(), &e.files),
+            ["mcap/a.mcap", "s1/b.xml", "s2/b.mcap"]
+        );
+        assert_eq!(e.skipped_copies(), 1);
+        assert_eq!(e.notes().len(), 1, "{:?}", e.notes());
+        let all = ExpandOptions {
+            all_formats: true,
+            ..ExpandOptions::default()
+        };
+        let e = expand(&[dir.path().to_path_buf()], &all).expect("walk");
+        assert_eq!(e.files.len(), 4);
+        assert!(e.notes().is_empty(), "{:?}", e.notes());
+    }
+
     #[cfg(unix)]
     #[test]
     fn fifos_are_skipped_in_walks_and_refused_when_given() {
