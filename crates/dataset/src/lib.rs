@@ -25,6 +25,7 @@
 //! ```
 
 mod atomic;
+mod check;
 mod error;
 mod mcap;
 mod model;

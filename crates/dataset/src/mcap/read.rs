@@ -14,7 +14,8 @@ use super::layout::{self, DecodeError};
 use super::{FRAME_ENCODING, FRAME_TOPIC, HEADER_METADATA};
 use crate::error::{DatasetError, Result};
 use crate::model::{Frame, Header, SCHEMA_VERSION};
-use crate::xml::{ReadOptions, check_frame, check_header};
+use crate::check::{check_frame, check_header};
+use crate::xml::ReadOptions;
 
 /// Largest record (or decompressed chunk) the readers accept, bytes.
 const RECORD_LIMIT: usize = 1 << 30;

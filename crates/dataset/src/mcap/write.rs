@@ -15,7 +15,8 @@ use super::{FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA, mcap
 use crate::atomic::{AtomicFile, Commit};
 use crate::error::{DatasetError, Result};
 use crate::model::{Frame, Header, UpAxis};
-use crate::xml::{WriteSummary, check_frame, check_header};
+use crate::check::{check_frame, check_header};
+use crate::xml::WriteSummary;
 
 impl Commit for Cursor<Vec<u8>> {
     fn commit(self) -> io::Result<()> {

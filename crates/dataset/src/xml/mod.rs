@@ -7,4 +7,3 @@ mod write;
 
 pub use read::{ReadMode, ReadOptions, XmlReader};
 pub use write::{WriteSummary, XmlWriter};
-pub(crate) use write::{check_frame, check_header};

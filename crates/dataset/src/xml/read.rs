@@ -1595,9 +1595,7 @@ fn parse_controller(a: &Attrs<'_>) -> std::result::Result<Controller, String> {
     let trigger = a
         .f32("trigger")?
         .ok_or("controller needs a trigger attribute")?;
-    if !(0.0..=1.0).contains(&trigger) {
-        return Err(format!("trigger {trigger} is outside 0..1"));
-    }
+    crate::check::check_trigger(trigger)?;
     Ok(Controller {
         position,
         orientation,

@@ -8,7 +8,8 @@ use quick_xml::escape::escape;
 
 use crate::atomic::{AtomicFile, Commit};
 use crate::error::{DatasetError, Result};
-use crate::model::{Controller, Frame, GRASP_POINTS, Header, SCHEMA_VERSION};
+use crate::check::{check_frame, check_header};
+use crate::model::{Controller, Frame, Header, SCHEMA_VERSION};
 
 /// What a finished writer wrote.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -19,124 +20,6 @@ pub struct WriteSummary {
     pub bytes: u64,
     /// Time of the last frame, nanoseconds (0 when empty).
     pub last_t_ns: u64,
-}
-
-/// Checks a frame against the header and the previous frame.
-///
-/// Shared by every writer so that no format can store a frame the readers reject.
-pub(crate) fn check_frame(
-    file: &Arc<str>,
-    header: &Header,
-    frame: &Frame,
-    expected_index: u32,
-    prev_t_ns: Option<u64>,
-) -> Result<()> {
-    let bad = |msg: String| DatasetError::InvalidFrame {
-        file: file.clone(),
-        frame: frame.index,
-        msg,
-    };
-    if frame.index != expected_index {
-        return Err(bad(format!(
-            "frame index {} out of sequence (expected {expected_index})",
-            frame.index
-        )));
-    }
-    if let Some(prev) = prev_t_ns
-        && frame.t_ns <= prev
-    {
-        return Err(bad(format!(
-            "time does not increase ({prev} ns -> {} ns)",
-            frame.t_ns
-        )));
-    }
-    if frame.positions.len() != header.cloth.particle_count as usize {
-        return Err(bad(format!(
-            "{} particles, header says {}",
-            frame.positions.len(),
-            header.cloth.particle_count
-        )));
-    }
-    if let Some(p) = frame
-        .positions
-        .iter()
-        .position(|x| !x.iter().all(|v| v.is_finite()))
-    {
-        return Err(bad(format!("particle {p} has a non-finite position")));
-    }
-    for (side, c) in frame.controllers.iter().enumerate() {
-        let finite = c
-            .position
-            .iter()
-            .chain(&c.orientation)
-            .chain(&c.trackpad_axis)
-            .all(|v| v.is_finite())
-            && c.trigger.is_finite();
-        if !finite {
-            return Err(bad(format!("controller {side} has a non-finite value")));
-        }
-    }
-    for (i, g) in frame.grasp_points.iter().enumerate() {
-        if !g
-            .position
-            .iter()
-            .chain(&g.orientation)
-            .all(|v| v.is_finite())
-        {
-            return Err(bad(format!("grasp point {i} has a non-finite pose")));
-        }
-    }
-    Ok(())
-}
-
-/// Checks a header before anything is written.
-pub(crate) fn check_header(file: &Arc<str>, header: &Header) -> Result<()> {
-    let bad = |msg: String| DatasetError::InvalidHeader {
-        file: file.clone(),
-        msg,
-    };
-    let n = header.cloth.particle_count;
-    if header.schema_version != SCHEMA_VERSION {
-        return Err(bad(format!(
-            "schema version {} (this writer writes {SCHEMA_VERSION})",
-            header.schema_version
-        )));
-    }
-    if n == 0 {
-        return Err(bad("cloth has no particles".into()));
-    }
-    if header.cloth.rows * header.cloth.cols != 0 && header.cloth.rows * header.cloth.cols != n {
-        return Err(bad(format!(
-            "grid {} x {} does not match {n} particles",
-            header.cloth.rows, header.cloth.cols
-        )));
-    }
-    if let Some(t) = header
-        .cloth
-        .triangles
-        .iter()
-        .position(|t| t.iter().any(|&p| p >= n))
-    {
-        return Err(bad(format!("triangle {t} references a particle >= {n}")));
-    }
-    if !header.grasp_points.is_empty() && header.grasp_points.len() != GRASP_POINTS {
-        return Err(bad(format!(
-            "{} grasp points (expected {GRASP_POINTS})",
-            header.grasp_points.len()
-        )));
-    }
-    for g in &header.grasp_points {
-        if g.particles.is_empty() || g.particles.iter().any(|&p| p >= n) {
-            return Err(bad(format!(
-                "grasp point {} maps to no valid particle",
-                g.name
-            )));
-        }
-    }
-    if !(header.sample_rate_hz.is_finite() && header.sample_rate_hz > 0.0) {
-        return Err(bad(format!("sample rate {} Hz", header.sample_rate_hz)));
-    }
-    Ok(())
 }
 
 /// Streams a recording to XML format v1.
