@@ -155,7 +155,11 @@ mod tests {
 
     fn frame(header: &Header) -> Frame {
         let n = header.cloth.particle_count;
-        Frame::new(0, 0, (0..n).map(|p| header.cloth.grid_rest_position(p)).collect())
+        Frame::new(
+            0,
+            0,
+            (0..n).map(|p| header.cloth.grid_rest_position(p)).collect(),
+        )
     }
 
     #[test]

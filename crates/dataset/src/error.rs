@@ -93,8 +93,10 @@ pub enum DatasetError {
     Mcap {
         /// File involved.
         file: Arc<str>,
-        /// What is wrong, naming the record where known.
+        /// What is wrong, naming the record (and the frame) where known.
         msg: String,
+        /// The frame the problem concerns, when it concerns one.
+        frame: Option<u32>,
     },
     /// The file's extension names no supported format.
     #[error("{file}: unknown recording format (expected .xml or .mcap)")]
@@ -116,6 +118,7 @@ impl DatasetError {
         match self {
             DatasetError::Xml { loc, .. } | DatasetError::Limit { loc, .. } => loc.frame,
             DatasetError::InvalidFrame { frame, .. } => Some(*frame),
+            DatasetError::Mcap { frame, .. } => *frame,
             _ => None,
         }
     }

@@ -97,12 +97,9 @@ pub fn open(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Box<dyn FrameS
     let path = path.as_ref();
     match Format::from_path(path)? {
         Format::Xml => Ok(Box::new(XmlReader::open(path, opts.clone())?)),
-        // The indexed reader skips the visual chunks; a file without a valid summary
-        // (truncated, say) goes to the streaming reader, which names the bad record.
-        Format::Mcap => match McapIndexedReader::open(path, opts.clone()) {
-            Ok(r) => Ok(Box::new(r)),
-            Err(_) => Ok(Box::new(McapReader::open(path, opts.clone())?)),
-        },
+        // The indexed reader (integrity checked, visual chunks skipped); a file with
+        // no summary (truncated) goes to the streaming reader, which names the bad record.
+        Format::Mcap => crate::mcap::open_source(path, opts),
     }
 }
 

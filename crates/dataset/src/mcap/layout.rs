@@ -4,8 +4,8 @@
 //! ```text
 //! offset  size      field
 //! 0       4         magic "CTFR"
-//! 4       2         layout version (u16, = 1)
-//! 6       2         flags (u16, 0; reserved)
+//! 4       2         layout version (u16, 1 or 2)
+//! 6       2         flags (u16): bit 0 = positions are deltas (version 2 only)
 //! 8       4         frame index (u32)
 //! 12      8         t_ns (u64)
 //! 20      4         particle count n (u32)
@@ -22,13 +22,23 @@
 //! planes of similar values (exponents, an axis that does not move) are long runs of
 //! equal bytes that zstd compresses well; no value is rounded, so decoding gives the
 //! identical bits.
+//!
+//! Version 2 adds delta frames (flag bit 0): each position word is then
+//! `zigzag(bits - prev_bits)` (wrapping `i32` difference of the IEEE-754 bit patterns)
+//! against the previous frame message on the channel, before the byte planes. Between
+//! frames of a simulation every coordinate moves a little, so the differences have mostly
+//! zero high bytes and the planes compress about twice as well as raw bits. The writer
+//! makes the first frame of every chunk a full frame, so each chunk decodes on its own;
+//! version 1 files (never delta) still read.
 
 use crate::model::{Controller, Frame, GRASP_POINTS, GraspPointState, Holder};
 
 /// First bytes of every lossless frame message.
 pub(crate) const MAGIC: &[u8; 4] = b"CTFR";
 /// The layout version this build writes and the newest it reads.
-pub(crate) const LAYOUT_VERSION: u16 = 1;
+pub(crate) const LAYOUT_VERSION: u16 = 2;
+/// Flag bit 0: the position words are deltas against the previous frame.
+pub(crate) const FLAG_DELTA: u16 = 1;
 const FIXED: usize = 24;
 const CONTROLLER: usize = 41;
 const GRASP: usize = 29;
@@ -38,13 +48,26 @@ pub(crate) fn encoded_len(n: usize) -> usize {
     FIXED + 12 * n + 2 * CONTROLLER + GRASP_POINTS * GRASP
 }
 
-/// Appends `frame` to `out` in layout version 1.
-pub(crate) fn encode(frame: &Frame, out: &mut Vec<u8>) {
+/// Zigzag map of a wrapping `i32` difference: small magnitudes of either sign become
+/// small unsigned values (0, -1, 1, -2 .. -> 0, 1, 2, 3 ..).
+fn zigzag(d: u32) -> u32 {
+    (d << 1) ^ ((d as i32 >> 31) as u32)
+}
+
+fn unzigzag(z: u32) -> u32 {
+    (z >> 1) ^ (z & 1).wrapping_neg()
+}
+
+/// Appends `frame` to `out` in layout version 2: a delta frame against `prev` (the
+/// previous frame's positions, same particle count) when given, else a full frame.
+pub(crate) fn encode(frame: &Frame, prev: Option<&[[f32; 3]]>, out: &mut Vec<u8>) {
     let n = frame.positions.len();
+    let prev = prev.filter(|p| p.len() == n);
     out.reserve(encoded_len(n));
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&LAYOUT_VERSION.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes());
+    let flags = if prev.is_some() { FLAG_DELTA } else { 0 };
+    out.extend_from_slice(&flags.to_le_bytes());
     out.extend_from_slice(&frame.index.to_le_bytes());
     out.extend_from_slice(&frame.t_ns.to_le_bytes());
     out.extend_from_slice(&(n as u32).to_le_bytes());
@@ -53,7 +76,11 @@ pub(crate) fn encode(frame: &Frame, out: &mut Vec<u8>) {
     let planes = &mut out[start..];
     for (p, x) in frame.positions.iter().enumerate() {
         for (axis, v) in x.iter().enumerate() {
-            for (b, byte) in v.to_bits().to_le_bytes().into_iter().enumerate() {
+            let word = match prev {
+                Some(prev) => zigzag(v.to_bits().wrapping_sub(prev[p][axis].to_bits())),
+                None => v.to_bits(),
+            };
+            for (b, byte) in word.to_le_bytes().into_iter().enumerate() {
                 planes[(axis * 4 + b) * n + p] = byte;
             }
         }
@@ -152,11 +179,20 @@ pub(crate) fn peek_index(buf: &[u8]) -> Option<u32> {
     Some(u32::from_le_bytes(b.try_into().ok()?))
 }
 
-/// Decodes one message into `frame` (reusing its position buffer). `max_particles`
-/// bounds the allocation a hostile particle count can cause.
+/// True if the message is a delta frame (needs the previous frame to decode).
+#[cfg(test)]
+fn is_delta(buf: &[u8]) -> bool {
+    buf.get(6..8)
+        .is_some_and(|b| u16::from_le_bytes([b[0], b[1]]) & FLAG_DELTA != 0)
+}
+
+/// Decodes one message into `frame` (reusing its position buffer). A delta frame
+/// needs `prev`, the previous frame's positions on the channel (`None` at the start of
+/// a chunk). `max_particles` bounds the allocation a hostile particle count can cause.
 pub(crate) fn decode_into(
     buf: &[u8],
     max_particles: u32,
+    prev: Option<&[[f32; 3]]>,
     frame: &mut Frame,
 ) -> Result<(), DecodeError> {
     let mut c = Cursor { buf, pos: 0 };
@@ -167,7 +203,13 @@ pub(crate) fn decode_into(
     if version > LAYOUT_VERSION || version == 0 {
         return Err(DecodeError::Version(version));
     }
-    let _flags = c.u16()?;
+    let flags = c.u16()?;
+    let known = if version >= 2 { FLAG_DELTA } else { 0 };
+    if flags & !known != 0 {
+        return Err(DecodeError::Malformed(format!(
+            "unknown flags {flags:#06x} for layout version {version}"
+        )));
+    }
     frame.index = c.u32()?;
     frame.t_ns = c.u64()?;
     let n = c.u32()?;
@@ -177,14 +219,39 @@ pub(crate) fn decode_into(
         )));
     }
     let n = n as usize;
+    let delta = match (flags & FLAG_DELTA != 0, prev) {
+        (false, _) => None,
+        (true, Some(prev)) if prev.len() == n => Some(prev),
+        (true, Some(prev)) => {
+            return Err(DecodeError::Malformed(format!(
+                "delta frame of {n} particles after a frame of {}",
+                prev.len()
+            )));
+        }
+        (true, None) => {
+            return Err(DecodeError::Malformed(
+                "delta frame at the start of a chunk (no previous frame)".into(),
+            ));
+        }
+    };
     let planes = c.take(12 * n)?;
     frame.positions.clear();
     frame.positions.resize(n, [0.0; 3]);
     for axis in 0..3 {
         let plane = |b: usize| &planes[(axis * 4 + b) * n..(axis * 4 + b + 1) * n];
         let (b0, b1, b2, b3) = (plane(0), plane(1), plane(2), plane(3));
-        for (p, x) in frame.positions.iter_mut().enumerate() {
-            x[axis] = f32::from_bits(u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]));
+        match delta {
+            None => {
+                for (p, x) in frame.positions.iter_mut().enumerate() {
+                    x[axis] = f32::from_bits(u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]));
+                }
+            }
+            Some(prev) => {
+                for (p, x) in frame.positions.iter_mut().enumerate() {
+                    let z = u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]);
+                    x[axis] = f32::from_bits(prev[p][axis].to_bits().wrapping_add(unzigzag(z)));
+                }
+            }
         }
     }
     for (side, ctl) in frame.controllers.iter_mut().enumerate() {
@@ -256,10 +323,10 @@ mod tests {
     fn encode_decode_is_bit_exact() {
         let f = sample();
         let mut buf = Vec::new();
-        encode(&f, &mut buf);
+        encode(&f, None, &mut buf);
         assert_eq!(buf.len(), encoded_len(2));
         let mut g = Frame::default();
-        decode_into(&buf, 1 << 20, &mut g).expect("decode");
+        decode_into(&buf, 1 << 20, None, &mut g).expect("decode");
         assert_eq!(g, f);
         assert_eq!(g.positions[0][1].to_bits(), (-0.0f32).to_bits());
         assert_eq!(peek_index(&buf), Some(7));
@@ -268,11 +335,11 @@ mod tests {
     #[test]
     fn every_truncation_is_an_error() {
         let mut buf = Vec::new();
-        encode(&sample(), &mut buf);
+        encode(&sample(), None, &mut buf);
         for len in 0..buf.len() {
             let mut g = Frame::default();
             assert!(
-                decode_into(&buf[..len], 1 << 20, &mut g).is_err(),
+                decode_into(&buf[..len], 1 << 20, None, &mut g).is_err(),
                 "len {len}"
             );
         }
@@ -281,27 +348,95 @@ mod tests {
     #[test]
     fn newer_versions_and_bad_fields_are_rejected() {
         let mut buf = Vec::new();
-        encode(&sample(), &mut buf);
+        encode(&sample(), None, &mut buf);
         let mut g = Frame::default();
         let mut v2 = buf.clone();
-        v2[4] = 2;
+        v2[4] = 3;
         assert_eq!(
-            decode_into(&v2, 1 << 20, &mut g),
-            Err(DecodeError::Version(2))
+            decode_into(&v2, 1 << 20, None, &mut g),
+            Err(DecodeError::Version(3))
         );
         let mut magic = buf.clone();
         magic[0] = b'X';
         assert_eq!(
-            decode_into(&magic, 1 << 20, &mut g),
+            decode_into(&magic, 1 << 20, None, &mut g),
             Err(DecodeError::Magic)
         );
-        assert!(decode_into(&buf, 1, &mut g).is_err());
+        assert!(decode_into(&buf, 1, None, &mut g).is_err());
         let mut holder = buf.clone();
         let last = holder.len() - 1;
         holder[last] = 9;
-        assert!(decode_into(&holder, 1 << 20, &mut g).is_err());
+        assert!(decode_into(&holder, 1 << 20, None, &mut g).is_err());
         let mut long = buf;
         long.push(0);
-        assert!(decode_into(&long, 1 << 20, &mut g).is_err());
+        assert!(decode_into(&long, 1 << 20, None, &mut g).is_err());
+    }
+
+    #[test]
+    fn delta_frames_are_bit_exact_including_sign_changes_and_specials() {
+        let a = sample();
+        let mut b = a.clone();
+        b.index = 8;
+        b.positions = vec![
+            [0.1000001, 0.0, -3.5e-7],
+            [-f32::MAX, f32::MIN_POSITIVE, -2.0],
+        ];
+        let mut full = Vec::new();
+        encode(&b, None, &mut full);
+        let mut delta = Vec::new();
+        encode(&b, Some(&a.positions), &mut delta);
+        assert!(is_delta(&delta) && !is_delta(&full));
+        assert_eq!(delta.len(), full.len());
+        let mut g = Frame::default();
+        decode_into(&delta, 1 << 20, Some(&a.positions), &mut g).expect("delta decodes");
+        assert_eq!(g, b);
+        for (x, y) in g
+            .positions
+            .iter()
+            .flatten()
+            .zip(b.positions.iter().flatten())
+        {
+            assert_eq!(x.to_bits(), y.to_bits());
+        }
+        // Without (or with the wrong) previous frame a delta frame is an error, not garbage.
+        assert!(decode_into(&delta, 1 << 20, None, &mut g).is_err());
+        assert!(decode_into(&delta, 1 << 20, Some(&a.positions[..1]), &mut g).is_err());
+    }
+
+    #[test]
+    fn small_moves_give_zero_high_bytes() {
+        let a = sample();
+        let mut b = a.clone();
+        b.positions[0][0] = f32::from_bits(a.positions[0][0].to_bits() - 3);
+        let mut delta = Vec::new();
+        encode(&b, Some(&a.positions), &mut delta);
+        let n = 2;
+        // x of particle 0 moved by -3 ulp: zigzag 5 in byte 0, zeros above.
+        assert_eq!(delta[FIXED], 5);
+        for byte in 1..4 {
+            assert_eq!(delta[FIXED + byte * n], 0);
+        }
+    }
+
+    #[test]
+    fn version_1_files_still_read_and_reject_delta_flags() {
+        let f = sample();
+        let mut v1 = Vec::new();
+        encode(&f, None, &mut v1);
+        v1[4] = 1; // a full frame is byte-identical to layout version 1
+        let mut g = Frame::default();
+        decode_into(&v1, 1 << 20, None, &mut g).expect("v1 reads");
+        assert_eq!(g, f);
+        v1[6] = 1; // version 1 had no delta frames
+        assert!(decode_into(&v1, 1 << 20, Some(&f.positions), &mut g).is_err());
+    }
+
+    #[test]
+    fn zigzag_round_trips() {
+        for d in [0u32, 1, u32::MAX, 0x8000_0000, 0x7FFF_FFFF, 12345] {
+            assert_eq!(unzigzag(zigzag(d)), d);
+        }
+        assert_eq!(zigzag(u32::MAX), 1);
+        assert_eq!(zigzag(1), 2);
     }
 }

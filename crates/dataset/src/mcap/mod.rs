@@ -6,6 +6,7 @@
 //! - [`McapReader`]: streaming, constant memory, from any `Read`.
 //! - [`McapIndexedReader`]: memory map + summary, [`McapIndexedReader::read_range`].
 
+mod integrity;
 mod layout;
 mod read;
 mod visual;
@@ -15,6 +16,7 @@ use std::sync::Arc;
 
 use crate::error::DatasetError;
 
+pub(crate) use read::open_source;
 pub use read::{McapIndexedReader, McapReader};
 pub use write::McapWriter;
 
@@ -33,5 +35,6 @@ pub(crate) fn mcap_error(file: &Arc<str>, what: &str, e: mcap::McapError) -> Dat
     DatasetError::Mcap {
         file: file.clone(),
         msg: format!("{what}: {e}"),
+        frame: None,
     }
 }

@@ -7,14 +7,18 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
 
-use mcap::records::{ChunkIndex, Metadata, Record};
+use std::collections::BTreeMap;
+
+use mcap::records::{Metadata, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
+use super::integrity::{self, Chunk, Failure};
 use super::layout::{self, DecodeError};
 use super::{FRAME_ENCODING, FRAME_TOPIC, HEADER_METADATA};
+use crate::check::{check_frame, check_header};
 use crate::error::{DatasetError, Result};
 use crate::model::{Frame, Header, SCHEMA_VERSION};
-use crate::check::{check_frame, check_header};
+use crate::recording::FrameSource;
 use crate::xml::ReadOptions;
 
 /// Largest record (or decompressed chunk) the readers accept, bytes.
@@ -27,13 +31,20 @@ fn stream_options() -> LinearReaderOptions {
         .with_prevalidate_chunk_crcs(true)
         .with_validate_data_section_crc(true)
         .with_validate_summary_section_crc(true)
+        .with_check_finishes_after_end_magic(true)
         .with_record_length_limit(RECORD_LIMIT)
 }
 
 fn mcap_err(file: &Arc<str>, msg: String) -> DatasetError {
+    frame_err(file, None, msg)
+}
+
+/// An error that concerns frame `frame` (so [`DatasetError::frame`] returns it).
+fn frame_err(file: &Arc<str>, frame: Option<u32>, msg: String) -> DatasetError {
     DatasetError::Mcap {
         file: file.clone(),
         msg,
+        frame,
     }
 }
 
@@ -127,36 +138,56 @@ fn check_frame_channel(file: &Arc<str>, c: &mcap::records::Channel) -> Result<()
     Ok(())
 }
 
-/// Decodes and checks one lossless message; `ordinal` is its position on the channel.
+/// One lossless message with what its MCAP message header says.
+struct FrameMessage<'a> {
+    data: &'a [u8],
+    /// Position on the channel.
+    ordinal: u64,
+    sequence: u32,
+    log_time: u64,
+}
+
+/// What a frame is checked against: the one before it.
+struct Previous<'a> {
+    expected: u32,
+    t_ns: Option<u64>,
+    /// Positions of the previous frame of the same chunk (for delta frames).
+    positions: Option<&'a [[f32; 3]]>,
+}
+
+/// Decodes and checks one lossless message. Errors name the frame (its index in the
+/// message, else the expected one).
 fn decode_frame(
     file: &Arc<str>,
     header: &Header,
     opts: &ReadOptions,
-    data: &[u8],
-    ordinal: u64,
-    expected: u32,
-    prev_t_ns: Option<u64>,
+    m: &FrameMessage<'_>,
+    prev: &Previous<'_>,
 ) -> Result<Frame> {
     let mut frame = Frame::default();
-    let what = || match layout::peek_index(data) {
-        Some(i) => format!("{FRAME_TOPIC} message {ordinal} (frame {i})"),
-        None => format!("{FRAME_TOPIC} message {ordinal}"),
-    };
-    layout::decode_into(data, opts.max_particles, &mut frame).map_err(|e| match e {
-        DecodeError::Version(v) => mcap_err(
-            file,
-            format!(
-                "{}: frame layout version {v} is newer than the supported {}",
-                what(),
+    let index = layout::peek_index(m.data).unwrap_or(prev.expected);
+    let what = format!("{FRAME_TOPIC} message {} (frame {index})", m.ordinal);
+    let err = |msg: String| frame_err(file, Some(index), format!("{what}: {msg}"));
+    layout::decode_into(m.data, opts.max_particles, prev.positions, &mut frame).map_err(
+        |e| match e {
+            DecodeError::Version(v) => err(format!(
+                "frame layout version {v} is newer than the supported {}",
                 layout::LAYOUT_VERSION
-            ),
-        ),
-        e => mcap_err(file, format!("{}: {e}", what())),
-    })?;
-    check_frame(file, header, &frame, expected, prev_t_ns).map_err(|e| match e {
-        DatasetError::InvalidFrame { msg, .. } => mcap_err(file, format!("{}: {msg}", what())),
+            )),
+            e => err(e.to_string()),
+        },
+    )?;
+    check_frame(file, header, &frame, prev.expected, prev.t_ns).map_err(|e| match e {
+        DatasetError::InvalidFrame { msg, .. } => err(msg),
         other => other,
     })?;
+    // The writer sets both from the frame; a mismatch means one of them was altered.
+    if m.log_time != frame.t_ns || m.sequence != frame.index {
+        return Err(err(format!(
+            "message header (sequence {}, log time {} ns) disagrees with the frame (index {}, t_ns {} ns)",
+            m.sequence, m.log_time, frame.index, frame.t_ns
+        )));
+    }
     Ok(frame)
 }
 
@@ -181,6 +212,8 @@ struct StreamState {
     messages: u64,
     expected_index: u32,
     prev_t_ns: Option<u64>,
+    /// Positions of the previous frame of the current chunk (delta frames).
+    prev_positions: Option<Vec<[f32; 3]>>,
     bytes: u64,
     done: bool,
 }
@@ -224,6 +257,7 @@ impl<R: Read> McapReader<R> {
                 messages: 0,
                 expected_index: 0,
                 prev_t_ns: None,
+                prev_positions: None,
                 bytes: 0,
                 done: false,
             },
@@ -309,10 +343,13 @@ impl<R: Read> McapReader<R> {
 }
 
 /// A clearer wording for the MCAP errors corrupt files produce.
-fn describe(e: &mcap::McapError) -> String {
+pub(crate) fn describe(e: &mcap::McapError) -> String {
     use mcap::McapError as E;
     match e {
         E::BadMagic => "not an MCAP file (bad magic)".to_owned(),
+        E::BytesAfterEndMagic => {
+            "trailing data after the end magic (another MCAP file appended?)".to_owned()
+        }
         E::UnexpectedEof | E::UnexpectedEoc => {
             format!("truncated file ({e})")
         }
@@ -364,26 +401,68 @@ impl StreamState {
                         ),
                     ));
                 };
-                let frame = decode_frame(
-                    &self.file,
-                    header,
-                    &self.opts,
-                    &data,
-                    self.messages,
-                    self.expected_index,
-                    self.prev_t_ns,
-                )?;
+                let m = FrameMessage {
+                    data: &data,
+                    ordinal: self.messages,
+                    sequence: mh.sequence,
+                    log_time: mh.log_time,
+                };
+                let prev = Previous {
+                    expected: self.expected_index,
+                    t_ns: self.prev_t_ns,
+                    positions: self.prev_positions.as_deref(),
+                };
+                let frame = decode_frame(&self.file, header, &self.opts, &m, &prev)?;
                 self.messages += 1;
                 self.expected_index = frame.index.saturating_add(1);
                 self.prev_t_ns = Some(frame.t_ns);
+                let mut positions = self.prev_positions.take().unwrap_or_default();
+                positions.clone_from(&frame.positions);
+                self.prev_positions = Some(positions);
                 Ok(Step::Frame(Box::new(frame)))
+            }
+            // Message indexes follow each chunk: the next frame starts a new chunk, and
+            // must be a full frame (as the indexed reader requires).
+            Record::MessageIndex(_) => {
+                self.prev_positions = None;
+                Ok(Step::Other)
+            }
+            Record::DataEnd(d) if d.data_section_crc == 0 => Err(mcap_err(
+                &self.file,
+                format!(
+                    "record {}: the data-section crc is missing (0; clothtool always writes it)",
+                    self.records
+                ),
+            )),
+            Record::Footer(f) if f.summary_crc == 0 => Err(mcap_err(
+                &self.file,
+                format!(
+                    "record {}: the summary crc is missing (0; clothtool always writes it)",
+                    self.records
+                ),
+            )),
+            Record::Statistics(s) => {
+                let said = self
+                    .frame_channel
+                    .and_then(|c| s.channel_message_counts.get(&c).copied())
+                    .unwrap_or(0);
+                if said != self.messages {
+                    return Err(mcap_err(
+                        &self.file,
+                        format!(
+                            "statistics: {said} {FRAME_TOPIC} messages, the data section holds {}",
+                            self.messages
+                        ),
+                    ));
+                }
+                Ok(Step::Other)
             }
             _ => Ok(Step::Other),
         }
     }
 }
 
-fn record_kind(r: &Record<'_>) -> &'static str {
+pub(crate) fn record_kind(r: &Record<'_>) -> &'static str {
     match r {
         Record::Header(_) => "header",
         Record::Footer(_) => "footer",
@@ -453,7 +532,13 @@ fn map(file: &File) -> std::io::Result<memmap2::Mmap> {
 }
 
 /// Random access to an MCAP recording through its summary: only the chunks that hold
-/// the requested frames are read and decompressed, the visual chunks never are.
+/// the requested frames are decompressed, the visual chunks never are.
+///
+/// Opening checks the whole file first (`integrity`): magic, the data-section and
+/// summary CRCs, that nothing follows the end magic, and that the summary (chunk,
+/// message and metadata indexes, statistics) matches the data section. Each chunk's CRC
+/// and message list are checked when it is decompressed; [`McapIndexedReader::verify`]
+/// decompresses and checks every chunk, visual ones included.
 ///
 /// As an iterator it yields every frame in order, one chunk in memory at a time.
 pub struct McapIndexedReader {
@@ -462,7 +547,11 @@ pub struct McapIndexedReader {
     header: Header,
     opts: ReadOptions,
     frame_channel: u16,
-    chunks: Vec<ChunkIndex>,
+    /// Chunks that hold frames, in file order.
+    chunks: Vec<Chunk>,
+    /// The other chunks (visual channels, extras).
+    other_chunks: Vec<Chunk>,
+    channels: BTreeMap<u16, mcap::records::Channel>,
     per_chunk: u32,
     frame_count: u32,
     next_chunk: usize,
@@ -473,29 +562,32 @@ pub struct McapIndexedReader {
     done: bool,
 }
 
-fn span(file: &Arc<str>, what: &str, offset: u64, length: u64, len: usize) -> Result<Range<usize>> {
-    let end = offset.checked_add(length);
-    match end {
-        Some(end) if end <= len as u64 => Ok(offset as usize..end as usize),
-        _ => Err(mcap_err(
-            file,
-            format!("{what} at offset {offset} (+{length} bytes) lies outside the {len}-byte file"),
-        )),
+/// Opens an MCAP recording for streaming: the indexed reader, or the streaming reader
+/// when the file has no summary to check (a truncated file: it then names the first bad
+/// record). A file whose summary or CRCs are wrong is an error, never read around.
+pub(crate) fn open_source(path: &Path, opts: &ReadOptions) -> Result<Box<dyn FrameSource>> {
+    let name: Arc<str> = path.display().to_string().into();
+    let f = File::open(path).map_err(|e| DatasetError::io(&name, e))?;
+    let m = map(&f).map_err(|e| DatasetError::io(&name, e))?;
+    match McapIndexedReader::build(Bytes::Map(m), name, opts.clone()) {
+        Ok(r) => Ok(Box::new(r)),
+        Err(Failure::NoSummary(_)) => Ok(Box::new(McapReader::open(path, opts.clone())?)),
+        Err(Failure::Invalid(e)) => Err(e),
     }
 }
 
 impl McapIndexedReader {
-    /// Memory-maps `path` and reads its summary and header.
+    /// Memory-maps `path`, checks the file's integrity and reads its summary and header.
     ///
     /// # Errors
-    /// If the file cannot be read, has no summary (a truncated file), or its summary
-    /// or header is invalid.
+    /// If the file cannot be read, has no summary (a truncated file), or fails any
+    /// integrity check (CRCs, summary against data, trailing data) or header check.
     pub fn open(path: impl AsRef<Path>, opts: ReadOptions) -> Result<Self> {
         let path = path.as_ref();
         let name: Arc<str> = path.display().to_string().into();
         let f = File::open(path).map_err(|e| DatasetError::io(&name, e))?;
         let m = map(&f).map_err(|e| DatasetError::io(&name, e))?;
-        Self::from_bytes_inner(Bytes::Map(m), name, opts)
+        Self::build(Bytes::Map(m), name, opts).map_err(Failure::into_error)
     }
 
     /// Reads a recording held in memory.
@@ -503,93 +595,75 @@ impl McapIndexedReader {
     /// # Errors
     /// As [`McapIndexedReader::open`].
     pub fn from_bytes(bytes: Vec<u8>, file: Arc<str>, opts: ReadOptions) -> Result<Self> {
-        Self::from_bytes_inner(Bytes::Owned(bytes), file, opts)
+        Self::build(Bytes::Owned(bytes), file, opts).map_err(Failure::into_error)
     }
 
-    fn from_bytes_inner(bytes: Bytes, file: Arc<str>, opts: ReadOptions) -> Result<Self> {
-        let e = |msg: String| mcap_err(&file, msg);
-        if !bytes.starts_with(mcap::MAGIC) {
-            return Err(e("not an MCAP file (bad magic)".into()));
-        }
-        let summary = mcap::Summary::read(&bytes)
-            .map_err(|x| e(format!("summary section: {}", describe(&x))))?
-            .ok_or_else(|| {
-                e("no summary section (the streaming reader can still read it)".into())
-            })?;
-        let idx = summary
-            .metadata_indexes
+    fn build(
+        bytes: Bytes,
+        file: Arc<str>,
+        opts: ReadOptions,
+    ) -> std::result::Result<Self, Failure> {
+        let verified = integrity::verify(&bytes, &file)?;
+        let invalid = |msg: String| Failure::Invalid(mcap_err(&file, msg));
+        let mut headers = verified
+            .metadata
             .iter()
-            .find(|m| m.name == HEADER_METADATA)
-            .ok_or_else(|| {
-                e(format!(
-                    "missing header: no {HEADER_METADATA} metadata record"
-                ))
-            })?;
-        span(
-            &file,
-            "metadata record",
-            idx.offset,
-            idx.length,
-            bytes.len(),
-        )?;
-        let m = mcap::read::metadata(&bytes, idx)
-            .map_err(|x| e(format!("metadata record at offset {}: {x}", idx.offset)))?;
-        if m.name != HEADER_METADATA {
-            return Err(e(format!(
-                "missing header: the metadata record at offset {} is {:?}, the index says {HEADER_METADATA}",
-                idx.offset, m.name
+            .filter(|m| m.name == HEADER_METADATA);
+        let m = headers.next().ok_or_else(|| {
+            invalid(format!(
+                "missing header: no {HEADER_METADATA} metadata record"
+            ))
+        })?;
+        if headers.next().is_some() {
+            return Err(invalid(format!(
+                "a second {HEADER_METADATA} metadata record"
             )));
         }
-        let (header, per_chunk) = parse_header(&file, &m)?;
-        let (frame_channel, channel) = summary
+        let (header, per_chunk) = parse_header(&file, m).map_err(Failure::Invalid)?;
+        let mut frame_channels = verified
             .channels
-            .iter()
-            .find(|(_, c)| c.topic == FRAME_TOPIC)
-            .map(|(&id, c)| (id, c.clone()))
-            .ok_or_else(|| e(format!("no {FRAME_TOPIC} channel in the summary")))?;
-        check_frame_channel(
-            &file,
-            &mcap::records::Channel {
-                id: frame_channel,
-                schema_id: 0,
-                topic: channel.topic.clone(),
-                message_encoding: channel.message_encoding.clone(),
-                metadata: channel.metadata.clone(),
-            },
-        )?;
-        let count = summary
+            .values()
+            .filter(|c| c.topic == FRAME_TOPIC);
+        let channel = frame_channels
+            .next()
+            .ok_or_else(|| invalid(format!("no {FRAME_TOPIC} channel in the summary")))?;
+        if frame_channels.next().is_some() {
+            return Err(invalid(format!("a second {FRAME_TOPIC} channel")));
+        }
+        check_frame_channel(&file, channel).map_err(Failure::Invalid)?;
+        let frame_channel = channel.id;
+        // The integrity check has matched the statistics with the message indexes.
+        let count = verified
             .stats
-            .as_ref()
-            .and_then(|s| s.channel_message_counts.get(&frame_channel).copied())
+            .channel_message_counts
+            .get(&frame_channel)
+            .copied()
             .unwrap_or(0);
         let frame_count = u32::try_from(count)
-            .map_err(|_| e(format!("statistics: {count} frames is too many")))?;
-        let mut chunks: Vec<ChunkIndex> = summary
-            .chunk_indexes
-            .iter()
-            .filter(|c| c.message_index_offsets.contains_key(&frame_channel))
-            .cloned()
-            .collect();
-        chunks.sort_by_key(|c| c.chunk_start_offset);
+            .map_err(|_| invalid(format!("statistics: {count} frames is too many")))?;
+        let (chunks, other_chunks): (Vec<Chunk>, Vec<Chunk>) = verified
+            .chunks
+            .into_iter()
+            .partition(|c| c.count(frame_channel) > 0);
         let needed = frame_count.div_ceil(per_chunk) as usize;
         if chunks.len() != needed {
-            return Err(e(format!(
+            return Err(invalid(format!(
                 "chunk index: {} chunks hold {FRAME_TOPIC}, expected {needed} for {frame_count} frames of {per_chunk} per chunk",
                 chunks.len()
             )));
         }
-        for c in &chunks {
-            span(
-                &file,
-                "chunk",
-                c.chunk_start_offset,
-                c.chunk_length,
-                bytes.len(),
-            )?;
-            if c.chunk_length < 9 {
-                return Err(e(format!(
-                    "chunk at offset {} is too short",
-                    c.chunk_start_offset
+        for (j, c) in chunks.iter().enumerate() {
+            let first = j as u32 * per_chunk;
+            let want = per_chunk.min(frame_count - first) as usize;
+            if c.count(frame_channel) != want {
+                return Err(Failure::Invalid(frame_err(
+                    &file,
+                    Some(first),
+                    format!(
+                        "chunk at offset {} (frames {first}..): its message index lists {} frames, expected {want}",
+                        c.offset,
+                        c.count(frame_channel)
+                    ),
                 )));
             }
         }
@@ -600,6 +674,8 @@ impl McapIndexedReader {
             opts,
             frame_channel,
             chunks,
+            other_chunks,
+            channels: verified.channels,
             per_chunk,
             frame_count,
             next_chunk: 0,
@@ -616,7 +692,7 @@ impl McapIndexedReader {
         &self.header
     }
 
-    /// Number of frames in the recording (from the summary statistics).
+    /// Number of frames in the recording (statistics, checked against the indexes).
     pub fn frame_count(&self) -> u32 {
         self.frame_count
     }
@@ -626,103 +702,51 @@ impl McapIndexedReader {
         &self.file
     }
 
-    /// Decodes lossless chunk `j`, checking it holds exactly its frames.
+    /// Largest uncompressed chunk that `frames` frames (and the channel and schema
+    /// records the first chunk carries) can need.
+    fn chunk_limit(&self, frames: usize) -> u64 {
+        let frame = layout::encoded_len(self.header.cloth.particle_count as usize) as u64;
+        (frames as u64 * frame + (1 << 20)).min(RECORD_LIMIT as u64)
+    }
+
+    /// Decodes lossless chunk `j`, checking its CRC, its message index and its frames.
     fn decode_chunk(&self, j: usize) -> Result<Vec<Frame>> {
         let c = &self.chunks[j];
         let first = j as u32 * self.per_chunk;
-        let n = self.per_chunk.min(self.frame_count - first);
+        let n = c.count(self.frame_channel);
         let what = format!(
             "chunk at offset {} (frames {first}..{})",
-            c.chunk_start_offset,
-            first + n
+            c.offset,
+            first as usize + n
         );
-        // The chunk header's uncompressed size sizes the decompression buffer: bound it
-        // by what this many frames can need, so a corrupt size cannot exhaust memory.
-        let at = c.chunk_start_offset as usize + 9 + 16;
-        let size = self
-            .bytes
-            .get(at..at + 8)
-            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
-        let most = u64::from(n)
-            * layout::encoded_len(self.header.cloth.particle_count as usize) as u64
-            + (1 << 20);
-        match size {
-            Some(size) if size <= most && size == c.uncompressed_size => {}
-            Some(size) => {
-                return Err(mcap_err(
-                    &self.file,
-                    format!(
-                        "{what}: corrupt chunk header (uncompressed size {size}, index says {})",
-                        c.uncompressed_size
-                    ),
-                ));
-            }
-            None => {
-                return Err(mcap_err(
-                    &self.file,
-                    format!("{what}: truncated chunk header"),
-                ));
-            }
-        }
-        // The chunk goes through the same validating reader as a stream (CRC checked
-        // before any record is used, record lengths bounded), not through the index's
-        // trust-the-lengths path.
-        let start = c.chunk_start_offset as usize;
-        let mut src = &self.bytes[start..start + c.chunk_length as usize];
-        let mut linear = LinearReader::new_with_options(
-            stream_options()
-                .with_skip_start_magic(true)
-                .with_skip_end_magic(true),
-        );
-        let mut frames = Vec::with_capacity(n as usize);
-        let mut prev = None;
-        while frames.len() < n as usize {
-            let Some(event) = linear.next_event() else {
-                break;
+        let mut buf = Vec::new();
+        let messages = integrity::check_chunk(
+            &self.bytes,
+            c,
+            &self.channels,
+            // A frame chunk holds frames only (plus, for the first, channel records).
+            self.chunk_limit(n),
+            &mut buf,
+        )
+        .map_err(|m| frame_err(&self.file, Some(first), format!("{what}: {m}")))?;
+        let mut frames: Vec<Frame> = Vec::with_capacity(n);
+        let mut prev_t_ns = None;
+        for m in messages.iter().filter(|m| m.channel == self.frame_channel) {
+            let index = first + frames.len() as u32;
+            let msg = FrameMessage {
+                data: m.data,
+                ordinal: u64::from(index),
+                sequence: m.sequence,
+                log_time: m.log_time,
             };
-            match event {
-                Ok(LinearReadEvent::ReadRequest(need)) => {
-                    let k = need.min(src.len());
-                    linear.insert(k).copy_from_slice(&src[..k]);
-                    src = &src[k..];
-                    linear.notify_read(k);
-                }
-                Ok(LinearReadEvent::Record { data, opcode }) => {
-                    let record = mcap::parse_record(opcode, data).map_err(|x| {
-                        mcap_err(
-                            &self.file,
-                            format!("{what}: record (opcode {opcode:#04x}): {x}"),
-                        )
-                    })?;
-                    let Record::Message { header, data } = record else {
-                        continue;
-                    };
-                    if header.channel_id != self.frame_channel {
-                        continue;
-                    }
-                    let index = first + frames.len() as u32;
-                    let f = decode_frame(
-                        &self.file,
-                        &self.header,
-                        &self.opts,
-                        &data,
-                        u64::from(index),
-                        index,
-                        prev,
-                    )?;
-                    prev = Some(f.t_ns);
-                    frames.push(f);
-                }
-                Err(x) => {
-                    return Err(mcap_err(&self.file, format!("{what}: {}", describe(&x))));
-                }
-            }
-        }
-        if frames.len() != n as usize {
-            return Err(mcap_err(
-                &self.file,
-                format!("{what}: holds {} frames, expected {n}", frames.len()),
-            ));
+            let prev = Previous {
+                expected: index,
+                t_ns: prev_t_ns,
+                positions: frames.last().map(|f| &f.positions[..]),
+            };
+            let f = decode_frame(&self.file, &self.header, &self.opts, &msg, &prev)?;
+            prev_t_ns = Some(f.t_ns);
+            frames.push(f);
         }
         Ok(frames)
     }
@@ -759,9 +783,48 @@ impl McapIndexedReader {
         Ok(out)
     }
 
+    /// Decompresses and checks every chunk, visual ones included (CRC, message
+    /// indexes), and decodes and checks every frame; returns the number of frames.
+    /// What `clothtool validate` runs on MCAP files.
+    ///
+    /// # Errors
+    /// The first problem found, naming the chunk (and the frame where one is concerned).
+    pub fn verify(&self) -> Result<u32> {
+        let mut buf = Vec::new();
+        for c in &self.other_chunks {
+            let limit = RECORD_LIMIT as u64;
+            integrity::check_chunk(&self.bytes, c, &self.channels, limit, &mut buf)
+                .map_err(|m| mcap_err(&self.file, format!("chunk at offset {}: {m}", c.offset)))?;
+        }
+        let mut prev: Option<u64> = None;
+        let mut count = 0;
+        for j in 0..self.chunks.len() {
+            for f in self.decode_chunk(j)? {
+                check_time(&self.file, &f, prev)?;
+                prev = Some(f.t_ns);
+                count += 1;
+            }
+        }
+        Ok(count)
+    }
+
     /// Bytes of chunk data read so far by the iterator.
     pub fn bytes_read(&self) -> u64 {
         self.bytes_read
+    }
+}
+
+fn check_time(file: &Arc<str>, f: &Frame, prev: Option<u64>) -> Result<()> {
+    match prev {
+        Some(prev) if f.t_ns <= prev => Err(frame_err(
+            file,
+            Some(f.index),
+            format!(
+                "{FRAME_TOPIC} frame {}: time does not increase ({prev} ns -> {} ns)",
+                f.index, f.t_ns
+            ),
+        )),
+        _ => Ok(()),
     }
 }
 
@@ -781,7 +844,7 @@ impl Iterator for McapIndexedReader {
             self.next_chunk += 1;
             match self.decode_chunk(j) {
                 Ok(frames) => {
-                    self.bytes_read += self.chunks[j].chunk_length;
+                    self.bytes_read += self.chunks[j].length;
                     self.buffered.extend(frames);
                 }
                 Err(e) => {
@@ -791,17 +854,9 @@ impl Iterator for McapIndexedReader {
             }
         }
         let f = self.buffered.pop_front()?;
-        if let Some(prev) = self.prev_t_ns
-            && f.t_ns <= prev
-        {
+        if let Err(e) = check_time(&self.file, &f, self.prev_t_ns) {
             self.done = true;
-            return Some(Err(mcap_err(
-                &self.file,
-                format!(
-                    "{FRAME_TOPIC} frame {}: time does not increase ({prev} ns -> {} ns)",
-                    f.index, f.t_ns
-                ),
-            )));
+            return Some(Err(e));
         }
         self.expected_index = f.index + 1;
         self.prev_t_ns = Some(f.t_ns);

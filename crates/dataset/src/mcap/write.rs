@@ -13,9 +13,9 @@ use super::layout;
 use super::visual::{self, VisualEncoder};
 use super::{FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA, mcap_error};
 use crate::atomic::{AtomicFile, Commit};
+use crate::check::{check_frame, check_header};
 use crate::error::{DatasetError, Result};
 use crate::model::{Frame, Header, UpAxis};
-use crate::check::{check_frame, check_header};
 use crate::xml::WriteSummary;
 
 impl Commit for Cursor<Vec<u8>> {
@@ -62,6 +62,8 @@ pub struct McapWriter<W: Write + Seek> {
     pending: Vec<Pending>,
     pending_bytes: Vec<u8>,
     buf: Vec<u8>,
+    /// Positions of the previous frame of the current group (delta frames).
+    prev_positions: Vec<[f32; 3]>,
     poisoned: bool,
 }
 
@@ -112,6 +114,7 @@ impl<W: Write + Seek> McapWriter<W> {
         let header_json = serde_json::to_string(header).map_err(|e| DatasetError::Mcap {
             file: file.clone(),
             msg: format!("encoding the header: {e}"),
+            frame: None,
         })?;
         let metadata = BTreeMap::from([
             (
@@ -144,6 +147,7 @@ impl<W: Write + Seek> McapWriter<W> {
             pending: Vec::new(),
             pending_bytes: Vec::new(),
             buf: Vec::new(),
+            prev_positions: Vec::new(),
             poisoned: false,
         })
     }
@@ -176,8 +180,24 @@ impl<W: Write + Seek> McapWriter<W> {
         self.writer()?;
         let expected = u32::try_from(self.frames).unwrap_or(u32::MAX);
         check_frame(&self.file, &self.header, frame, expected, self.last_t_ns)?;
+        self.write_checked(frame)
+    }
+
+    /// Writes a frame that breaks the frame checks, so tests can show the readers
+    /// reject what no writer produces.
+    #[cfg(test)]
+    pub(crate) fn write_frame_unchecked(&mut self, frame: &Frame) -> Result<()> {
+        self.write_checked(frame)
+    }
+
+    fn write_checked(&mut self, frame: &Frame) -> Result<()> {
         self.buf.clear();
-        layout::encode(frame, &mut self.buf);
+        // The first frame of a group (= of a lossless chunk) is a full frame, so every
+        // chunk decodes on its own; the others are deltas against their predecessor.
+        let prev = (self.in_group > 0).then_some(&self.prev_positions[..]);
+        layout::encode(frame, prev, &mut self.buf);
+        self.prev_positions.clear();
+        self.prev_positions.extend_from_slice(&frame.positions);
         let msg = MessageHeader {
             channel_id: self.channels.frame,
             sequence: frame.index,
@@ -261,6 +281,7 @@ impl<W: Write + Seek> McapWriter<W> {
         let bad = |msg: String| DatasetError::Mcap {
             file: self.file.clone(),
             msg,
+            frame: None,
         };
         if topic == FRAME_TOPIC || !topic.starts_with('/') {
             return Err(bad(format!(

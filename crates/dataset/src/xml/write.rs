@@ -7,8 +7,8 @@ use std::sync::Arc;
 use quick_xml::escape::escape;
 
 use crate::atomic::{AtomicFile, Commit};
-use crate::error::{DatasetError, Result};
 use crate::check::{check_frame, check_header};
+use crate::error::{DatasetError, Result};
 use crate::model::{Controller, Frame, Header, SCHEMA_VERSION};
 
 /// What a finished writer wrote.
