@@ -26,13 +26,14 @@ pub struct ValidateArgs {
 }
 
 pub fn run(ctx: &Context, args: ValidateArgs) -> anyhow::Result<Outcome> {
-    let (files, results) = super::inspect_inputs(
+    let (files, mut results) = super::inspect_inputs(
         ctx,
         &args.inputs,
         args.mode,
         args.max_problems,
         "validating",
     )?;
+    verify_mcap_chunks(&files, &mut results);
     let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
     let text = if args.json {
         render_json(&names, &results)?
@@ -45,6 +46,25 @@ pub fn run(ctx: &Context, args: ValidateArgs) -> anyhow::Result<Outcome> {
     } else {
         Outcome::Invalid
     })
+}
+
+/// Reading an MCAP file checks its CRCs, summary and the chunks that hold frames;
+/// validating also decompresses and checks every other chunk (the visual channels).
+fn verify_mcap_chunks(files: &[PathBuf], results: &mut [Inspection]) {
+    use rayon::prelude::*;
+    files
+        .par_iter()
+        .zip(results.par_iter_mut())
+        .filter(|(f, r)| {
+            r.is_valid() && dataset::Format::from_path(f).is_ok_and(|x| x == dataset::Format::Mcap)
+        })
+        .for_each(|(f, r)| {
+            let checked = dataset::McapIndexedReader::open(f, dataset::ReadOptions::default())
+                .and_then(|m| m.verify());
+            if let Err(e) = checked {
+                r.problems.push(e);
+            }
+        });
 }
 
 /// One line per valid file, the file then one line per problem for invalid ones.

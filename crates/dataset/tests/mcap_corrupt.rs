@@ -445,3 +445,32 @@ fn layout_version_1_files_still_read() {
         McapIndexedReader::from_bytes(bytes, "v1".into(), ReadOptions::default()).expect("indexed");
     assert_eq!(r.verify().expect("every chunk checks"), 3);
 }
+
+#[test]
+fn issue_11_verify_checks_the_visual_chunks_too() {
+    let good = valid();
+    let chunks: Vec<usize> = records(&good)
+        .into_iter()
+        .filter(|&(op, _)| op == 0x06)
+        .map(|(_, at)| at)
+        .collect();
+    let ok = McapIndexedReader::from_bytes(good.clone(), "ok".into(), ReadOptions::default())
+        .expect("valid");
+    assert_eq!(ok.verify().expect("valid file verifies"), 66);
+    // Chunk 1 is the first group's visual chunk: damage its CRC and re-sign the file.
+    let mut bad = good;
+    bad[chunks[1] + 9 + 24] ^= 0x01;
+    fix_crcs(&mut bad);
+    let r = McapIndexedReader::from_bytes(bad, "bad".into(), ReadOptions::default())
+        .expect("the summary is consistent");
+    // Reading frames never decompresses a visual chunk...
+    assert_eq!(r.read_range(0..66).expect("frames").len(), 66);
+    // ...validation does.
+    let e = r.verify().expect_err("the visual chunk's CRC is wrong");
+    assert!(e.to_string().contains("crc mismatch"), "{e}");
+    assert!(
+        e.to_string()
+            .contains(&format!("chunk at offset {}", chunks[1])),
+        "{e}"
+    );
+}

@@ -1,5 +1,6 @@
-//! Feeds arbitrary bytes to both MCAP readers: every input must give frames or an
-//! error, never a panic, an abort or unbounded memory.
+//! Feeds arbitrary bytes to both MCAP readers (and the indexed reader's integrity
+//! checks and `verify`): every input must give frames or an error, never a panic, an
+//! abort or unbounded memory.
 #![no_main]
 
 use std::io::Cursor;
@@ -22,6 +23,8 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(r) = McapIndexedReader::from_bytes(data.to_vec(), "<fuzz>".into(), opts) {
         let n = r.frame_count();
         let _ = r.read_range(n / 2..n);
+        // The full check `validate` runs, visual chunks included.
+        let _ = r.verify();
         for frame in r {
             if frame.is_err() {
                 break;

@@ -5,7 +5,7 @@
 //! offset  size      field
 //! 0       4         magic "CTFR"
 //! 4       2         layout version (u16, 1 or 2)
-//! 6       2         flags (u16): bit 0 = positions are deltas (version 2 only)
+//! 6       2         flags (u16): bit 0 = delta frame, bit 1 = second-order (version 2)
 //! 8       4         frame index (u32)
 //! 12      8         t_ns (u64)
 //! 20      4         particle count n (u32)
@@ -24,12 +24,13 @@
 //! identical bits.
 //!
 //! Version 2 adds delta frames (flag bit 0): each position word is then
-//! `zigzag(bits - prev_bits)` (wrapping `i32` difference of the IEEE-754 bit patterns)
-//! against the previous frame message on the channel, before the byte planes. Between
-//! frames of a simulation every coordinate moves a little, so the differences have mostly
-//! zero high bytes and the planes compress about twice as well as raw bits. The writer
-//! makes the first frame of every chunk a full frame, so each chunk decodes on its own;
-//! version 1 files (never delta) still read.
+//! `zigzag(bits - predicted)` (wrapping `i32` difference of IEEE-754 bit patterns),
+//! before the byte planes, where `predicted` is the previous frame's bits, or with flag
+//! bit 1 the linear extrapolation `2 last - before` of the two previous frames (wrapping
+//! `u32` arithmetic). Between frames of a simulation every coordinate moves, so the raw
+//! low bytes look random; the residuals have mostly zero high bytes. The writer makes the
+//! first frame of every chunk a full frame and the second a first-order delta, so each
+//! chunk decodes on its own; version 1 files (never delta) still read.
 
 use crate::model::{Controller, Frame, GRASP_POINTS, GraspPointState, Holder};
 
@@ -37,8 +38,43 @@ use crate::model::{Controller, Frame, GRASP_POINTS, GraspPointState, Holder};
 pub(crate) const MAGIC: &[u8; 4] = b"CTFR";
 /// The layout version this build writes and the newest it reads.
 pub(crate) const LAYOUT_VERSION: u16 = 2;
-/// Flag bit 0: the position words are deltas against the previous frame.
+/// Flag bit 0: the position words are residuals against a prediction from the
+/// previous frame(s).
 pub(crate) const FLAG_DELTA: u16 = 1;
+/// Flag bit 1 (with bit 0): the prediction is `2 last - before`, else `last`.
+pub(crate) const FLAG_SECOND_ORDER: u16 = 2;
+
+/// The frames before the one being coded, on the same channel and in the same chunk.
+#[derive(Clone, Copy, Default)]
+pub(crate) struct History<'a> {
+    /// Positions of the previous frame.
+    pub last: Option<&'a [[f32; 3]]>,
+    /// Positions of the frame before that.
+    pub before: Option<&'a [[f32; 3]]>,
+}
+
+/// Flags and predictor frames the encoder uses for `n` particles.
+type Predictor<'a> = (u16, Option<&'a [[f32; 3]]>, Option<&'a [[f32; 3]]>);
+
+impl<'a> History<'a> {
+    fn for_encoding(self, n: usize) -> Predictor<'a> {
+        let fits = |p: &&[[f32; 3]]| p.len() == n;
+        match (self.last.filter(fits), self.before.filter(fits)) {
+            (Some(l), Some(b)) => (FLAG_DELTA | FLAG_SECOND_ORDER, Some(l), Some(b)),
+            (Some(l), None) => (FLAG_DELTA, Some(l), None),
+            _ => (0, None, None),
+        }
+    }
+}
+
+/// The predicted bit pattern of one coordinate.
+#[inline]
+fn predict(last: u32, before: Option<u32>) -> u32 {
+    match before {
+        Some(b) => last.wrapping_mul(2).wrapping_sub(b),
+        None => last,
+    }
+}
 const FIXED: usize = 24;
 const CONTROLLER: usize = 41;
 const GRASP: usize = 29;
@@ -58,15 +94,15 @@ fn unzigzag(z: u32) -> u32 {
     (z >> 1) ^ (z & 1).wrapping_neg()
 }
 
-/// Appends `frame` to `out` in layout version 2: a delta frame against `prev` (the
-/// previous frame's positions, same particle count) when given, else a full frame.
-pub(crate) fn encode(frame: &Frame, prev: Option<&[[f32; 3]]>, out: &mut Vec<u8>) {
+/// Appends `frame` to `out` in layout version 2: a second-order delta frame when
+/// `history` has two previous frames (same particle count), a first-order one with
+/// one, else a full frame.
+pub(crate) fn encode(frame: &Frame, history: History<'_>, out: &mut Vec<u8>) {
     let n = frame.positions.len();
-    let prev = prev.filter(|p| p.len() == n);
+    let (flags, last, before) = history.for_encoding(n);
     out.reserve(encoded_len(n));
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&LAYOUT_VERSION.to_le_bytes());
-    let flags = if prev.is_some() { FLAG_DELTA } else { 0 };
     out.extend_from_slice(&flags.to_le_bytes());
     out.extend_from_slice(&frame.index.to_le_bytes());
     out.extend_from_slice(&frame.t_ns.to_le_bytes());
@@ -76,8 +112,14 @@ pub(crate) fn encode(frame: &Frame, prev: Option<&[[f32; 3]]>, out: &mut Vec<u8>
     let planes = &mut out[start..];
     for (p, x) in frame.positions.iter().enumerate() {
         for (axis, v) in x.iter().enumerate() {
-            let word = match prev {
-                Some(prev) => zigzag(v.to_bits().wrapping_sub(prev[p][axis].to_bits())),
+            let word = match last {
+                Some(last) => {
+                    let b = before.map(|b| b[p][axis].to_bits());
+                    zigzag(
+                        v.to_bits()
+                            .wrapping_sub(predict(last[p][axis].to_bits(), b)),
+                    )
+                }
                 None => v.to_bits(),
             };
             for (b, byte) in word.to_le_bytes().into_iter().enumerate() {
@@ -187,12 +229,12 @@ fn is_delta(buf: &[u8]) -> bool {
 }
 
 /// Decodes one message into `frame` (reusing its position buffer). A delta frame
-/// needs `prev`, the previous frame's positions on the channel (`None` at the start of
-/// a chunk). `max_particles` bounds the allocation a hostile particle count can cause.
+/// needs the previous frame(s) of its chunk in `history`. `max_particles` bounds the
+/// allocation a hostile particle count can cause.
 pub(crate) fn decode_into(
     buf: &[u8],
     max_particles: u32,
-    prev: Option<&[[f32; 3]]>,
+    history: History<'_>,
     frame: &mut Frame,
 ) -> Result<(), DecodeError> {
     let mut c = Cursor { buf, pos: 0 };
@@ -204,8 +246,12 @@ pub(crate) fn decode_into(
         return Err(DecodeError::Version(version));
     }
     let flags = c.u16()?;
-    let known = if version >= 2 { FLAG_DELTA } else { 0 };
-    if flags & !known != 0 {
+    let known = if version >= 2 {
+        FLAG_DELTA | FLAG_SECOND_ORDER
+    } else {
+        0
+    };
+    if flags & !known != 0 || flags == FLAG_SECOND_ORDER {
         return Err(DecodeError::Malformed(format!(
             "unknown flags {flags:#06x} for layout version {version}"
         )));
@@ -219,21 +265,33 @@ pub(crate) fn decode_into(
         )));
     }
     let n = n as usize;
-    let delta = match (flags & FLAG_DELTA != 0, prev) {
-        (false, _) => None,
-        (true, Some(prev)) if prev.len() == n => Some(prev),
-        (true, Some(prev)) => {
-            return Err(DecodeError::Malformed(format!(
-                "delta frame of {n} particles after a frame of {}",
-                prev.len()
-            )));
-        }
-        (true, None) => {
-            return Err(DecodeError::Malformed(
-                "delta frame at the start of a chunk (no previous frame)".into(),
-            ));
-        }
+    let needs = match flags {
+        0 => 0,
+        FLAG_DELTA => 1,
+        _ => 2,
     };
+    for (k, h) in [history.last, history.before]
+        .iter()
+        .take(needs)
+        .enumerate()
+    {
+        match h {
+            Some(h) if h.len() == n => {}
+            Some(h) => {
+                return Err(DecodeError::Malformed(format!(
+                    "delta frame of {n} particles after a frame of {}",
+                    h.len()
+                )));
+            }
+            None => {
+                return Err(DecodeError::Malformed(format!(
+                    "delta frame needs {needs} previous frames in its chunk, it has {k}"
+                )));
+            }
+        }
+    }
+    let delta = history.last.filter(|_| needs > 0);
+    let before = history.before.filter(|_| needs > 1);
     let planes = c.take(12 * n)?;
     frame.positions.clear();
     frame.positions.resize(n, [0.0; 3]);
@@ -246,10 +304,12 @@ pub(crate) fn decode_into(
                     x[axis] = f32::from_bits(u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]));
                 }
             }
-            Some(prev) => {
+            Some(last) => {
                 for (p, x) in frame.positions.iter_mut().enumerate() {
                     let z = u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]);
-                    x[axis] = f32::from_bits(prev[p][axis].to_bits().wrapping_add(unzigzag(z)));
+                    let b = before.map(|b| b[p][axis].to_bits());
+                    let predicted = predict(last[p][axis].to_bits(), b);
+                    x[axis] = f32::from_bits(predicted.wrapping_add(unzigzag(z)));
                 }
             }
         }
@@ -323,10 +383,10 @@ mod tests {
     fn encode_decode_is_bit_exact() {
         let f = sample();
         let mut buf = Vec::new();
-        encode(&f, None, &mut buf);
+        encode(&f, History::default(), &mut buf);
         assert_eq!(buf.len(), encoded_len(2));
         let mut g = Frame::default();
-        decode_into(&buf, 1 << 20, None, &mut g).expect("decode");
+        decode_into(&buf, 1 << 20, History::default(), &mut g).expect("decode");
         assert_eq!(g, f);
         assert_eq!(g.positions[0][1].to_bits(), (-0.0f32).to_bits());
         assert_eq!(peek_index(&buf), Some(7));
@@ -335,11 +395,11 @@ mod tests {
     #[test]
     fn every_truncation_is_an_error() {
         let mut buf = Vec::new();
-        encode(&sample(), None, &mut buf);
+        encode(&sample(), History::default(), &mut buf);
         for len in 0..buf.len() {
             let mut g = Frame::default();
             assert!(
-                decode_into(&buf[..len], 1 << 20, None, &mut g).is_err(),
+                decode_into(&buf[..len], 1 << 20, History::default(), &mut g).is_err(),
                 "len {len}"
             );
         }
@@ -348,28 +408,35 @@ mod tests {
     #[test]
     fn newer_versions_and_bad_fields_are_rejected() {
         let mut buf = Vec::new();
-        encode(&sample(), None, &mut buf);
+        encode(&sample(), History::default(), &mut buf);
         let mut g = Frame::default();
         let mut v2 = buf.clone();
         v2[4] = 3;
         assert_eq!(
-            decode_into(&v2, 1 << 20, None, &mut g),
+            decode_into(&v2, 1 << 20, History::default(), &mut g),
             Err(DecodeError::Version(3))
         );
         let mut magic = buf.clone();
         magic[0] = b'X';
         assert_eq!(
-            decode_into(&magic, 1 << 20, None, &mut g),
+            decode_into(&magic, 1 << 20, History::default(), &mut g),
             Err(DecodeError::Magic)
         );
-        assert!(decode_into(&buf, 1, None, &mut g).is_err());
+        assert!(decode_into(&buf, 1, History::default(), &mut g).is_err());
         let mut holder = buf.clone();
         let last = holder.len() - 1;
         holder[last] = 9;
-        assert!(decode_into(&holder, 1 << 20, None, &mut g).is_err());
+        assert!(decode_into(&holder, 1 << 20, History::default(), &mut g).is_err());
         let mut long = buf;
         long.push(0);
-        assert!(decode_into(&long, 1 << 20, None, &mut g).is_err());
+        assert!(decode_into(&long, 1 << 20, History::default(), &mut g).is_err());
+    }
+
+    fn hist<'a>(last: &'a [[f32; 3]], before: Option<&'a [[f32; 3]]>) -> History<'a> {
+        History {
+            last: Some(last),
+            before,
+        }
     }
 
     #[test]
@@ -381,26 +448,37 @@ mod tests {
             [0.1000001, 0.0, -3.5e-7],
             [-f32::MAX, f32::MIN_POSITIVE, -2.0],
         ];
+        let mut c = b.clone();
+        c.index = 9;
+        c.positions = vec![[f32::NAN, -0.0, 1e-40], [7.0, -f32::MAX, f32::INFINITY]];
         let mut full = Vec::new();
-        encode(&b, None, &mut full);
+        encode(&b, History::default(), &mut full);
+        let one = hist(&a.positions, None);
+        let two = hist(&b.positions, Some(&a.positions));
         let mut delta = Vec::new();
-        encode(&b, Some(&a.positions), &mut delta);
-        assert!(is_delta(&delta) && !is_delta(&full));
+        encode(&b, one, &mut delta);
+        let mut second = Vec::new();
+        encode(&c, two, &mut second);
+        assert!(is_delta(&delta) && is_delta(&second) && !is_delta(&full));
+        assert_eq!((delta[6], second[6]), (1, 3));
         assert_eq!(delta.len(), full.len());
         let mut g = Frame::default();
-        decode_into(&delta, 1 << 20, Some(&a.positions), &mut g).expect("delta decodes");
+        decode_into(&delta, 1 << 20, one, &mut g).expect("delta decodes");
         assert_eq!(g, b);
+        decode_into(&second, 1 << 20, two, &mut g).expect("second order decodes");
         for (x, y) in g
             .positions
             .iter()
             .flatten()
-            .zip(b.positions.iter().flatten())
+            .zip(c.positions.iter().flatten())
         {
             assert_eq!(x.to_bits(), y.to_bits());
         }
-        // Without (or with the wrong) previous frame a delta frame is an error, not garbage.
-        assert!(decode_into(&delta, 1 << 20, None, &mut g).is_err());
-        assert!(decode_into(&delta, 1 << 20, Some(&a.positions[..1]), &mut g).is_err());
+        // Without (or with the wrong) previous frames a delta frame is an error, not garbage.
+        assert!(decode_into(&delta, 1 << 20, History::default(), &mut g).is_err());
+        assert!(decode_into(&second, 1 << 20, one, &mut g).is_err());
+        let short = hist(&a.positions[..1], None);
+        assert!(decode_into(&delta, 1 << 20, short, &mut g).is_err());
     }
 
     #[test]
@@ -409,26 +487,32 @@ mod tests {
         let mut b = a.clone();
         b.positions[0][0] = f32::from_bits(a.positions[0][0].to_bits() - 3);
         let mut delta = Vec::new();
-        encode(&b, Some(&a.positions), &mut delta);
+        encode(&b, hist(&a.positions, None), &mut delta);
         let n = 2;
         // x of particle 0 moved by -3 ulp: zigzag 5 in byte 0, zeros above.
         assert_eq!(delta[FIXED], 5);
         for byte in 1..4 {
             assert_eq!(delta[FIXED + byte * n], 0);
         }
+        // Moving on at the same speed: the second-order residual is zero.
+        let mut c = b.clone();
+        c.positions[0][0] = f32::from_bits(b.positions[0][0].to_bits() - 3);
+        let mut second = Vec::new();
+        encode(&c, hist(&b.positions, Some(&a.positions)), &mut second);
+        assert!(second[FIXED..FIXED + 12 * n].iter().all(|&x| x == 0));
     }
 
     #[test]
     fn version_1_files_still_read_and_reject_delta_flags() {
         let f = sample();
         let mut v1 = Vec::new();
-        encode(&f, None, &mut v1);
+        encode(&f, History::default(), &mut v1);
         v1[4] = 1; // a full frame is byte-identical to layout version 1
         let mut g = Frame::default();
-        decode_into(&v1, 1 << 20, None, &mut g).expect("v1 reads");
+        decode_into(&v1, 1 << 20, History::default(), &mut g).expect("v1 reads");
         assert_eq!(g, f);
         v1[6] = 1; // version 1 had no delta frames
-        assert!(decode_into(&v1, 1 << 20, Some(&f.positions), &mut g).is_err());
+        assert!(decode_into(&v1, 1 << 20, hist(&f.positions, None), &mut g).is_err());
     }
 
     #[test]

@@ -31,6 +31,17 @@ pub const FRAMES_PER_CHUNK: u32 = 64;
 /// Version of the lossless frame layout this build writes and the newest it reads.
 pub const FRAME_LAYOUT_VERSION: u16 = layout::LAYOUT_VERSION;
 
+/// Header metadata key saying how the cloth's triangles are stored (layout 2).
+pub(crate) const TRIANGLES_KEY: &str = "triangles";
+/// [`TRIANGLES_KEY`] value: the triangles are those of `ClothInfo::grid` for the
+/// header's rows and columns, left out of `header_json`.
+pub(crate) const GRID_TRIANGLES: &str = "grid";
+
+/// The triangles of a `rows x cols` grid cloth (`rows, cols >= 2`).
+pub(crate) fn grid_triangles(rows: u32, cols: u32) -> Vec<[u32; 3]> {
+    crate::model::ClothInfo::grid("", rows, cols, 1.0, 1.0).triangles
+}
+
 pub(crate) fn mcap_error(file: &Arc<str>, what: &str, e: mcap::McapError) -> DatasetError {
     DatasetError::Mcap {
         file: file.clone(),

@@ -49,7 +49,7 @@ fn frame_err(file: &Arc<str>, frame: Option<u32>, msg: String) -> DatasetError {
 }
 
 /// The header from the `clothtool.header` metadata record, validated.
-fn parse_header(file: &Arc<str>, m: &Metadata) -> Result<(Header, u32)> {
+fn parse_header(file: &Arc<str>, m: &Metadata, max_particles: u32) -> Result<(Header, u32)> {
     let field = |key: &str| {
         m.metadata.get(key).ok_or_else(|| {
             mcap_err(
@@ -91,12 +91,37 @@ fn parse_header(file: &Arc<str>, m: &Metadata) -> Result<(Header, u32)> {
             format!("metadata {HEADER_METADATA}: frames_per_chunk is 0"),
         ));
     }
-    let header: Header = serde_json::from_str(field("header_json")?).map_err(|e| {
+    let mut header: Header = serde_json::from_str(field("header_json")?).map_err(|e| {
         mcap_err(
             file,
             format!("metadata {HEADER_METADATA}: header_json: {e}"),
         )
     })?;
+    match m.metadata.get(super::TRIANGLES_KEY).map(String::as_str) {
+        None => {}
+        Some(super::GRID_TRIANGLES) => {
+            let c = &header.cloth;
+            let grid = c.rows >= 2
+                && c.cols >= 2
+                && c.rows.checked_mul(c.cols) == Some(c.particle_count)
+                && c.particle_count <= max_particles;
+            if !grid || !c.triangles.is_empty() {
+                return Err(mcap_err(
+                    file,
+                    format!(
+                        "metadata {HEADER_METADATA}: triangles = \"grid\" needs a grid cloth of at most {max_particles} particles and no triangles in header_json"
+                    ),
+                ));
+            }
+            header.cloth.triangles = super::grid_triangles(c.rows, c.cols);
+        }
+        Some(other) => {
+            return Err(mcap_err(
+                file,
+                format!("metadata {HEADER_METADATA}: triangles {other:?} is not supported"),
+            ));
+        }
+    }
     if header.schema_version != schema {
         return Err(mcap_err(
             file,
@@ -151,8 +176,8 @@ struct FrameMessage<'a> {
 struct Previous<'a> {
     expected: u32,
     t_ns: Option<u64>,
-    /// Positions of the previous frame of the same chunk (for delta frames).
-    positions: Option<&'a [[f32; 3]]>,
+    /// The previous frames of the same chunk (for delta frames).
+    history: layout::History<'a>,
 }
 
 /// Decodes and checks one lossless message. Errors name the frame (its index in the
@@ -168,7 +193,7 @@ fn decode_frame(
     let index = layout::peek_index(m.data).unwrap_or(prev.expected);
     let what = format!("{FRAME_TOPIC} message {} (frame {index})", m.ordinal);
     let err = |msg: String| frame_err(file, Some(index), format!("{what}: {msg}"));
-    layout::decode_into(m.data, opts.max_particles, prev.positions, &mut frame).map_err(
+    layout::decode_into(m.data, opts.max_particles, prev.history, &mut frame).map_err(
         |e| match e {
             DecodeError::Version(v) => err(format!(
                 "frame layout version {v} is newer than the supported {}",
@@ -212,8 +237,9 @@ struct StreamState {
     messages: u64,
     expected_index: u32,
     prev_t_ns: Option<u64>,
-    /// Positions of the previous frame of the current chunk (delta frames).
-    prev_positions: Option<Vec<[f32; 3]>>,
+    /// Positions of the previous two frames of the current chunk (delta frames).
+    last_positions: Option<Vec<[f32; 3]>>,
+    before_positions: Option<Vec<[f32; 3]>>,
     bytes: u64,
     done: bool,
 }
@@ -257,7 +283,8 @@ impl<R: Read> McapReader<R> {
                 messages: 0,
                 expected_index: 0,
                 prev_t_ns: None,
-                prev_positions: None,
+                last_positions: None,
+                before_positions: None,
                 bytes: 0,
                 done: false,
             },
@@ -372,7 +399,7 @@ impl StreamState {
                         ),
                     ));
                 }
-                let (header, _) = parse_header(&self.file, &m)?;
+                let (header, _) = parse_header(&self.file, &m, self.opts.max_particles)?;
                 self.header = Some(header);
                 Ok(Step::Header)
             }
@@ -410,21 +437,26 @@ impl StreamState {
                 let prev = Previous {
                     expected: self.expected_index,
                     t_ns: self.prev_t_ns,
-                    positions: self.prev_positions.as_deref(),
+                    history: layout::History {
+                        last: self.last_positions.as_deref(),
+                        before: self.before_positions.as_deref(),
+                    },
                 };
                 let frame = decode_frame(&self.file, header, &self.opts, &m, &prev)?;
                 self.messages += 1;
                 self.expected_index = frame.index.saturating_add(1);
                 self.prev_t_ns = Some(frame.t_ns);
-                let mut positions = self.prev_positions.take().unwrap_or_default();
+                // Reuse the older buffer for the newest frame.
+                let mut positions = self.before_positions.take().unwrap_or_default();
                 positions.clone_from(&frame.positions);
-                self.prev_positions = Some(positions);
+                self.before_positions = self.last_positions.replace(positions);
                 Ok(Step::Frame(Box::new(frame)))
             }
             // Message indexes follow each chunk: the next frame starts a new chunk, and
             // must be a full frame (as the indexed reader requires).
             Record::MessageIndex(_) => {
-                self.prev_positions = None;
+                self.last_positions = None;
+                self.before_positions = None;
                 Ok(Step::Other)
             }
             Record::DataEnd(d) if d.data_section_crc == 0 => Err(mcap_err(
@@ -619,7 +651,8 @@ impl McapIndexedReader {
                 "a second {HEADER_METADATA} metadata record"
             )));
         }
-        let (header, per_chunk) = parse_header(&file, m).map_err(Failure::Invalid)?;
+        let (header, per_chunk) =
+            parse_header(&file, m, opts.max_particles).map_err(Failure::Invalid)?;
         let mut frame_channels = verified
             .channels
             .values()
@@ -739,10 +772,14 @@ impl McapIndexedReader {
                 sequence: m.sequence,
                 log_time: m.log_time,
             };
+            let k = frames.len();
             let prev = Previous {
                 expected: index,
                 t_ns: prev_t_ns,
-                positions: frames.last().map(|f| &f.positions[..]),
+                history: layout::History {
+                    last: k.checked_sub(1).map(|i| &frames[i].positions[..]),
+                    before: k.checked_sub(2).map(|i| &frames[i].positions[..]),
+                },
             };
             let f = decode_frame(&self.file, &self.header, &self.opts, &msg, &prev)?;
             prev_t_ns = Some(f.t_ns);
@@ -861,5 +898,146 @@ impl Iterator for McapIndexedReader {
         self.expected_index = f.index + 1;
         self.prev_t_ns = Some(f.t_ns);
         Some(Ok(f))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::Cursor;
+
+    use super::*;
+    use crate::mcap::McapWriter;
+    use crate::model::{ClothInfo, LEFT};
+    use crate::xml::XmlWriter;
+
+    fn frames(header: &Header, n: u32) -> Vec<Frame> {
+        (0..n)
+            .map(|i| {
+                let p = (0..header.cloth.particle_count)
+                    .map(|p| {
+                        let r = header.cloth.grid_rest_position(p);
+                        [r[0], r[1], i as f32 * 0.01]
+                    })
+                    .collect();
+                Frame::new(i, u64::from(i) * 100_000_000, p)
+            })
+            .collect()
+    }
+
+    /// An MCAP file whose frame `bad` has left trigger 5.0, written past the checks.
+    fn with_trigger_5(bad: u32) -> (Header, Vec<u8>) {
+        let header = Header::for_grid(ClothInfo::grid("t", 3, 3, 0.1, 0.1));
+        let mut w = McapWriter::in_memory(&header).expect("writer");
+        for mut f in frames(&header, 70) {
+            if f.index == bad {
+                f.controllers[LEFT].trigger = 5.0;
+            }
+            w.write_frame_unchecked(&f).expect("frame");
+        }
+        (
+            header,
+            w.finish_into_inner().expect("finish").1.into_inner(),
+        )
+    }
+
+    /// Issue 11 item 5: an MCAP frame with trigger 5.0 validated, and `convert` then
+    /// wrote an XML that `validate` rejected. Both MCAP readers now reject it, naming
+    /// the frame, as the XML reader does; no writer accepts it.
+    #[test]
+    fn trigger_5_is_rejected_by_both_mcap_readers_with_its_frame() {
+        for bad in [0, 3, 66] {
+            let (header, bytes) = with_trigger_5(bad);
+            let stream =
+                McapReader::new(Cursor::new(&bytes[..]), "s".into(), ReadOptions::default())
+                    .expect("header")
+                    .find_map(Result::err)
+                    .expect("streaming reader rejects trigger 5");
+            let indexed =
+                McapIndexedReader::from_bytes(bytes.clone(), "i".into(), ReadOptions::default())
+                    .expect("summary")
+                    .find_map(Result::err)
+                    .expect("indexed reader rejects trigger 5");
+            let chunk = bad / 64 * 64;
+            let range = McapIndexedReader::from_bytes(bytes, "r".into(), ReadOptions::default())
+                .expect("summary")
+                .read_range(chunk..chunk + 1)
+                .expect_err("read_range decodes the whole chunk");
+            for e in [&stream, &indexed, &range] {
+                assert_eq!(e.frame(), Some(bad), "{e}");
+                assert!(e.to_string().contains("trigger 5 is outside 0..1"), "{e}");
+            }
+            let mut xml = XmlWriter::new(Vec::new(), &header).expect("xml writer");
+            let mut f = frames(&header, bad + 1);
+            for g in &f[..bad as usize] {
+                xml.write_frame(g).expect("valid frame");
+            }
+            let last = f.last_mut().expect("frame");
+            last.controllers[LEFT].trigger = 5.0;
+            let e = xml
+                .write_frame(last)
+                .expect_err("the XML writer refuses it");
+            assert_eq!(e.frame(), Some(bad));
+        }
+    }
+
+    #[test]
+    fn mcap_errors_about_a_frame_carry_its_number() {
+        let header = Header::for_grid(ClothInfo::grid("t", 3, 3, 0.1, 0.1));
+        let mut w = McapWriter::in_memory(&header).expect("writer");
+        let mut fs = frames(&header, 10);
+        fs[7].t_ns = fs[6].t_ns; // time stands still at frame 7
+        for f in &fs {
+            w.write_frame_unchecked(f).expect("frame");
+        }
+        let bytes = w.finish_into_inner().expect("finish").1.into_inner();
+        let e = McapIndexedReader::from_bytes(bytes.clone(), "i".into(), ReadOptions::default())
+            .expect("summary")
+            .find_map(Result::err)
+            .expect("error");
+        assert_eq!(e.frame(), Some(7), "{e}");
+        let e = McapReader::new(Cursor::new(&bytes[..]), "s".into(), ReadOptions::default())
+            .expect("header")
+            .find_map(Result::err)
+            .expect("error");
+        assert_eq!(e.frame(), Some(7), "{e}");
+        // Errors about the file as a whole name no frame.
+        let e = McapIndexedReader::from_bytes(
+            bytes[..100].to_vec(),
+            "cut".into(),
+            ReadOptions::default(),
+        )
+        .err()
+        .expect("truncated");
+        assert_eq!(e.frame(), None);
+    }
+
+    #[test]
+    fn delta_frames_start_over_in_every_chunk() {
+        let header = Header::for_grid(ClothInfo::grid("t", 3, 3, 0.1, 0.1));
+        let mut w = McapWriter::in_memory(&header).expect("writer");
+        let fs = frames(&header, 130);
+        for f in &fs {
+            w.write_frame(f).expect("frame");
+        }
+        let bytes = w.finish_into_inner().expect("finish").1.into_inner();
+        let r =
+            McapIndexedReader::from_bytes(bytes, "i".into(), ReadOptions::default()).expect("open");
+        assert_eq!(r.verify().expect("every chunk"), 130);
+        // A range in the last chunk decodes without the chunks before it.
+        assert_eq!(r.read_range(129..130).expect("range"), fs[129..]);
+        let mut buf = Vec::new();
+        let c = &r.chunks[1];
+        let msgs =
+            integrity::check_chunk(&r.bytes, c, &r.channels, 1 << 30, &mut buf).expect("chunk");
+        let frames: Vec<_> = msgs
+            .iter()
+            .filter(|m| m.channel == r.frame_channel)
+            .collect();
+        assert_eq!(frames[0].data[6], 0, "the first frame of a chunk is full");
+        assert_eq!(frames[1].data[6], 1, "the second a first-order delta");
+        assert!(
+            frames[2..].iter().all(|m| m.data[6] == 3),
+            "the rest second-order deltas"
+        );
     }
 }

@@ -11,7 +11,10 @@ use mcap::records::{MessageHeader, Metadata};
 
 use super::layout;
 use super::visual::{self, VisualEncoder};
-use super::{FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA, mcap_error};
+use super::{
+    FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, GRID_TRIANGLES, HEADER_METADATA, TRIANGLES_KEY,
+    grid_triangles, mcap_error,
+};
 use crate::atomic::{AtomicFile, Commit};
 use crate::check::{check_frame, check_header};
 use crate::error::{DatasetError, Result};
@@ -62,8 +65,9 @@ pub struct McapWriter<W: Write + Seek> {
     pending: Vec<Pending>,
     pending_bytes: Vec<u8>,
     buf: Vec<u8>,
-    /// Positions of the previous frame of the current group (delta frames).
-    prev_positions: Vec<[f32; 3]>,
+    /// Positions of the previous two frames of the current group (delta frames).
+    last_positions: Vec<[f32; 3]>,
+    before_positions: Vec<[f32; 3]>,
     poisoned: bool,
 }
 
@@ -111,12 +115,20 @@ impl<W: Write + Seek> McapWriter<W> {
             // One compression thread: the same bytes whatever the machine.
             .compression_threads(0);
         let mut mcap = opts.create(out).map_err(err)?;
-        let header_json = serde_json::to_string(header).map_err(|e| DatasetError::Mcap {
+        // A grid cloth's triangles follow from rows x cols: leaving them out of the
+        // uncompressed metadata saves 12 bytes a triangle (8.7 kB for the napkin).
+        let grid = header.cloth.is_grid()
+            && header.cloth.triangles == grid_triangles(header.cloth.rows, header.cloth.cols);
+        let mut stored = std::borrow::Cow::Borrowed(header);
+        if grid {
+            stored.to_mut().cloth.triangles.clear();
+        }
+        let header_json = serde_json::to_string(&stored).map_err(|e| DatasetError::Mcap {
             file: file.clone(),
             msg: format!("encoding the header: {e}"),
             frame: None,
         })?;
-        let metadata = BTreeMap::from([
+        let mut metadata = BTreeMap::from([
             (
                 "schema_version".to_owned(),
                 header.schema_version.to_string(),
@@ -128,6 +140,9 @@ impl<W: Write + Seek> McapWriter<W> {
             ("frames_per_chunk".to_owned(), FRAMES_PER_CHUNK.to_string()),
             ("header_json".to_owned(), header_json),
         ]);
+        if grid {
+            metadata.insert(TRIANGLES_KEY.to_owned(), GRID_TRIANGLES.to_owned());
+        }
         mcap.write_metadata(&Metadata {
             name: HEADER_METADATA.to_owned(),
             metadata,
@@ -147,7 +162,8 @@ impl<W: Write + Seek> McapWriter<W> {
             pending: Vec::new(),
             pending_bytes: Vec::new(),
             buf: Vec::new(),
-            prev_positions: Vec::new(),
+            last_positions: Vec::new(),
+            before_positions: Vec::new(),
             poisoned: false,
         })
     }
@@ -192,12 +208,16 @@ impl<W: Write + Seek> McapWriter<W> {
 
     fn write_checked(&mut self, frame: &Frame) -> Result<()> {
         self.buf.clear();
-        // The first frame of a group (= of a lossless chunk) is a full frame, so every
-        // chunk decodes on its own; the others are deltas against their predecessor.
-        let prev = (self.in_group > 0).then_some(&self.prev_positions[..]);
-        layout::encode(frame, prev, &mut self.buf);
-        self.prev_positions.clear();
-        self.prev_positions.extend_from_slice(&frame.positions);
+        // The first frame of a group (= of a lossless chunk) is a full frame and the
+        // second a first-order delta, so every chunk decodes on its own.
+        let history = layout::History {
+            last: (self.in_group > 0).then_some(&self.last_positions[..]),
+            before: (self.in_group > 1).then_some(&self.before_positions[..]),
+        };
+        layout::encode(frame, history, &mut self.buf);
+        std::mem::swap(&mut self.before_positions, &mut self.last_positions);
+        self.last_positions.clear();
+        self.last_positions.extend_from_slice(&frame.positions);
         let msg = MessageHeader {
             channel_id: self.channels.frame,
             sequence: frame.index,
