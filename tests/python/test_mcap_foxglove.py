@@ -92,10 +92,13 @@ def test_schemas_channels_and_counts(recording):
         metadata = list(reader.iter_metadata())
         assert [m.name for m in metadata] == ["clothtool.header"]
         meta = metadata[0].metadata
-        assert meta["schema_version"] == "1" and meta["layout_version"] == "1"
+        assert meta["schema_version"] == "1" and meta["layout_version"] == "2"
         h = json.loads(meta["header_json"])
         assert h["cloth"]["particle_count"] == 400
-        assert len(h["cloth"]["triangles"]) == 2 * 19 * 19
+        # The triangles travel compressed beside the JSON (docs/format-mcap.md).
+        assert h["cloth"]["triangles"] == []
+        packed = bytes.fromhex(meta["triangles_zstd"])
+        assert packed[:4] == b"\x28\xb5\x2f\xfd", "a zstd frame"
 
 
 def test_messages_decode_and_agree(recording):
@@ -131,13 +134,14 @@ def test_messages_decode_and_agree(recording):
     assert len(tri.indices) == 3 * 2 * 19 * 19
     ts = entity.timestamp
     assert ts.seconds * 1_000_000_000 + ts.nanos == t0
-    # The lossless layout: magic, version, then index, t_ns, n and the position planes.
+    # The lossless layout: magic, version, then index, t_ns, n and the position planes;
+    # the first frame of a chunk is a full frame (flags 0).
     assert first_frame[:4] == b"CTFR"
-    version, _flags, index, t_ns, n = struct.unpack_from("<HHIQI", first_frame, 4)
-    assert (version, index, t_ns, n) == (1, 0, t0, 400)
+    version, flags, index, t_ns, n = struct.unpack_from("<HHIQI", first_frame, 4)
+    assert (version, flags, index, t_ns, n) == (2, 0, 0, t0, 400)
     planes = first_frame[24 : 24 + 12 * n]
     x0 = struct.unpack("<f", bytes(planes[b * n] for b in range(4)))[0]
-    assert abs(tri.points[0].x - x0) <= 2.0**-13, "display points are within half a grid step"
+    assert abs(tri.points[0].x - x0) <= 2.0**-11, "display points are within half a grid step"
     controllers = [d for _, d in seen["/controllers"]]
     assert len(controllers) == frames
     assert set(controllers[0]) >= {"timestamp", "frame", "left", "right"}

@@ -97,30 +97,22 @@ fn parse_header(file: &Arc<str>, m: &Metadata, max_particles: u32) -> Result<(He
             format!("metadata {HEADER_METADATA}: header_json: {e}"),
         )
     })?;
-    match m.metadata.get(super::TRIANGLES_KEY).map(String::as_str) {
-        None => {}
-        Some(super::GRID_TRIANGLES) => {
-            let c = &header.cloth;
-            let grid = c.rows >= 2
-                && c.cols >= 2
-                && c.rows.checked_mul(c.cols) == Some(c.particle_count)
-                && c.particle_count <= max_particles;
-            if !grid || !c.triangles.is_empty() {
-                return Err(mcap_err(
-                    file,
-                    format!(
-                        "metadata {HEADER_METADATA}: triangles = \"grid\" needs a grid cloth of at most {max_particles} particles and no triangles in header_json"
-                    ),
-                ));
-            }
-            header.cloth.triangles = super::grid_triangles(c.rows, c.cols);
-        }
-        Some(other) => {
-            return Err(mcap_err(
+    if let Some(packed) = m.metadata.get(super::TRIANGLES_KEY) {
+        let bad = |msg: String| {
+            mcap_err(
                 file,
-                format!("metadata {HEADER_METADATA}: triangles {other:?} is not supported"),
-            ));
+                format!(
+                    "metadata {HEADER_METADATA}: {}: {msg}",
+                    super::TRIANGLES_KEY
+                ),
+            )
+        };
+        if !header.cloth.triangles.is_empty() {
+            return Err(bad("header_json lists triangles too".into()));
         }
+        // A closed triangle mesh has fewer than 2 triangles per particle; allow 4.
+        let most = 4 * header.cloth.particle_count.min(max_particles) as usize + 16;
+        header.cloth.triangles = super::unpack_triangles(packed, most).map_err(bad)?;
     }
     if header.schema_version != schema {
         return Err(mcap_err(

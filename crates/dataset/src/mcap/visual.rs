@@ -44,10 +44,12 @@ pub(crate) fn data_frame(header: &Header) -> &'static str {
     }
 }
 
-/// Display coordinates are rounded to a 2^-12 m (0.24 mm) grid: invisible in the 3D
-/// panel, and the zeroed low mantissa bytes compress to almost nothing. The lossless
+/// Display coordinates are rounded to a 2^-10 m (0.98 mm) grid, finer than the
+/// cloth's 3 mm thickness: invisible in the 3D panel, and the zeroed low mantissa
+/// bytes compress well (a simulated napkin's `/cloth` is about a third smaller than
+/// at 2^-12 m, which takes its MCAP past 10x smaller than its XML). The lossless
 /// channel keeps the exact values.
-pub(crate) const DISPLAY_GRID_M: f64 = 1.0 / 4096.0;
+pub(crate) const DISPLAY_GRID_M: f64 = 1.0 / 1024.0;
 
 fn quantize(v: f32) -> f64 {
     (f64::from(v) / DISPLAY_GRID_M).round() * DISPLAY_GRID_M

@@ -12,8 +12,8 @@ use mcap::records::{MessageHeader, Metadata};
 use super::layout;
 use super::visual::{self, VisualEncoder};
 use super::{
-    FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, GRID_TRIANGLES, HEADER_METADATA, TRIANGLES_KEY,
-    grid_triangles, mcap_error,
+    FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA, TRIANGLES_KEY, mcap_error,
+    pack_triangles,
 };
 use crate::atomic::{AtomicFile, Commit};
 use crate::check::{check_frame, check_header};
@@ -115,14 +115,10 @@ impl<W: Write + Seek> McapWriter<W> {
             // One compression thread: the same bytes whatever the machine.
             .compression_threads(0);
         let mut mcap = opts.create(out).map_err(err)?;
-        // A grid cloth's triangles follow from rows x cols: leaving them out of the
-        // uncompressed metadata saves 12 bytes a triangle (8.7 kB for the napkin).
-        let grid = header.cloth.is_grid()
-            && header.cloth.triangles == grid_triangles(header.cloth.rows, header.cloth.cols);
-        let mut stored = std::borrow::Cow::Borrowed(header);
-        if grid {
-            stored.to_mut().cloth.triangles.clear();
-        }
+        // The triangles go into their own, compressed, metadata value.
+        let triangles = pack_triangles(&header.cloth.triangles);
+        let mut stored = header.clone();
+        stored.cloth.triangles.clear();
         let header_json = serde_json::to_string(&stored).map_err(|e| DatasetError::Mcap {
             file: file.clone(),
             msg: format!("encoding the header: {e}"),
@@ -140,9 +136,7 @@ impl<W: Write + Seek> McapWriter<W> {
             ("frames_per_chunk".to_owned(), FRAMES_PER_CHUNK.to_string()),
             ("header_json".to_owned(), header_json),
         ]);
-        if grid {
-            metadata.insert(TRIANGLES_KEY.to_owned(), GRID_TRIANGLES.to_owned());
-        }
+        metadata.insert(TRIANGLES_KEY.to_owned(), triangles);
         mcap.write_metadata(&Metadata {
             name: HEADER_METADATA.to_owned(),
             metadata,
