@@ -304,14 +304,24 @@ pub(crate) fn decode_into(
                     x[axis] = f32::from_bits(u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]));
                 }
             }
-            Some(last) => {
-                for (p, x) in frame.positions.iter_mut().enumerate() {
-                    let z = u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]);
-                    let b = before.map(|b| b[p][axis].to_bits());
-                    let predicted = predict(last[p][axis].to_bits(), b);
-                    x[axis] = f32::from_bits(predicted.wrapping_add(unzigzag(z)));
+            // One loop per predictor, so the hot loop has no branch.
+            Some(last) => match before {
+                None => {
+                    for (p, x) in frame.positions.iter_mut().enumerate() {
+                        let z = u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]);
+                        let predicted = predict(last[p][axis].to_bits(), None);
+                        x[axis] = f32::from_bits(predicted.wrapping_add(unzigzag(z)));
+                    }
                 }
-            }
+                Some(before) => {
+                    for (p, x) in frame.positions.iter_mut().enumerate() {
+                        let z = u32::from_le_bytes([b0[p], b1[p], b2[p], b3[p]]);
+                        let b = Some(before[p][axis].to_bits());
+                        let predicted = predict(last[p][axis].to_bits(), b);
+                        x[axis] = f32::from_bits(predicted.wrapping_add(unzigzag(z)));
+                    }
+                }
+            },
         }
     }
     for (side, ctl) in frame.controllers.iter_mut().enumerate() {
