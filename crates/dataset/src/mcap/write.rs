@@ -11,12 +11,16 @@ use mcap::records::{MessageHeader, Metadata};
 
 use super::layout;
 use super::visual::{self, VisualEncoder};
-use super::{FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA, mcap_error};
+use super::{
+    FRAME_ENCODING, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA, TRIANGLES_KEY, mcap_error,
+    pack_triangles,
+};
 use crate::atomic::{AtomicFile, Commit};
+use crate::check::{check_frame, check_header};
 use crate::error::{DatasetError, Result};
 use crate::identity::{IDENTITY_METADATA, IdentityHasher};
 use crate::model::{Frame, Header, UpAxis};
-use crate::xml::{WriteSummary, check_frame, check_header};
+use crate::xml::WriteSummary;
 
 impl Commit for Cursor<Vec<u8>> {
     fn commit(self) -> io::Result<()> {
@@ -62,6 +66,9 @@ pub struct McapWriter<W: Write + Seek> {
     pending: Vec<Pending>,
     pending_bytes: Vec<u8>,
     buf: Vec<u8>,
+    /// Positions of the previous two frames of the current group (delta frames).
+    last_positions: Vec<[f32; 3]>,
+    before_positions: Vec<[f32; 3]>,
     poisoned: bool,
     identity: IdentityHasher,
 }
@@ -110,11 +117,16 @@ impl<W: Write + Seek> McapWriter<W> {
             // One compression thread: the same bytes whatever the machine.
             .compression_threads(0);
         let mut mcap = opts.create(out).map_err(err)?;
-        let header_json = serde_json::to_string(header).map_err(|e| DatasetError::Mcap {
+        // The triangles go into their own, compressed, metadata value.
+        let triangles = pack_triangles(&header.cloth.triangles);
+        let mut stored = header.clone();
+        stored.cloth.triangles.clear();
+        let header_json = serde_json::to_string(&stored).map_err(|e| DatasetError::Mcap {
             file: file.clone(),
             msg: format!("encoding the header: {e}"),
+            frame: None,
         })?;
-        let metadata = BTreeMap::from([
+        let mut metadata = BTreeMap::from([
             (
                 "schema_version".to_owned(),
                 header.schema_version.to_string(),
@@ -126,6 +138,7 @@ impl<W: Write + Seek> McapWriter<W> {
             ("frames_per_chunk".to_owned(), FRAMES_PER_CHUNK.to_string()),
             ("header_json".to_owned(), header_json),
         ]);
+        metadata.insert(TRIANGLES_KEY.to_owned(), triangles);
         mcap.write_metadata(&Metadata {
             name: HEADER_METADATA.to_owned(),
             metadata,
@@ -145,6 +158,8 @@ impl<W: Write + Seek> McapWriter<W> {
             pending: Vec::new(),
             pending_bytes: Vec::new(),
             buf: Vec::new(),
+            last_positions: Vec::new(),
+            before_positions: Vec::new(),
             poisoned: false,
             identity: IdentityHasher::new(header),
         })
@@ -178,8 +193,28 @@ impl<W: Write + Seek> McapWriter<W> {
         self.writer()?;
         let expected = u32::try_from(self.frames).unwrap_or(u32::MAX);
         check_frame(&self.file, &self.header, frame, expected, self.last_t_ns)?;
+        self.write_checked(frame)
+    }
+
+    /// Writes a frame that breaks the frame checks, so tests can show the readers
+    /// reject what no writer produces.
+    #[cfg(test)]
+    pub(crate) fn write_frame_unchecked(&mut self, frame: &Frame) -> Result<()> {
+        self.write_checked(frame)
+    }
+
+    fn write_checked(&mut self, frame: &Frame) -> Result<()> {
         self.buf.clear();
-        layout::encode(frame, &mut self.buf);
+        // The first frame of a group (= of a lossless chunk) is a full frame and the
+        // second a first-order delta, so every chunk decodes on its own.
+        let history = layout::History {
+            last: (self.in_group > 0).then_some(&self.last_positions[..]),
+            before: (self.in_group > 1).then_some(&self.before_positions[..]),
+        };
+        layout::encode(frame, history, &mut self.buf);
+        std::mem::swap(&mut self.before_positions, &mut self.last_positions);
+        self.last_positions.clear();
+        self.last_positions.extend_from_slice(&frame.positions);
         let msg = MessageHeader {
             channel_id: self.channels.frame,
             sequence: frame.index,
@@ -264,6 +299,7 @@ impl<W: Write + Seek> McapWriter<W> {
         let bad = |msg: String| DatasetError::Mcap {
             file: self.file.clone(),
             msg,
+            frame: None,
         };
         if topic == FRAME_TOPIC || !topic.starts_with('/') {
             return Err(bad(format!(
