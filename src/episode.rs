@@ -721,6 +721,13 @@ impl SceneFile {
             }
             spec.rows = c.rows.unwrap_or(spec.rows);
             spec.cols = c.cols.unwrap_or(spec.cols);
+            let particles = u64::from(spec.rows) * u64::from(spec.cols);
+            if particles > MAX_PARTICLES as u64 {
+                return Err(format!(
+                    "cloth: {} x {} = {particles} particles, over the limit of {MAX_PARTICLES}",
+                    spec.rows, spec.cols
+                ));
+            }
             spec.width_m = c.width_m.unwrap_or(spec.width_m);
             spec.height_m = c.height_m.unwrap_or(spec.height_m);
             spec.mass_per_area_kg_m2 = c.mass_per_area_kg_m2.unwrap_or(spec.mass_per_area_kg_m2);
@@ -959,6 +966,60 @@ pub fn run_episode(
     }
 }
 
+/// Most particles a simulated cloth may have (a 1000 x 1000 grid).
+pub const MAX_PARTICLES: usize = 1_000_000;
+/// Longest episode, s (whether set explicitly or taken from a trace).
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// Most solver substeps in one episode (steps x substeps per step): 3600 s at 60 Hz with
+/// 400 substeps, far beyond any shipped scene.
+pub const MAX_SUBSTEPS_TOTAL: f64 = 1e8;
+
+/// The size limits, checked before the solver is built: particles, a finite pose.
+fn check_scene_size(scene: &Scene) -> Result<()> {
+    let n = scene.mesh.particle_count();
+    if n > MAX_PARTICLES {
+        return Err(PipelineError::Config(format!(
+            "the cloth has {n} particles, over the limit of {MAX_PARTICLES}"
+        )));
+    }
+    let (center, rest) = match scene.pose {
+        InitialPose::Flat { center, yaw_rad } => (center, [yaw_rad, 0.0]),
+        InitialPose::OverBar {
+            center,
+            radius,
+            yaw_rad,
+        } => (center, [yaw_rad, radius]),
+    };
+    if center.iter().chain(&rest).any(|v| !v.is_finite()) {
+        return Err(PipelineError::Config(format!(
+            "the cloth's initial pose is not finite (center {center:?})"
+        )));
+    }
+    Ok(())
+}
+
+/// The time limits, checked before the first step.
+fn check_episode_length(duration: f64, step_s: f64, substeps: u32, from_trace: bool) -> Result<()> {
+    if duration > MAX_DURATION_S {
+        let what = if from_trace {
+            "the trace lasts"
+        } else {
+            "duration"
+        };
+        return Err(PipelineError::Config(format!(
+            "{what} {duration} s, over the limit of {MAX_DURATION_S} s"
+        )));
+    }
+    let total = (duration / step_s).ceil() * f64::from(substeps.max(1));
+    if !(total <= MAX_SUBSTEPS_TOTAL) {
+        return Err(PipelineError::Config(format!(
+            "{duration} s at dt = {step_s} s with {substeps} substeps needs {total:.3e} \
+             substeps, over the limit of {MAX_SUBSTEPS_TOTAL:.0e}"
+        )));
+    }
+    Ok(())
+}
+
 /// Runs the episode into memory.
 ///
 /// # Errors
@@ -995,6 +1056,7 @@ pub fn simulate_episode(
     on_frame: &mut dyn FnMut(&Frame) -> Result<()>,
 ) -> Result<EpisodeSummary> {
     let started = Instant::now();
+    check_scene_size(scene)?;
     let mut solver = Solver::new(scene)?;
     let dt = f64::from(scene.params.dt);
     let step_hz = (1.0 / dt).round();
@@ -1020,6 +1082,12 @@ pub fn simulate_episode(
             "duration {duration} s must be >= 0"
         )));
     }
+    check_episode_length(
+        duration,
+        step_s,
+        scene.params.substeps,
+        cfg.duration_s.is_none() && trace.is_some(),
+    )?;
     let total_steps = (duration / step_s - 1e-9).ceil().max(0.0) as u64;
     let frame_step = |i: u64| ((i as f64 / rate) / step_s).round() as u64;
     let hands_at = |t: f64| -> [HandSample; 2] {

@@ -23,6 +23,7 @@ pub use dataset;
 pub mod episode;
 pub mod features;
 pub mod files;
+pub mod guard;
 pub mod inspect;
 pub mod procedural;
 pub mod render;

@@ -6,7 +6,17 @@ use clap::Parser;
 
 mod cli;
 
+/// Exit code after SIGINT/SIGTERM/SIGHUP (128 + SIGINT, as shells report Ctrl-C).
+const INTERRUPTED: i32 = 130;
+
 fn main() -> ExitCode {
+    // An interrupted run leaves no temporary files: remove the live ones, then exit.
+    // (Failing to install the handler only loses that cleanup; the next run sweeps them.)
+    let _ = ctrlc::set_handler(|| {
+        dataset::remove_temporaries();
+        eprintln!("interrupted: unfinished outputs removed");
+        std::process::exit(INTERRUPTED);
+    });
     let args = cli::args::Args::parse();
     match cli::run(args) {
         Ok(outcome) => outcome.exit_code(),

@@ -348,6 +348,27 @@ fn hand_color(h: Holder) -> [u8; 3] {
     }
 }
 
+/// Largest image side, px (the RGBA buffer of one frame stays under 64 MiB).
+pub const MAX_SIDE: u32 = 4096;
+
+/// Most grid lines drawn per axis; a wider table gets a coarser grid (10 cm, 1 m, 10 m, ...).
+const MAX_GRID_LINES: f32 = 200.0;
+
+/// Checks the image size and `every` before any work.
+fn check_options(opts: &RenderOptions) -> Result<(), RenderError> {
+    let (w, h) = (opts.width, opts.height);
+    let min_w = if opts.view == View::Both { 32 } else { 16 };
+    if !(min_w..=MAX_SIDE).contains(&w) || !(16..=MAX_SIDE).contains(&h) {
+        return Err(RenderError::Options(format!(
+            "image size {w}x{h} must be between {min_w}x16 and {MAX_SIDE}x{MAX_SIDE}"
+        )));
+    }
+    if opts.every == 0 {
+        return Err(RenderError::Options("--every must be at least 1".into()));
+    }
+    Ok(())
+}
+
 impl Renderer {
     /// A renderer for a recording with `header`, framing `bounds` (see
     /// [`Bounds::add_frame`]).
@@ -355,13 +376,8 @@ impl Renderer {
     /// # Errors
     /// [`RenderError::Options`] for a size below 16 x 16 or above 4096 x 4096.
     pub fn new(header: &Header, bounds: Bounds, opts: &RenderOptions) -> Result<Self, RenderError> {
+        check_options(opts)?;
         let (w, h) = (opts.width, opts.height);
-        let min_w = if opts.view == View::Both { 32 } else { 16 };
-        if !(min_w..=4096).contains(&w) || !(16..=4096).contains(&h) {
-            return Err(RenderError::Options(format!(
-                "image size {w}x{h} must be between {min_w}x16 and 4096x4096"
-            )));
-        }
         let table = bounds.with_table();
         let (wf, hf) = (w as f32, h as f32);
         let cameras = match opts.view {
@@ -540,11 +556,16 @@ impl Renderer {
                 None,
             );
         }
-        // A 10 cm grid for scale and perspective.
-        let step = 0.1f32;
+        // A 10 cm grid for scale and perspective (coarser on a huge table), counted in
+        // whole lines: `v += step` stops advancing once `step` is below v's precision.
         let grid = [196, 188, 172];
-        let mut v = (lo[0] / step).ceil() * step;
-        while v <= hi[0] {
+        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let mut step = 0.1f32;
+        while extent / step > MAX_GRID_LINES {
+            step *= 10.0;
+        }
+        for k in grid_lines(lo[0], hi[0], step) {
+            let v = k as f32 * step;
             line(
                 pm,
                 cam.project([v, lo[1], 0.0]).0,
@@ -552,10 +573,9 @@ impl Renderer {
                 grid,
                 1.0,
             );
-            v += step;
         }
-        let mut v = (lo[1] / step).ceil() * step;
-        while v <= hi[1] {
+        for k in grid_lines(lo[1], hi[1], step) {
+            let v = k as f32 * step;
             line(
                 pm,
                 cam.project([lo[0], v, 0.0]).0,
@@ -563,9 +583,17 @@ impl Renderer {
                 grid,
                 1.0,
             );
-            v += step;
         }
     }
+}
+
+/// Indices `k` of the grid lines `k * step` within `lo..=hi` (empty for a non-finite range).
+fn grid_lines(lo: f32, hi: f32, step: f32) -> std::ops::RangeInclusive<i64> {
+    let (a, b) = ((lo / step).ceil(), (hi / step).floor());
+    if !(a.is_finite() && b.is_finite()) || b - a > 2.0 * MAX_GRID_LINES {
+        return 1..=0;
+    }
+    a as i64..=b as i64
 }
 
 fn centroid(p: [V3; 3]) -> V3 {
@@ -698,9 +726,7 @@ pub fn render_recording(
     opts: &RenderOptions,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<RenderSummary, RenderError> {
-    if opts.every == 0 {
-        return Err(RenderError::Options("--every must be at least 1".into()));
-    }
+    check_options(opts)?;
     let read = ReadOptions::default();
     // Pass 1: bounds and frame count, so the cameras stay fixed.
     let mut src = dataset::open(input, &read)?;

@@ -284,7 +284,11 @@ fn npy_and_csv_equal_dgli_coords_on_the_same_frames() {
     assert!((0..table.rows).any(|r| table.row(r)[4..] != table.row(0)[4..]));
     let list =
         std::fs::read_to_string(dir.path().join("out/features.npy.files.txt")).expect("files list");
-    let listed: Vec<&str> = list.lines().collect();
+    // One line per input, then the `# table ...` line pairing the list with the table.
+    let listed: Vec<&str> = list
+        .lines()
+        .filter(|l| !l.starts_with("# table "))
+        .collect();
     let given: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
     assert_eq!(listed, given);
 

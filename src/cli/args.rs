@@ -7,7 +7,7 @@ use clap::{Parser, Subcommand};
 #[command(name = "clothtool", version, about, long_about = None)]
 pub struct Args {
     /// Worker threads for parallel jobs (default: all cores).
-    #[arg(long, global = true)]
+    #[arg(long, global = true, value_parser = super::limits::threads)]
     pub threads: Option<usize>,
     /// No progress bars.
     #[arg(long, short, global = true)]

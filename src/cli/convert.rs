@@ -56,8 +56,10 @@ fn other(f: Format) -> Format {
     }
 }
 
-/// The (input, output) pairs of one invocation.
+/// The (input, output) pairs of one invocation, checked by the output guard before any
+/// work starts: no output is an input (however spelled), no two inputs share an output.
 fn plan(args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
+    use clothtool::guard::{self, Role};
     let meta = std::fs::metadata(&args.input)
         .with_context(|| format!("reading {}", args.input.display()))?;
     if !meta.is_dir() {
@@ -72,6 +74,10 @@ fn plan(args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
                 .with_context(|| format!("output {}", args.output.display()))?;
             args.output.clone()
         };
+        guard::check_outputs(
+            &[Role::new("INPUT", &args.input)],
+            &[Role::new("OUTPUT", &out)],
+        )?;
         return Ok(vec![(args.input.clone(), out)]);
     }
     if args.output.exists() && !args.output.is_dir() {
@@ -81,8 +87,12 @@ fn plan(args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
             args.output.display()
         );
     }
-    let files = clothtool::files::collect_recordings(std::slice::from_ref(&args.input))
+    let mut files = clothtool::files::collect_recordings(std::slice::from_ref(&args.input))
         .context("listing inputs")?;
+    // An output directory inside the input tree holds earlier outputs: not inputs.
+    if guard::strictly_inside(&args.output, &args.input) {
+        files.retain(|f| !guard::strictly_inside(f, &args.output));
+    }
     let mut out = Vec::with_capacity(files.len());
     for f in files {
         let in_format = Format::from_path(&f)?;
@@ -93,6 +103,7 @@ fn plan(args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathBuf)>> {
             args.output.join(rel).with_extension(extension(to)),
         ));
     }
+    guard::check_jobs(&out)?;
     Ok(out)
 }
 
@@ -102,7 +113,7 @@ pub fn convert_file(
     output: &Path,
     opts: &ReadOptions,
 ) -> anyhow::Result<WriteSummary> {
-    if input == output {
+    if clothtool::guard::same_file(input, output) {
         anyhow::bail!("{}: input and output are the same file", input.display());
     }
     let mut src = dataset::open(input, opts)?;

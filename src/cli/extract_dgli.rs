@@ -48,13 +48,13 @@ pub struct ExtractDgliArgs {
     #[arg(long, value_enum, default_value_t)]
     pub method: MethodArg,
     /// Lift ε of the forward difference, metres.
-    #[arg(long, default_value_t = dgli::EPS)]
+    #[arg(long, default_value_t = dgli::EPS, value_parser = super::limits::eps_m)]
     pub eps: f64,
     /// Corner offset of the 8 segments, in border vertices.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::limits::corner_offset)]
     pub offset: usize,
-    /// Border image side in pixels (--repr image; window ±0.5 m on x and y).
-    #[arg(long, default_value_t = 64)]
+    /// Border image side in pixels (--repr image; window ±0.5 m on x and y; at most 1024).
+    #[arg(long, default_value_t = 64, value_parser = super::limits::image_size)]
     pub image_size: usize,
     /// How to read XML files.
     #[arg(long, value_enum, default_value_t)]
@@ -123,6 +123,18 @@ pub fn run(ctx: &Context, args: ExtractDgliArgs) -> anyhow::Result<Outcome> {
     if files.is_empty() {
         anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
     }
+    let list = files_list_path(&args.output);
+    {
+        use clothtool::guard::{Role, check_outputs};
+        let inputs: Vec<Role<'_>> = files.iter().map(|f| Role::new("input", f)).collect();
+        check_outputs(
+            &inputs,
+            &[
+                Role::new("--output", &args.output),
+                Role::new("the file list", &list),
+            ],
+        )?;
+    }
     let opts = ExtractOptions {
         repr: match args.repr {
             ReprArg::Dgli => Representation::Dgli,
@@ -162,13 +174,7 @@ pub fn run(ctx: &Context, args: ExtractDgliArgs) -> anyhow::Result<Outcome> {
         eprintln!("error: {}: {}", f.file, f.error);
     }
     let out = &args.output;
-    match format {
-        OutputFormat::Npy => features::write_npy(out, &table),
-        OutputFormat::Csv => features::write_csv(out, &table, &opts),
-    }
-    .with_context(|| format!("writing {}", out.display()))?;
-    let list = files_list_path(out);
-    write_files_list(&list, &table).with_context(|| format!("writing {}", list.display()))?;
+    write_outputs(out, &list, format, &table, &opts, &files)?;
 
     print(&render_summary(
         &table, &failures, out, &list, bytes, seconds,
@@ -187,14 +193,114 @@ fn files_list_path(out: &Path) -> PathBuf {
     out.with_file_name(name)
 }
 
-/// One input path per line, line k = recording id k.
-fn write_files_list(path: &Path, table: &FeatureTable) -> std::io::Result<()> {
+/// Writes the table and its file list so that both commit or neither (see
+/// [`dataset::commit_together`]): the list is renamed first and ends with a line recording
+/// the table it belongs to (`# table NAME: BYTES bytes, fnv1a64 HASH`), so that even a
+/// power cut between the two renames is detectable.
+fn write_outputs(
+    out: &Path,
+    list: &Path,
+    format: OutputFormat,
+    table: &FeatureTable,
+    opts: &ExtractOptions,
+    files: &[PathBuf],
+) -> anyhow::Result<()> {
     use std::io::Write as _;
-    let mut w = dataset::AtomicFile::create(path)?;
-    for f in &table.files {
-        writeln!(w, "{f}")?;
+    let mut table_file =
+        dataset::AtomicFile::create(out).with_context(|| format!("writing {}", out.display()))?;
+    let mut hashed = Fnv64::new(&mut table_file);
+    match format {
+        OutputFormat::Npy => features::write_npy_to(&mut hashed, table),
+        OutputFormat::Csv => features::write_csv_to(&mut hashed, table, opts),
     }
-    w.commit()
+    .with_context(|| format!("writing {}", out.display()))?;
+    let (bytes, hash) = (hashed.bytes, hashed.hash);
+    let mut list_file =
+        dataset::AtomicFile::create(list).with_context(|| format!("writing {}", list.display()))?;
+    let mut text = files_list(files);
+    let name = out.file_name().unwrap_or_default();
+    let _ = writeln!(
+        text,
+        "# table {}: {bytes} bytes, fnv1a64 {hash:016x}",
+        escape_name(name.as_encoded_bytes())
+    );
+    list_file
+        .write_all(text.as_bytes())
+        .with_context(|| format!("writing {}", list.display()))?;
+    dataset::commit_together(vec![list_file, table_file])
+        .with_context(|| format!("writing {} and {}", out.display(), list.display()))
+}
+
+/// One escaped input path per line, line k = recording id k (see [`escape_name`]).
+fn files_list(files: &[PathBuf]) -> String {
+    let mut s = String::new();
+    for f in files {
+        s.push_str(&escape_name(f.as_os_str().as_encoded_bytes()));
+        s.push('\n');
+    }
+    s
+}
+
+/// A path as one line of printable text: UTF-8 is kept, `\\` becomes `\\\\`, newline,
+/// carriage return and tab become `\\n`, `\\r`, `\\t`, every other control byte and every byte
+/// that is not valid UTF-8 becomes `\\xHH`, and a leading `#` becomes `\\x23` (lines starting
+/// with `#` are comments). Python's `codecs.escape_decode(line.encode())[0]` reverses it
+/// to the original bytes.
+fn escape_name(bytes: &[u8]) -> String {
+    let mut s = String::with_capacity(bytes.len());
+    for chunk in bytes.utf8_chunks() {
+        for c in chunk.valid().chars() {
+            match c {
+                '\\' => s.push_str("\\\\"),
+                '\n' => s.push_str("\\n"),
+                '\r' => s.push_str("\\r"),
+                '\t' => s.push_str("\\t"),
+                '#' if s.is_empty() => s.push_str("\\x23"),
+                c if c.is_control() => {
+                    let mut buf = [0u8; 4];
+                    for b in c.encode_utf8(&mut buf).bytes() {
+                        let _ = write!(s, "\\x{b:02x}");
+                    }
+                }
+                c => s.push(c),
+            }
+        }
+        for b in chunk.invalid() {
+            let _ = write!(s, "\\x{b:02x}");
+        }
+    }
+    s
+}
+
+/// A writer that passes bytes through and keeps their count and FNV-1a 64-bit hash.
+struct Fnv64<W> {
+    inner: W,
+    bytes: u64,
+    hash: u64,
+}
+
+impl<W> Fnv64<W> {
+    fn new(inner: W) -> Self {
+        Self {
+            inner,
+            bytes: 0,
+            hash: 0xcbf2_9ce4_8422_2325,
+        }
+    }
+}
+
+impl<W: std::io::Write> std::io::Write for Fnv64<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        for &b in &buf[..n] {
+            self.hash = (self.hash ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+        self.bytes += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// The run summary: files, frames, time and throughput.
@@ -251,5 +357,28 @@ mod tests {
             files_list_path(Path::new("x/feat.npy")),
             Path::new("x/feat.npy.files.txt")
         );
+    }
+
+    #[test]
+    fn names_are_escaped_to_one_line_each() {
+        assert_eq!(escape_name(b"data/a b.xml"), "data/a b.xml");
+        assert_eq!(escape_name("caf\u{e9}.xml".as_bytes()), "caf\u{e9}.xml");
+        assert_eq!(escape_name(b"a\nb.xml"), "a\\nb.xml");
+        assert_eq!(escape_name(b"a\\n.xml"), "a\\\\n.xml");
+        assert_eq!(escape_name(b"x\xff\x01.xml"), "x\\xff\\x01.xml");
+        assert_eq!(escape_name(b"#1.xml"), "\\x231.xml");
+        assert_eq!(escape_name(b"a#1.xml"), "a#1.xml");
+        let list = files_list(&[PathBuf::from("a\nb.xml"), PathBuf::from("c.xml")]);
+        assert_eq!(list.lines().count(), 2, "{list:?}");
+    }
+
+    #[test]
+    fn the_hashing_writer_is_fnv1a() {
+        use std::io::Write as _;
+        let mut h = Fnv64::new(Vec::new());
+        h.write_all(b"a").expect("write");
+        // The published FNV-1a 64 test value of "a".
+        assert_eq!(h.hash, 0xaf63_dc4c_8601_ec8c);
+        assert_eq!((h.bytes, h.inner.as_slice()), (1, &b"a"[..]));
     }
 }

@@ -7,6 +7,7 @@ mod demo;
 mod dgli;
 mod extract_dgli;
 mod info;
+mod limits;
 mod render;
 mod simulate;
 mod validate;

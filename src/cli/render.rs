@@ -30,7 +30,7 @@ pub struct RenderArgs {
     #[arg(long, default_value = "640x360", value_parser = parse_size)]
     pub size: (u32, u32),
     /// Render every N-th frame.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::limits::every)]
     pub every: u32,
     /// Panels to draw.
     #[arg(long, value_enum, default_value = "both")]
@@ -42,14 +42,26 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("expected WIDTHxHEIGHT, found `{s}`"))?;
     let num = |v: &str| {
-        v.trim()
+        let n = v
+            .trim()
             .parse::<u32>()
-            .map_err(|e| format!("`{v}` in `{s}`: {e}"))
+            .map_err(|e| format!("`{v}` in `{s}`: {e}"))?;
+        if !(16..=clothtool::render::MAX_SIDE).contains(&n) {
+            return Err(format!(
+                "`{v}` in `{s}`: each side must be in 16..={}",
+                clothtool::render::MAX_SIDE
+            ));
+        }
+        Ok(n)
     };
     Ok((num(w)?, num(h)?))
 }
 
 pub fn run(ctx: &Context, args: RenderArgs) -> anyhow::Result<Outcome> {
+    clothtool::guard::check_outputs(
+        &[clothtool::guard::Role::new("INPUT", &args.input)],
+        &[clothtool::guard::Role::new("--out", &args.out)],
+    )?;
     let opts = RenderOptions {
         width: args.size.0,
         height: args.size.1,

@@ -52,22 +52,23 @@ pub struct SimulateArgs {
     #[arg(long, value_enum)]
     pub format: Option<FormatArg>,
     /// Recording rate, Hz.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = super::limits::rate_hz)]
     pub rate: f64,
-    /// Episode length, s (default: the trace's length, or 5 s without a trace).
-    #[arg(long)]
+    /// Episode length, s (default: the trace's length, or 5 s without a trace; at most
+    /// 3600 s).
+    #[arg(long, value_parser = super::limits::duration_s)]
     pub duration: Option<f64>,
     /// Randomise the cloth's position (±--max-offset m) and yaw on the table.
     #[arg(long)]
     pub seed: Option<u64>,
     /// Largest x/y offset of a randomised cloth, m.
-    #[arg(long, default_value_t = 0.15, requires = "seed")]
+    #[arg(long, default_value_t = 0.15, requires = "seed", value_parser = super::limits::offset_m)]
     pub max_offset: f32,
-    /// Solver substeps per frame (overrides the scene).
-    #[arg(long)]
+    /// Solver substeps per frame (overrides the scene; 1..=1000).
+    #[arg(long, value_parser = super::limits::solver_passes)]
     pub substeps: Option<u32>,
-    /// Solver iterations per substep (overrides the scene).
-    #[arg(long)]
+    /// Solver iterations per substep (overrides the scene; 1..=1000).
+    #[arg(long, value_parser = super::limits::solver_passes)]
     pub iterations: Option<u32>,
     /// Manipulation sequence code for the header (default: the built-in trace's).
     #[arg(long)]
@@ -83,6 +84,25 @@ pub struct SimulateArgs {
     pub tags: Vec<(String, String)>,
 }
 
+/// The output guard: `--out` and `--save-trace` are neither the trace nor the scene file,
+/// nor each other.
+fn check_paths(args: &SimulateArgs) -> anyhow::Result<()> {
+    use clothtool::guard::{Role, check_outputs};
+    let scene = std::path::Path::new(&args.scene);
+    let mut inputs = Vec::new();
+    if let Some(t) = &args.trace {
+        inputs.push(Role::new("--trace", t));
+    }
+    if episode::builtin_scene(&args.scene).is_none() {
+        inputs.push(Role::new("--scene", scene));
+    }
+    let mut outputs = vec![Role::new("--out", &args.out)];
+    if let Some(s) = &args.save_trace {
+        outputs.push(Role::new("--save-trace", s));
+    }
+    Ok(check_outputs(&inputs, &outputs)?)
+}
+
 fn parse_tag(s: &str) -> Result<(String, String), String> {
     match s.split_once('=') {
         Some((k, v)) if !k.is_empty() => Ok((k.to_owned(), v.to_owned())),
@@ -91,6 +111,7 @@ fn parse_tag(s: &str) -> Result<(String, String), String> {
 }
 
 pub fn run(ctx: &Context, args: SimulateArgs) -> anyhow::Result<Outcome> {
+    check_paths(&args)?;
     let named = load_scene(&args.scene).with_context(|| format!("loading scene {}", args.scene))?;
     let mut scene = named.scene;
     if let Some(seed) = args.seed {

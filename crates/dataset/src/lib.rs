@@ -36,7 +36,9 @@ pub use crate::mcap::{
     FRAME_ENCODING, FRAME_LAYOUT_VERSION, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA,
     McapIndexedReader, McapReader, McapWriter,
 };
-pub use atomic::{AtomicFile, Commit};
+pub use atomic::{
+    AtomicFile, Commit, STALE_AFTER, commit_together, remove_stale_temporaries, remove_temporaries,
+};
 pub use error::{DatasetError, Location, Result};
 pub use model::{
     ClothInfo, Controller, Frame, GRASP_POINT_NAMES, GRASP_POINTS, GraspPointDef, GraspPointKind,
