@@ -76,8 +76,16 @@ pub enum TraceError {
     #[error("the trace has no samples")]
     Empty,
     /// Reading or writing failed.
+    // The message includes the io error, so it is not also reported as the source (anyhow
+    // would print it twice).
     #[error("trace io: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
+}
+
+impl From<std::io::Error> for TraceError {
+    fn from(e: std::io::Error) -> Self {
+        TraceError::Io(e)
+    }
 }
 
 /// Errors of the pipeline glue.
@@ -88,8 +96,9 @@ pub enum PipelineError {
     #[error(transparent)]
     Trace(#[from] TraceError),
     /// The solver rejected the scene.
+    // Not a `#[source]`: the message already holds it (no "x: x" in anyhow's chain).
     #[error("scene: {0}")]
-    Sim(#[from] SimError),
+    Sim(SimError),
     /// Writing the recording failed.
     #[error(transparent)]
     Dataset(#[from] DatasetError),
@@ -112,6 +121,12 @@ pub enum PipelineError {
         /// Lowest non-finite particle.
         particle: u32,
     },
+}
+
+impl From<SimError> for PipelineError {
+    fn from(e: SimError) -> Self {
+        PipelineError::Sim(e)
+    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -245,6 +260,11 @@ impl Trace {
         for (i, line) in reader.lines().enumerate() {
             let line_no = i + 1;
             let line = line?;
+            // A UTF-8 byte order mark (some editors write one) is not part of the first line.
+            let line = match (i, line.strip_prefix('\u{feff}')) {
+                (0, Some(rest)) => rest.to_owned(),
+                _ => line,
+            };
             if line.trim().is_empty() {
                 continue;
             }
@@ -402,7 +422,11 @@ fn json_msg(e: &serde_json::Error) -> String {
     format!("invalid JSON at column {}: {msg}", e.column())
 }
 
+/// The largest trace time, s: `t` in nanoseconds must fit in a u64 (about 584 years).
+pub const MAX_TRACE_TIME_S: f64 = u64::MAX as f64 * 1e-9;
+
 fn parse_sample(line: &str) -> Result<TraceSample, String> {
+    serde_json::from_str::<NoDuplicateKeys>(line).map_err(|e| json_msg(&e))?;
     let v: Value = serde_json::from_str(line).map_err(|e| json_msg(&e))?;
     let obj = v.as_object().ok_or("expected a JSON object per line")?;
     unknown_keys(obj, &SAMPLE_KEYS, "")?;
@@ -414,6 +438,12 @@ fn parse_sample(line: &str) -> Result<TraceSample, String> {
     if !(t.is_finite() && t >= 0.0) {
         return Err(format!("t: {t} is not a time >= 0 s"));
     }
+    // `seconds_to_ns` saturates; a later line would then be blamed for not increasing.
+    if t * 1e9 >= u64::MAX as f64 {
+        return Err(format!(
+            "t: {t} s is too large (at most {MAX_TRACE_TIME_S:.0} s, nanoseconds in 64 bits)"
+        ));
+    }
     let mut s = TraceSample {
         t_ns: seconds_to_ns(t),
         hands: [HandSample::default(); 2],
@@ -424,6 +454,56 @@ fn parse_sample(line: &str) -> Result<TraceSample, String> {
         }
     }
     Ok(s)
+}
+
+/// Walks a JSON document and fails on an object with a repeated key (`serde_json::Value`
+/// keeps the last one silently, so `{"t": 0, "t": 5}` would be read as t = 5).
+struct NoDuplicateKeys;
+
+impl<'de> serde::Deserialize<'de> for NoDuplicateKeys {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(NoDuplicateKeys)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for NoDuplicateKeys {
+    type Value = NoDuplicateKeys;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a JSON value")
+    }
+    fn visit_bool<E>(self, _: bool) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_i64<E>(self, _: i64) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_u64<E>(self, _: u64) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_f64<E>(self, _: f64) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_str<E>(self, _: &str) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_unit<E>(self) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        while seq.next_element::<NoDuplicateKeys>()?.is_some() {}
+        Ok(self)
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+        let mut seen = std::collections::HashSet::new();
+        while let Some(key) = map.next_key::<String>()? {
+            if !seen.insert(key.clone()) {
+                return Err(serde::de::Error::custom(format!("duplicate key `{key}`")));
+            }
+            map.next_value::<NoDuplicateKeys>()?;
+        }
+        Ok(self)
+    }
 }
 
 fn unknown_keys(obj: &Map<String, Value>, known: &[&str], prefix: &str) -> Result<(), String> {
@@ -1565,6 +1645,30 @@ mod tests {
             }
         ));
         assert!(matches!(Trace::parse(&b"\n"[..]), Err(TraceError::Empty)));
+    }
+
+    /// Issue 11 items 11/12: a duplicate key, a time too large for nanoseconds (blamed on
+    /// its own line, not the next), and a leading BOM.
+    #[test]
+    fn duplicate_keys_huge_times_and_a_bom() {
+        let line = |t: &str| format!("{{\"t\": {t}, \"left\": {{\"pos\": [0, 0, 0.3]}}}}\n");
+        let dup = "{\"t\": 0, \"t\": 5, \"left\": {\"pos\": [0, 0, 0.3]}}\n";
+        let e = Trace::parse(format!("{}{dup}", line("0")).as_bytes()).expect_err("dup");
+        assert!(
+            matches!(&e, TraceError::Parse { line: 2, msg } if msg.contains("duplicate key `t`")),
+            "{e}"
+        );
+        let nested = "{\"t\": 0, \"left\": {\"pos\": [0, 0, 0.3], \"pos\": [1, 1, 1]}}";
+        assert!(Trace::parse(nested.as_bytes()).is_err());
+        let text = format!("{}{}{}", line("0"), line("1e12"), line("2e12"));
+        let e = Trace::parse(text.as_bytes()).expect_err("too large");
+        assert!(
+            matches!(&e, TraceError::Parse { line: 2, msg } if msg.contains("too large")),
+            "{e}"
+        );
+        let bom = format!("\u{feff}{}{}", line("0"), line("0.5"));
+        let tr = Trace::parse(bom.as_bytes()).expect("a BOM is accepted");
+        assert_eq!(tr.samples().len(), 2);
     }
 
     #[test]

@@ -151,3 +151,62 @@ fn a_wrong_expected_value_fails_the_command() {
     assert!(stdout.contains("FAIL      grid_flat_20"), "{stdout}");
     assert!(stdout.contains("coords_fd"), "{stdout}");
 }
+
+/// Issue 11 item 13: exactly parallel 3D pairs get the public code's value, −10 where numpy
+/// hits NaN. Before, the vector file was parsed up to 1 ulp off (serde_json without
+/// `float_roundtrip`), so many pairs were no longer parallel and gave 0.0 instead of −10.
+#[test]
+fn legacy_parallel_pairs_match_the_public_code() {
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/crates/dgli/tests/data/legacy_parallel.json"
+    );
+    let (out, json) = run_vectors(file);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let vectors = json["vectors"].as_array().expect("vectors");
+    assert_eq!(vectors.len(), 80);
+    let sentinels = vectors
+        .iter()
+        .filter(|v| v["computed"]["dgli_public_compat"] == -10.0)
+        .count();
+    assert_eq!(sentinels, 44, "numpy gives -10 on 44 of the 80 pairs");
+    assert!(vectors.iter().all(|v| v["within_tolerance"] == true));
+}
+
+/// Issue 11 items 11/12: a bad `eps`, a wrong format tag and a leading BOM.
+#[test]
+fn vector_files_are_checked_not_defaulted() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let pair = r#"{"id": "p", "kind": "segment_pair", "input": {"A": [0,0,0], "B": [1,0,0], "C": [0,1,0.5], "D": [1,1,0.6]EPS}}"#;
+    let file = |format: &str, eps: &str, bom: bool| {
+        let text = format!(
+            "{}{{\"format\": {format}, \"vectors\": [{}]}}",
+            if bom { "\u{feff}" } else { "" },
+            pair.replace("EPS", eps)
+        );
+        let p = dir.path().join("v.json");
+        std::fs::write(&p, text).expect("write");
+        p
+    };
+    let run = |p: &std::path::Path| {
+        Command::new(BIN)
+            .args(["dgli", "--vectors", p.to_str().expect("utf-8")])
+            .output()
+            .expect("run")
+    };
+    let ok = r#""clothtool-dgli-vectors/1""#;
+    let o = run(&file(ok, r#", "eps": "x""#, false));
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("input.eps") && err.contains("\"x\""), "{err}");
+    let o = run(&file(r#""clothtool-dgli-vectors/9""#, "", false));
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("format") && err.contains("vectors/9"), "{err}");
+    let o = run(&file(ok, r#", "eps": 1e-6"#, true));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -39,12 +39,25 @@ pub struct Evaluation {
     pub mismatches: Option<Vec<String>>,
 }
 
+/// The only vector-file format this command reads.
+const FORMAT: &str = "clothtool-dgli-vectors/1";
+
 pub fn run(_ctx: &Context, args: DgliArgs) -> anyhow::Result<Outcome> {
     let path = &args.vectors;
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading vector file {}", path.display()))?;
-    let file: Value = serde_json::from_str(&text)
+    // A UTF-8 byte order mark is accepted (serde_json would call it an invalid value).
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    let file: Value = serde_json::from_str(text)
         .with_context(|| format!("parsing vector file {}", path.display()))?;
+    match file.get("format").and_then(Value::as_str) {
+        Some(FORMAT) => {}
+        other => anyhow::bail!(
+            "{}: format: expected \"{FORMAT}\", found {}",
+            path.display(),
+            other.map_or_else(|| file["format"].to_string(), |s| format!("\"{s}\""))
+        ),
+    }
     let vectors = file["vectors"]
         .as_array()
         .with_context(|| format!("{}: no \"vectors\" array", path.display()))?;
@@ -114,7 +127,15 @@ pub fn evaluate(v: &Value) -> anyhow::Result<Evaluation> {
     let id = v["id"].as_str().unwrap_or("").to_owned();
     let kind = v["kind"].as_str().context("no \"kind\"")?.to_owned();
     let input = &v["input"];
-    let eps = input["eps"].as_f64().unwrap_or(dgli::EPS);
+    let eps = match input.get("eps") {
+        None => dgli::EPS,
+        Some(e) => e
+            .as_f64()
+            .filter(|e| e.is_finite() && *e > 0.0)
+            .with_context(|| {
+                format!("input.eps: expected a positive number of metres, found {e}")
+            })?,
+    };
     let fd = Method::ForwardDifference { eps };
     let computed = match kind.as_str() {
         "segment_pair" => {
@@ -130,7 +151,11 @@ pub fn evaluate(v: &Value) -> anyhow::Result<Evaluation> {
             })
         }
         "grid" => {
-            let n = input["n"].as_u64().context("grid: \"n\" is not a count")? as usize;
+            let n = input["n"]
+                .as_u64()
+                .and_then(|n| usize::try_from(n).ok())
+                .filter(|n| n.checked_mul(*n).is_some())
+                .context("grid: \"n\" is not a count")?;
             let positions = input["positions"]
                 .as_array()
                 .context("grid: no \"positions\" array")?

@@ -143,7 +143,11 @@ impl Border {
     /// `n >= 6`).
     pub fn segments(&self, offset: usize) -> Result<Segments> {
         let len = self.len();
-        let needed = 2 * offset + 3;
+        // An offset near usize::MAX must not wrap around to a small `needed`.
+        let needed = offset
+            .checked_mul(2)
+            .and_then(|n| n.checked_add(3))
+            .unwrap_or(usize::MAX);
         if let Some(side) = (0..4).find(|&k| self.side_edges(k) < needed) {
             return Err(DgliError::SideTooShort {
                 side,
@@ -167,6 +171,18 @@ impl Border {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 11 item 10: `2 * offset + 3` wrapped for offset = usize::MAX, so the side check
+    /// passed and every segment index was garbage (288 NaN values with exit 0).
+    #[test]
+    fn a_huge_offset_is_an_error_not_a_wrap() {
+        let border = Border::grid(20, 20).expect("grid");
+        for offset in [usize::MAX, usize::MAX / 2, usize::MAX / 2 - 1, 9] {
+            let e = border.segments(offset).expect_err("too large");
+            assert!(matches!(e, DgliError::SideTooShort { .. }), "{e}");
+        }
+        assert!(border.segments(8).is_ok());
+    }
 
     #[test]
     fn square_grid_matches_the_spec() {
