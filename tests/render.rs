@@ -154,8 +154,10 @@ fn bad_sizes_and_inputs_are_clear_errors() {
         "--size",
         "8x8",
     ]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("image size 8x8"));
+    // Checked when the command line is parsed (a usage error), before any work.
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("8x8") && err.contains("16..=4096"), "{err}");
     assert!(!gif.exists());
     let missing = dir.path().join("missing.xml");
     let o = clothtool(&["render", path_str(&missing), "--out", path_str(&gif)]);

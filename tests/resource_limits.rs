@@ -126,3 +126,18 @@ fn render_of_a_far_vertex_finishes() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(dir.path().join("far.gif").exists());
 }
+
+/// Issue 11 item 12: "invalid parameter substeps = 0: invalid parameter substeps = 0" (the
+/// solver error was both the message and its source).
+#[test]
+fn scene_errors_say_it_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("zero.toml"), "[params]\nsubsteps = 0\n").expect("scene");
+    let o = run(
+        dir.path(),
+        &["simulate", "--scene", "zero.toml", "--out", "a.xml"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.matches("substeps").count(), 1, "{err}");
+}
