@@ -851,6 +851,8 @@ impl SceneFile {
             name = n;
         }
         scene.validate().map_err(|e| e.to_string())?;
+        // TOML has `nan` and `inf`: a non-finite pose would panic when placing the cloth.
+        check_scene_size(&scene).map_err(|e| e.to_string())?;
         Ok(NamedScene { name, scene })
     }
 }
@@ -1669,6 +1671,19 @@ mod tests {
         let bom = format!("\u{feff}{}{}", line("0"), line("0.5"));
         let tr = Trace::parse(bom.as_bytes()).expect("a BOM is accepted");
         assert_eq!(tr.samples().len(), 2);
+    }
+
+    #[test]
+    fn scene_file_with_a_nan_pose_is_an_error() {
+        let f =
+            SceneFile::parse("[pose]\nkind = \"flat\"\ncenter = [nan, 0.0, 0.0]\nyaw_deg = 0.0\n");
+        match f {
+            Ok(f) => {
+                let e = f.build().expect_err("nan pose");
+                assert!(e.contains("pose"), "{e}");
+            }
+            Err(e) => panic!("the pose section should parse: {e}"),
+        }
     }
 
     #[test]

@@ -7,6 +7,8 @@
 //!   recordings, in parallel, with `.npy`/`.csv` writers (`clothtool extract-dgli`).
 //! - [`render`]: a software renderer for recordings (`clothtool render`).
 //! - [`files`]: finding recordings in files and directories, in a stable order.
+//! - [`guard`]: the output guard every command runs (no output is an input or another
+//!   output, however the paths are spelled).
 //! - [`inspect`]: one streaming pass over a recording that validates every frame and
 //!   summarises it (frames, duration, grasp intervals).
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,

@@ -55,6 +55,6 @@ pub use error::{Result, SimError};
 pub use grasp::GraspRegistry;
 pub use mesh::{ClothMesh, GRASP_POINT_NAMES, GraspPoint, GridSpec};
 pub use params::{Aero, ContactParams, Diagnostics, GraspParams, Material, SimParams};
-pub use scene::{InitialPose, Pin, Scene, SceneSpec};
+pub use scene::{InitialPose, Pin, Scene};
 pub use solver::{Solver, StepReport};
 pub use state::ClothState;

@@ -3,7 +3,7 @@
 use crate::collide::{Collider, Friction, Shape};
 use crate::error::{Result, check};
 use crate::math::V3;
-use crate::mesh::{ClothMesh, GridSpec};
+use crate::mesh::ClothMesh;
 use crate::params::SimParams;
 use crate::state::ClothState;
 
@@ -79,45 +79,6 @@ impl InitialPose {
                 ]
             })
             .collect()
-    }
-}
-
-/// Serializable description of a grid scene; [`SceneSpec::build`] makes the [`Scene`].
-#[derive(Debug, Clone, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct SceneSpec {
-    /// Cloth grid.
-    pub cloth: GridSpec,
-    /// Solver and material parameters.
-    #[cfg_attr(feature = "serde", serde(default))]
-    pub params: SimParams,
-    /// Static colliders.
-    #[cfg_attr(feature = "serde", serde(default))]
-    pub colliders: Vec<Collider>,
-    /// Pins.
-    #[cfg_attr(feature = "serde", serde(default))]
-    pub pins: Vec<Pin>,
-    /// Initial pose.
-    pub pose: InitialPose,
-}
-
-impl SceneSpec {
-    /// Builds the mesh and checks pins.
-    ///
-    /// # Errors
-    /// Mesh errors from [`ClothMesh::grid`]; [`crate::SimError::InvalidParam`] for a pin
-    /// out of range.
-    pub fn build(self) -> Result<Scene> {
-        let mesh = ClothMesh::grid(self.cloth)?;
-        let s = Scene {
-            mesh,
-            params: self.params,
-            colliders: self.colliders,
-            pins: self.pins,
-            pose: self.pose,
-        };
-        s.validate()?;
-        Ok(s)
     }
 }
 
