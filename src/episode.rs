@@ -76,8 +76,16 @@ pub enum TraceError {
     #[error("the trace has no samples")]
     Empty,
     /// Reading or writing failed.
+    // The message includes the io error, so it is not also reported as the source (anyhow
+    // would print it twice).
     #[error("trace io: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
+}
+
+impl From<std::io::Error> for TraceError {
+    fn from(e: std::io::Error) -> Self {
+        TraceError::Io(e)
+    }
 }
 
 /// Errors of the pipeline glue.
@@ -88,8 +96,9 @@ pub enum PipelineError {
     #[error(transparent)]
     Trace(#[from] TraceError),
     /// The solver rejected the scene.
+    // Not a `#[source]`: the message already holds it (no "x: x" in anyhow's chain).
     #[error("scene: {0}")]
-    Sim(#[from] SimError),
+    Sim(SimError),
     /// Writing the recording failed.
     #[error(transparent)]
     Dataset(#[from] DatasetError),
@@ -112,6 +121,12 @@ pub enum PipelineError {
         /// Lowest non-finite particle.
         particle: u32,
     },
+}
+
+impl From<SimError> for PipelineError {
+    fn from(e: SimError) -> Self {
+        PipelineError::Sim(e)
+    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -245,6 +260,11 @@ impl Trace {
         for (i, line) in reader.lines().enumerate() {
             let line_no = i + 1;
             let line = line?;
+            // A UTF-8 byte order mark (some editors write one) is not part of the first line.
+            let line = match (i, line.strip_prefix('\u{feff}')) {
+                (0, Some(rest)) => rest.to_owned(),
+                _ => line,
+            };
             if line.trim().is_empty() {
                 continue;
             }
@@ -402,7 +422,11 @@ fn json_msg(e: &serde_json::Error) -> String {
     format!("invalid JSON at column {}: {msg}", e.column())
 }
 
+/// The largest trace time, s: `t` in nanoseconds must fit in a u64 (about 584 years).
+pub const MAX_TRACE_TIME_S: f64 = u64::MAX as f64 * 1e-9;
+
 fn parse_sample(line: &str) -> Result<TraceSample, String> {
+    serde_json::from_str::<NoDuplicateKeys>(line).map_err(|e| json_msg(&e))?;
     let v: Value = serde_json::from_str(line).map_err(|e| json_msg(&e))?;
     let obj = v.as_object().ok_or("expected a JSON object per line")?;
     unknown_keys(obj, &SAMPLE_KEYS, "")?;
@@ -414,6 +438,12 @@ fn parse_sample(line: &str) -> Result<TraceSample, String> {
     if !(t.is_finite() && t >= 0.0) {
         return Err(format!("t: {t} is not a time >= 0 s"));
     }
+    // `seconds_to_ns` saturates; a later line would then be blamed for not increasing.
+    if t * 1e9 >= u64::MAX as f64 {
+        return Err(format!(
+            "t: {t} s is too large (at most {MAX_TRACE_TIME_S:.0} s, nanoseconds in 64 bits)"
+        ));
+    }
     let mut s = TraceSample {
         t_ns: seconds_to_ns(t),
         hands: [HandSample::default(); 2],
@@ -424,6 +454,56 @@ fn parse_sample(line: &str) -> Result<TraceSample, String> {
         }
     }
     Ok(s)
+}
+
+/// Walks a JSON document and fails on an object with a repeated key (`serde_json::Value`
+/// keeps the last one silently, so `{"t": 0, "t": 5}` would be read as t = 5).
+struct NoDuplicateKeys;
+
+impl<'de> serde::Deserialize<'de> for NoDuplicateKeys {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(NoDuplicateKeys)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for NoDuplicateKeys {
+    type Value = NoDuplicateKeys;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a JSON value")
+    }
+    fn visit_bool<E>(self, _: bool) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_i64<E>(self, _: i64) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_u64<E>(self, _: u64) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_f64<E>(self, _: f64) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_str<E>(self, _: &str) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_unit<E>(self) -> Result<Self::Value, E> {
+        Ok(self)
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        while seq.next_element::<NoDuplicateKeys>()?.is_some() {}
+        Ok(self)
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+        let mut seen = std::collections::HashSet::new();
+        while let Some(key) = map.next_key::<String>()? {
+            if !seen.insert(key.clone()) {
+                return Err(serde::de::Error::custom(format!("duplicate key `{key}`")));
+            }
+            map.next_value::<NoDuplicateKeys>()?;
+        }
+        Ok(self)
+    }
 }
 
 fn unknown_keys(obj: &Map<String, Value>, known: &[&str], prefix: &str) -> Result<(), String> {
@@ -721,6 +801,13 @@ impl SceneFile {
             }
             spec.rows = c.rows.unwrap_or(spec.rows);
             spec.cols = c.cols.unwrap_or(spec.cols);
+            let particles = u64::from(spec.rows) * u64::from(spec.cols);
+            if particles > MAX_PARTICLES as u64 {
+                return Err(format!(
+                    "cloth: {} x {} = {particles} particles, over the limit of {MAX_PARTICLES}",
+                    spec.rows, spec.cols
+                ));
+            }
             spec.width_m = c.width_m.unwrap_or(spec.width_m);
             spec.height_m = c.height_m.unwrap_or(spec.height_m);
             spec.mass_per_area_kg_m2 = c.mass_per_area_kg_m2.unwrap_or(spec.mass_per_area_kg_m2);
@@ -764,6 +851,8 @@ impl SceneFile {
             name = n;
         }
         scene.validate().map_err(|e| e.to_string())?;
+        // TOML has `nan` and `inf`: a non-finite pose would panic when placing the cloth.
+        check_scene_size(&scene).map_err(|e| e.to_string())?;
         Ok(NamedScene { name, scene })
     }
 }
@@ -959,6 +1048,60 @@ pub fn run_episode(
     }
 }
 
+/// Most particles a simulated cloth may have (a 1000 x 1000 grid).
+pub const MAX_PARTICLES: usize = 1_000_000;
+/// Longest episode, s (whether set explicitly or taken from a trace).
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// Most solver substeps in one episode (steps x substeps per step): 3600 s at 60 Hz with
+/// 400 substeps, far beyond any shipped scene.
+pub const MAX_SUBSTEPS_TOTAL: f64 = 1e8;
+
+/// The size limits, checked before the solver is built: particles, a finite pose.
+fn check_scene_size(scene: &Scene) -> Result<()> {
+    let n = scene.mesh.particle_count();
+    if n > MAX_PARTICLES {
+        return Err(PipelineError::Config(format!(
+            "the cloth has {n} particles, over the limit of {MAX_PARTICLES}"
+        )));
+    }
+    let (center, rest) = match scene.pose {
+        InitialPose::Flat { center, yaw_rad } => (center, [yaw_rad, 0.0]),
+        InitialPose::OverBar {
+            center,
+            radius,
+            yaw_rad,
+        } => (center, [yaw_rad, radius]),
+    };
+    if center.iter().chain(&rest).any(|v| !v.is_finite()) {
+        return Err(PipelineError::Config(format!(
+            "the cloth's initial pose is not finite (center {center:?})"
+        )));
+    }
+    Ok(())
+}
+
+/// The time limits, checked before the first step.
+fn check_episode_length(duration: f64, step_s: f64, substeps: u32, from_trace: bool) -> Result<()> {
+    if duration > MAX_DURATION_S {
+        let what = if from_trace {
+            "the trace lasts"
+        } else {
+            "duration"
+        };
+        return Err(PipelineError::Config(format!(
+            "{what} {duration} s, over the limit of {MAX_DURATION_S} s"
+        )));
+    }
+    let total = (duration / step_s).ceil() * f64::from(substeps.max(1));
+    if !(total <= MAX_SUBSTEPS_TOTAL) {
+        return Err(PipelineError::Config(format!(
+            "{duration} s at dt = {step_s} s with {substeps} substeps needs {total:.3e} \
+             substeps, over the limit of {MAX_SUBSTEPS_TOTAL:.0e}"
+        )));
+    }
+    Ok(())
+}
+
 /// Runs the episode into memory.
 ///
 /// # Errors
@@ -995,6 +1138,7 @@ pub fn simulate_episode(
     on_frame: &mut dyn FnMut(&Frame) -> Result<()>,
 ) -> Result<EpisodeSummary> {
     let started = Instant::now();
+    check_scene_size(scene)?;
     let mut solver = Solver::new(scene)?;
     let dt = f64::from(scene.params.dt);
     let step_hz = (1.0 / dt).round();
@@ -1020,6 +1164,12 @@ pub fn simulate_episode(
             "duration {duration} s must be >= 0"
         )));
     }
+    check_episode_length(
+        duration,
+        step_s,
+        scene.params.substeps,
+        cfg.duration_s.is_none() && trace.is_some(),
+    )?;
     let total_steps = (duration / step_s - 1e-9).ceil().max(0.0) as u64;
     let frame_step = |i: u64| ((i as f64 / rate) / step_s).round() as u64;
     let hands_at = |t: f64| -> [HandSample; 2] {
@@ -1497,6 +1647,43 @@ mod tests {
             }
         ));
         assert!(matches!(Trace::parse(&b"\n"[..]), Err(TraceError::Empty)));
+    }
+
+    /// Issue 11 items 11/12: a duplicate key, a time too large for nanoseconds (blamed on
+    /// its own line, not the next), and a leading BOM.
+    #[test]
+    fn duplicate_keys_huge_times_and_a_bom() {
+        let line = |t: &str| format!("{{\"t\": {t}, \"left\": {{\"pos\": [0, 0, 0.3]}}}}\n");
+        let dup = "{\"t\": 0, \"t\": 5, \"left\": {\"pos\": [0, 0, 0.3]}}\n";
+        let e = Trace::parse(format!("{}{dup}", line("0")).as_bytes()).expect_err("dup");
+        assert!(
+            matches!(&e, TraceError::Parse { line: 2, msg } if msg.contains("duplicate key `t`")),
+            "{e}"
+        );
+        let nested = "{\"t\": 0, \"left\": {\"pos\": [0, 0, 0.3], \"pos\": [1, 1, 1]}}";
+        assert!(Trace::parse(nested.as_bytes()).is_err());
+        let text = format!("{}{}{}", line("0"), line("1e12"), line("2e12"));
+        let e = Trace::parse(text.as_bytes()).expect_err("too large");
+        assert!(
+            matches!(&e, TraceError::Parse { line: 2, msg } if msg.contains("too large")),
+            "{e}"
+        );
+        let bom = format!("\u{feff}{}{}", line("0"), line("0.5"));
+        let tr = Trace::parse(bom.as_bytes()).expect("a BOM is accepted");
+        assert_eq!(tr.samples().len(), 2);
+    }
+
+    #[test]
+    fn scene_file_with_a_nan_pose_is_an_error() {
+        let f =
+            SceneFile::parse("[pose]\nkind = \"flat\"\ncenter = [nan, 0.0, 0.0]\nyaw_deg = 0.0\n");
+        match f {
+            Ok(f) => {
+                let e = f.build().expect_err("nan pose");
+                assert!(e.contains("pose"), "{e}");
+            }
+            Err(e) => panic!("the pose section should parse: {e}"),
+        }
     }
 
     #[test]
