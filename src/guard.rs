@@ -192,10 +192,23 @@ pub fn check_outputs(inputs: &[Role<'_>], outputs: &[Role<'_>]) -> Result<(), Gu
 /// # Errors
 /// [`GuardError::Collision`] naming both inputs, or [`GuardError::OutputIsInput`].
 pub fn check_jobs(jobs: &[(PathBuf, PathBuf)]) -> Result<(), GuardError> {
+    check_jobs_beside(jobs, &[])
+}
+
+/// [`check_jobs`], where `also_inputs` are files the job read or found but does not
+/// convert (a copy of a recording skipped because another format holds it): no output
+/// may be one of them either.
+///
+/// # Errors
+/// As [`check_jobs`].
+pub fn check_jobs_beside(
+    jobs: &[(PathBuf, PathBuf)],
+    also_inputs: &[PathBuf],
+) -> Result<(), GuardError> {
     let mut by_output: HashMap<PathBuf, &Path> = HashMap::with_capacity(jobs.len());
     let mut inputs: HashMap<PathBuf, &Path> = HashMap::with_capacity(jobs.len());
     let mut input_ids: Vec<(Handle, &Path)> = Vec::new();
-    for (i, _) in jobs {
+    for i in jobs.iter().map(|(i, _)| i).chain(also_inputs) {
         inputs.insert(path_key(i), i);
         if let Ok(h) = Handle::from_path(i) {
             input_ids.push((h, i));

@@ -78,6 +78,8 @@ fn files_list(out: &Path) -> Vec<String> {
     std::fs::read_to_string(out.with_file_name(name))
         .expect("files list")
         .lines()
+        // The last line pairs the list with its table (`# table ...`).
+        .filter(|l| !l.starts_with('#'))
         .map(|l| {
             Path::new(l)
                 .file_name()

@@ -36,8 +36,14 @@ fn s(p: &Path) -> &str {
 
 /// A small procedural recording (8x8 cloth) at `path`; returns its bytes.
 fn recording(path: &Path) -> Vec<u8> {
+    recording_sized(path, 8)
+}
+
+/// A procedural recording with `side` x `side` particles (another side, another
+/// recording: not a copy of the 8 x 8 one in the other format).
+fn recording_sized(path: &Path, side: u32) -> Vec<u8> {
     let rec = corner_fold(&CornerFoldParams {
-        side_particles: 8,
+        side_particles: side,
         ..CornerFoldParams::default()
     });
     dataset::write(path, &rec).expect("write recording");
@@ -88,7 +94,9 @@ fn directory_convert_refuses_colliding_names_before_any_work() {
     let input = dir.path().join("in");
     std::fs::create_dir(&input).expect("mkdir");
     recording(&input.join("x.xml"));
-    recording(&input.join("x.mcap"));
+    // A different recording that shares the stem: both are read (the same recording in
+    // both formats would be converted once, from the MCAP copy).
+    recording_sized(&input.join("x.mcap"), 6);
     recording(&input.join("y.xml"));
     let out = dir.path().join("out");
     let o = run(dir.path(), &["convert", "in", "out", "--to", "mcap"]);

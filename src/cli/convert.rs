@@ -63,6 +63,12 @@ fn plan(ctx: &Context, args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathB
     let meta = std::fs::metadata(&args.input)
         .with_context(|| format!("reading {}", args.input.display()))?;
     if !meta.is_dir() {
+        if let Some(kind) = dataset::special_file_kind(&meta.file_type()) {
+            anyhow::bail!(
+                "{}: a {kind}, not a regular file (recordings are read from files)",
+                args.input.display()
+            );
+        }
         let in_format = Format::from_path(&args.input)?;
         let out = if args.output.is_dir() {
             let to = args.to.map_or(other(in_format), Format::from);
@@ -87,12 +93,29 @@ fn plan(ctx: &Context, args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathB
             args.output.display()
         );
     }
-    let mut files =
-        super::recordings(ctx, std::slice::from_ref(&args.input), args.mode, false)?.files;
-    // An output directory inside the input tree holds earlier outputs: not inputs.
+    // Every file in the tree first: an output directory inside the input tree holds
+    // earlier outputs, which are not inputs (and must not stand in for one as its copy).
+    let every = clothtool::files::expand(
+        std::slice::from_ref(&args.input),
+        &clothtool::files::ExpandOptions {
+            all_formats: true,
+            ..clothtool::files::ExpandOptions::default()
+        },
+    )
+    .context("listing inputs")?;
+    eprint!("{}", super::render_notes(&every));
+    let mut found = every.files;
     if guard::strictly_inside(&args.output, &args.input) {
-        files.retain(|f| !guard::strictly_inside(f, &args.output));
+        found.retain(|f| !guard::strictly_inside(f, &args.output));
     }
+    if found.is_empty() {
+        anyhow::bail!(
+            "no .xml or .mcap recordings found in {}",
+            args.input.display()
+        );
+    }
+    // Then a recording stored twice is converted once (unless --all-formats).
+    let files = super::recordings(ctx, &found, args.mode, false)?.files;
     let mut out = Vec::with_capacity(files.len());
     for f in files {
         let in_format = Format::from_path(&f)?;
@@ -103,7 +126,8 @@ fn plan(ctx: &Context, args: &ConvertArgs) -> anyhow::Result<Vec<(PathBuf, PathB
             args.output.join(rel).with_extension(extension(to)),
         ));
     }
-    guard::check_jobs(&out)?;
+    // A skipped copy is still an input: converting in place must not overwrite it.
+    guard::check_jobs_beside(&out, &found)?;
     Ok(out)
 }
 
