@@ -1,0 +1,257 @@
+//! Decimal text to f32, correctly rounded.
+
+pub(super) fn parse_f32(s: &str) -> std::result::Result<f32, String> {
+    if let Some((v, n)) = parse_decimal_f32(s.as_bytes())
+        && n == s.len()
+    {
+        return Ok(v);
+    }
+    let x: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if !x.is_finite() {
+        return Err(format!("{s:?} is not a finite 32-bit float"));
+    }
+    Ok(x)
+}
+
+/// Parses a plain decimal (`-?digits[.digits][e[+-]digits]`, at most 19 significant
+/// digits) at the start of `b`, correctly rounded to f32. Returns the value and the
+/// bytes consumed (the caller checks what follows), or `None` for anything else, including
+/// the rare inputs whose rounding it cannot prove (the caller then uses the general
+/// parser, so results are always those of `str::parse::<f32>`).
+///
+/// Method: the mantissa `m` (< 2^64, exact) and power of ten `k` give `m * 10^k`.
+/// When `m < 2^53` and `|k| <= 22` both are exact f64s, so one f64 multiply or divide
+/// is the correctly rounded f64 of the true value. Narrowing that to f32 is correct
+/// unless the f64 lies exactly halfway between two f32s (then the true value may be
+/// on either side); that pattern, and results outside the normal f32 range, fall back.
+pub(crate) fn parse_decimal_f32(b: &[u8]) -> Option<(f32, usize)> {
+    let (d, n) = scan_decimal(b)?;
+    Some((d.to_f32()?, n))
+}
+
+/// A decimal `(-1)^neg * m * 10^k` as scanned, before rounding.
+#[derive(Clone, Copy)]
+pub(super) struct Decimal {
+    m: u64,
+    k: i32,
+    neg: bool,
+}
+
+/// Scans `-?digits[.digits][e[+-]digits]` at the start of `b` (see [`parse_decimal_f32`]).
+pub(super) fn scan_decimal(b: &[u8]) -> Option<(Decimal, usize)> {
+    let mut i = 0;
+    let neg = b.first() == Some(&b'-');
+    if neg {
+        i += 1;
+    }
+    let mut m: u64 = 0;
+    let mut digits = 0u32;
+    let mut k: i32 = 0;
+    let int_len = read_digits(b, &mut i, &mut m, &mut digits);
+    let mut frac_len = 0;
+    if b.get(i) == Some(&b'.') {
+        i += 1;
+        frac_len = read_digits(b, &mut i, &mut m, &mut digits);
+        k -= frac_len as i32;
+    }
+    if int_len + frac_len == 0 || digits > 19 {
+        return None;
+    }
+    if matches!(b.get(i), Some(b'e' | b'E')) {
+        i += 1;
+        let eneg = match b.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let estart = i;
+        let mut e: i32 = 0;
+        while let Some(&c) = b.get(i) {
+            if !c.is_ascii_digit() || i - estart > 4 {
+                break;
+            }
+            e = e * 10 + i32::from(c - b'0');
+            i += 1;
+        }
+        if i == estart {
+            return None;
+        }
+        k += if eneg { -e } else { e };
+    }
+    if m >= 1 << 53 {
+        return None;
+    }
+    Some((Decimal { m, k, neg }, i))
+}
+
+impl Decimal {
+    /// The correctly rounded f32, or `None` where exactness is not proven.
+    pub(super) fn to_f32(self) -> Option<f32> {
+        const POW10: [f64; 23] = [
+            1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+            1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+        ];
+        let Decimal { m, k, neg } = self;
+        let mf = m as f64;
+        let d = if m == 0 {
+            0.0
+        } else if (0..=22).contains(&k) {
+            mf * POW10[k as usize]
+        } else if (-22..0).contains(&k) {
+            mf / POW10[(-k) as usize]
+        } else {
+            return None;
+        };
+        if d != 0.0 {
+            // Outside the normal f32 range, or exactly halfway between two f32s.
+            if !(f64::from(f32::MIN_POSITIVE)..=f64::from(f32::MAX)).contains(&d)
+                || d.to_bits() & 0x1FFF_FFFF == 0x1000_0000
+            {
+                return None;
+            }
+        }
+        let v = d as f32;
+        Some(if neg { -v } else { v })
+    }
+}
+
+/// Appends the decimal digits at `b[*i..]` to `m`, eight at a time where possible
+/// (SWAR), and returns how many it read. `digits` over-counts significant digits
+/// (never under-counts), which only sends more inputs to the general parser.
+fn read_digits(b: &[u8], i: &mut usize, m: &mut u64, digits: &mut u32) -> usize {
+    let start = *i;
+    while *digits <= 11 {
+        let Some(chunk) = b.get(*i..*i + 8) else {
+            break;
+        };
+        let v = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+        let all_digits = ((v & 0xF0F0_F0F0_F0F0_F0F0)
+            | (((v.wrapping_add(0x0606_0606_0606_0606)) & 0xF0F0_F0F0_F0F0_F0F0) >> 4))
+            == 0x3333_3333_3333_3333;
+        if !all_digits {
+            break;
+        }
+        let v = v - 0x3030_3030_3030_3030;
+        let v = v.wrapping_mul(10) + (v >> 8);
+        let v = ((v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32))
+            + ((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32)))
+            >> 32;
+        *m = m.wrapping_mul(100_000_000).wrapping_add(v);
+        if *m != 0 {
+            *digits += 8;
+        }
+        *i += 8;
+    }
+    while let Some(&c) = b.get(*i) {
+        if !c.is_ascii_digit() || *digits >= 20 {
+            break;
+        }
+        *m = m.wrapping_mul(10).wrapping_add(u64::from(c - b'0'));
+        *digits += u32::from(*m != 0);
+        *i += 1;
+    }
+    *i - start
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_decimal_f32;
+
+    fn check(text: &str) {
+        let quoted = format!("{text}\"");
+        let want: f32 = text.parse().expect("valid");
+        if let Some((got, n)) = parse_decimal_f32(quoted.as_bytes()) {
+            assert_eq!(got.to_bits(), want.to_bits(), "{text}");
+            assert_eq!(n, text.len());
+        }
+    }
+
+    #[test]
+    fn fast_decimal_parse_matches_std_on_shortest_f32_output() {
+        // Every 4099th f32 bit pattern, as the writer prints it (ryu, shortest).
+        let mut buf = ryu::Buffer::new();
+        let mut hits = 0;
+        for bits in (0..=u32::MAX).step_by(4099) {
+            let v = f32::from_bits(bits);
+            if !v.is_finite() {
+                continue;
+            }
+            let text = buf.format_finite(v);
+            check(text);
+            hits += u32::from(parse_decimal_f32(format!("{text}\"").as_bytes()).is_some());
+        }
+        assert!(
+            hits > 100_000,
+            "the fast path must cover most values: {hits}"
+        );
+    }
+
+    #[test]
+    fn fast_decimal_parse_matches_std_on_random_decimals() {
+        // Random mantissas of 1..=17 digits with random decimal points and exponents.
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for _ in 0..400_000 {
+            let digits = 1 + next() % 17;
+            let m = next() % 10u64.pow(digits as u32);
+            let point = next() % (digits + 1);
+            let mut text = format!("{m:0width$}", width = digits as usize);
+            text.insert(point as usize, '.');
+            if text.ends_with('.') {
+                text.push('0');
+            }
+            if next() % 3 == 0 {
+                text.push_str(&format!("e-{}", next() % 12));
+            }
+            check(&text);
+        }
+    }
+
+    #[test]
+    fn fast_decimal_parse_matches_std_on_long_and_odd_decimals() {
+        for text in [
+            "0",
+            "-0",
+            "0.0",
+            "-0.0",
+            "1",
+            "1.5",
+            "0.1",
+            "0.2",
+            "0.3",
+            "16777217",
+            "16777219",
+            "0.026315789473684211",
+            "3.4028235e38",
+            "1.1754944e-38",
+            "1e-45",
+            "123456789012345678",
+            "1.00000005960464477539",
+            "0.000000059604644775390625",
+            "2.5e-3",
+            "7E2",
+        ] {
+            check(text);
+        }
+        for bad in ["", "-", ".", "e5", "1e", "+1", "nan", "inf"] {
+            assert!(parse_decimal_f32(bad.as_bytes()).is_none(), "{bad}");
+        }
+        // Stops at the first byte that is not part of the number.
+        assert_eq!(parse_decimal_f32(b"1x"), Some((1.0, 1)));
+        assert_eq!(parse_decimal_f32(b"1.2.3"), Some((1.2, 3)));
+    }
+}
