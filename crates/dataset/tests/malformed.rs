@@ -112,3 +112,76 @@ fn error_positions_point_at_the_offending_line() {
     assert_eq!(loc.line, want);
     assert_eq!(loc.col, 4, "points at the <p> element after `<v>`");
 }
+
+/// Issue 11 item 12: a quote left open used to be reported at the end of the file; the
+/// error now points at the tag where it opened.
+#[test]
+fn an_unclosed_quote_is_reported_where_its_tag_starts() {
+    let path = data("malformed/unclosed_quote.xml");
+    let text = std::fs::read_to_string(&path).expect("read");
+    let want = text
+        .lines()
+        .position(|l| l.contains(r#"<p x="0 y="0" z="0"/>"#))
+        .expect("fixture has the broken vertex") as u32
+        + 1;
+    let errs = errors_of(&path);
+    let DatasetError::Xml { loc, msg } = &errs[0] else {
+        panic!("unexpected {:?}", errs[0]);
+    };
+    assert_eq!((loc.line, loc.col), (want, 4), "{msg}");
+}
+
+/// Issue 11 item 12: a 20 MB attribute was echoed whole in the error.
+#[test]
+fn a_huge_attribute_value_is_cut_in_the_error() {
+    let errs = errors_of(&data("malformed/huge_attribute.xml"));
+    let msg = errs[0].to_string();
+    assert!(msg.len() < 400, "{} bytes: {msg:.200}", msg.len());
+}
+
+/// Issue 11 item 11: `&#48;.25` is the number 0.25 (character references resolve in
+/// attribute values) but was rejected as "not a number".
+#[test]
+fn character_references_in_numbers_are_resolved() {
+    let text = std::fs::read_to_string(data("valid_3x3.xml")).expect("read");
+    let vertex = r#"<v><p x="0.25" y="0.25" z="0.0015"/></v>"#;
+    assert!(text.contains(vertex));
+    let text = text.replacen(vertex, r#"<v><p x="&#48;.25" y="0.25" z="0.0015"/></v>"#, 1);
+    let text = text.replacen(r#"trigger="0""#, r#"trigger="&#x30;.5""#, 1);
+    let r = XmlReader::new(
+        text.as_bytes(),
+        "char_ref.xml".into(),
+        ReadOptions::default(),
+    )
+    .expect("header");
+    let frames: Vec<_> = r.collect::<Result<_, _>>().expect("valid frames");
+    assert_eq!(frames[0].positions[8], [0.25, 0.25, 0.0015]);
+    assert_eq!(frames[0].controllers[0].trigger, 0.5);
+}
+
+/// Issue 11 item 8: attribute checks are linear. 200k attributes on one element took
+/// 22 s with the pairwise duplicate check; the result must stay the same (a duplicate
+/// among them is still found, distinct ones are accepted).
+#[test]
+fn many_attributes_on_one_element_are_checked_for_duplicates() {
+    let text = std::fs::read_to_string(data("valid_3x3.xml")).expect("read");
+    let many: String = (0..200_000).map(|i| format!(" a{i}=\"1\"")).collect();
+    for (extra, dup) in [(many.clone(), false), (format!("{many} a777=\"2\""), true)] {
+        let doc = text.replacen(r#"tracked="1""#, &format!(r#"tracked="1"{extra}"#), 1);
+        let errs: Vec<_> =
+            XmlReader::new(doc.as_bytes(), "many.xml".into(), ReadOptions::default())
+                .expect("header")
+                .filter_map(Result::err)
+                .collect();
+        if dup {
+            assert_eq!(errs.len(), 1, "{errs:?}");
+            assert!(
+                errs[0].to_string().contains("duplicate attribute `a777`"),
+                "{}",
+                errs[0]
+            );
+        } else {
+            assert!(errs.is_empty(), "{errs:?}");
+        }
+    }
+}

@@ -207,3 +207,22 @@ fn atomic_file_appears_only_after_finish() {
     let s = w.finish().expect("finish");
     assert_eq!(std::fs::metadata(&path).expect("exists").len(), s.bytes);
 }
+
+/// Issue 11 item 11: the reader rejects a zero quaternion, so the writers (XML and
+/// MCAP share this check) must not write one either.
+#[test]
+fn writers_refuse_a_zero_quaternion() {
+    let header = Header::napkin();
+    let rest: Vec<[f32; 3]> = (0..header.cloth.particle_count)
+        .map(|p| header.cloth.grid_rest_position(p))
+        .collect();
+    let mut frame = Frame::new(0, 0, rest);
+    frame.grasp_points[3].orientation = [0.0, -0.0, 0.0, 0.0];
+    let mut w = XmlWriter::new(Vec::new(), &header).expect("valid header");
+    let err = w.write_frame(&frame).expect_err("zero quaternion");
+    assert!(
+        err.to_string()
+            .contains("grasp point 3 has a zero quaternion"),
+        "{err}"
+    );
+}

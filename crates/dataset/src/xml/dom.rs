@@ -17,7 +17,9 @@ impl Node {
     pub(crate) fn from_start(e: &BytesStart<'_>, (line, col): (u32, u32)) -> Result<Self, String> {
         let name = e.name().as_ref().to_owned();
         let mut attrs = Vec::new();
-        for a in e.attributes() {
+        // Duplicates are checked once at the end in linear time (quick-xml's own check
+        // is quadratic in the attribute count).
+        for a in e.attributes().with_checks(false) {
             let a = a.map_err(|err| format!("xml syntax: bad attribute in <{name}>: {err}"))?;
             let key = a.key.as_ref().to_owned();
             let value = a
@@ -25,6 +27,14 @@ impl Node {
                 .map_err(|err| format!("attribute {key} of <{name}>: {err}"))?
                 .into_owned();
             attrs.push((key, value));
+        }
+        let keys = attrs
+            .iter()
+            .map(|(k, _): &(String, String)| (0, k.as_str()));
+        if let Some(key) = crate::xml::read::first_duplicate(keys) {
+            return Err(format!(
+                "xml syntax: duplicate attribute `{key}` in <{name}>"
+            ));
         }
         Ok(Node {
             name,

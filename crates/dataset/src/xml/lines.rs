@@ -8,6 +8,7 @@ pub(crate) struct LineCounter<R> {
     consumed: u64,
     line: u32,
     line_start: u64,
+    nul_at: Option<(u32, u32)>,
 }
 
 impl<R: BufRead> LineCounter<R> {
@@ -17,6 +18,7 @@ impl<R: BufRead> LineCounter<R> {
             consumed: 0,
             line: 1,
             line_start: 0,
+            nul_at: None,
         }
     }
 
@@ -24,6 +26,11 @@ impl<R: BufRead> LineCounter<R> {
     pub(crate) fn position(&self) -> (u32, u32) {
         let col = self.consumed - self.line_start + 1;
         (self.line, u32::try_from(col).unwrap_or(u32::MAX))
+    }
+
+    /// `(line, column)` of the first NUL byte consumed, if any (XML forbids U+0000).
+    pub(crate) fn nul_at(&self) -> Option<(u32, u32)> {
+        self.nul_at
     }
 
     /// Bytes consumed so far.
@@ -57,7 +64,22 @@ impl<R: BufRead> BufRead for LineCounter<R> {
         // `fill_buf` on already-buffered data returns the same slice without IO.
         if let Ok(avail) = self.inner.fill_buf() {
             let taken = &avail[..amt.min(avail.len())];
-            let newlines = count_newlines(taken);
+            let (newlines, nul) = count_newlines_and_nul(taken);
+            if nul && self.nul_at.is_none() {
+                let at = taken.iter().position(|&b| b == 0).expect("a NUL was seen");
+                let before = &taken[..at];
+                let (line, line_start) = match before.iter().rposition(|&b| b == b'\n') {
+                    Some(nl) => (
+                        self.line.saturating_add(
+                            u32::try_from(count_newlines_and_nul(before).0).unwrap_or(u32::MAX),
+                        ),
+                        self.consumed + nl as u64 + 1,
+                    ),
+                    None => (self.line, self.line_start),
+                };
+                let col = self.consumed + at as u64 - line_start + 1;
+                self.nul_at = Some((line, u32::try_from(col).unwrap_or(u32::MAX)));
+            }
             if newlines > 0 {
                 self.line = self
                     .line
@@ -74,15 +96,19 @@ impl<R: BufRead> BufRead for LineCounter<R> {
     }
 }
 
-/// Counts `\n` bytes; u8 accumulators over 255-byte chunks let the loop vectorise
-/// 16 bytes at a time (a plain `filter().count()` widens every byte to u64).
-fn count_newlines(b: &[u8]) -> usize {
-    b.chunks(255)
-        .map(|c| {
-            c.iter()
-                .fold(0u8, |acc, &x| acc.wrapping_add(u8::from(x == b'\n'))) as usize
-        })
-        .sum()
+/// Counts `\n` bytes and says whether there is a NUL, in one pass; u8 accumulators
+/// over 255-byte chunks let the loop vectorise 16 bytes at a time (a plain
+/// `filter().count()` widens every byte to u64).
+fn count_newlines_and_nul(b: &[u8]) -> (usize, bool) {
+    b.chunks(255).fold((0, false), |(n, z), c| {
+        let (lines, zeros) = c.iter().fold((0u8, 0u8), |(acc, zero), &x| {
+            (
+                acc.wrapping_add(u8::from(x == b'\n')),
+                zero | u8::from(x == 0),
+            )
+        });
+        (n + lines as usize, z | (zeros != 0))
+    })
 }
 
 #[cfg(test)]
@@ -93,8 +119,10 @@ mod tests {
         for i in (0..1000).step_by(7) {
             v[i] = b'\n';
         }
-        assert_eq!(super::count_newlines(&v), 143);
-        assert_eq!(super::count_newlines(&[b'\n'; 600]), 600);
+        assert_eq!(super::count_newlines_and_nul(&v), (143, false));
+        assert_eq!(super::count_newlines_and_nul(&[b'\n'; 600]), (600, false));
+        v[999] = 0;
+        assert_eq!(super::count_newlines_and_nul(&v), (143, true));
     }
 
     use super::*;
@@ -107,5 +135,14 @@ mod tests {
         assert_eq!(r.position(), (2, 2));
         r.consume(3);
         assert_eq!(r.position(), (3, 2));
+    }
+
+    #[test]
+    fn remembers_the_first_nul() {
+        let mut r = LineCounter::new(&b"ab\ncd\0e\0"[..]);
+        r.consume(2);
+        assert_eq!(r.nul_at(), None);
+        r.consume(6);
+        assert_eq!(r.nul_at(), Some((2, 3)));
     }
 }

@@ -75,6 +75,9 @@ pub(crate) fn check_frame(
         if !finite {
             return Err(bad(format!("controller {side} has a non-finite value")));
         }
+        if c.orientation.iter().all(|&v| v == 0.0) {
+            return Err(bad(format!("controller {side} has a zero quaternion")));
+        }
     }
     for (i, g) in frame.grasp_points.iter().enumerate() {
         if !g
@@ -84,6 +87,9 @@ pub(crate) fn check_frame(
             .all(|v| v.is_finite())
         {
             return Err(bad(format!("grasp point {i} has a non-finite pose")));
+        }
+        if g.orientation.iter().all(|&v| v == 0.0) {
+            return Err(bad(format!("grasp point {i} has a zero quaternion")));
         }
     }
     Ok(())

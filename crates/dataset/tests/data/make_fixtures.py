@@ -135,6 +135,29 @@ def main():
          "-", "grid 3 x 4 does not match 9 particles")
     case("missing_header.xml", valid.replace(valid[valid.index(" <header>"):valid.index(" <topology")], ""), "-",
          "no <header> element")
+    # Issue 11, items 11 and 12: accepted but invalid, or reported unclearly.
+    case("nul_byte.xml", document([f[0], f[1].replace('tracked="1"', 'tracked="1" note="a\0b"', 1), f[2]]),
+         "1", "NUL byte")
+    gp1 = '<grasp_point id="1" name="c1"'
+    case("duplicate_grasp_point_id.xml", valid.replace(gp1, '<grasp_point id="0" name="c1"'), "-",
+         "duplicate grasp point id 0")
+    case("zero_quaternion.xml",
+         document([f[0], f[1].replace('qx="0" qy="0" qz="0" qw="1" trigger', 'qx="0" qy="0" qz="0" qw="0" trigger', 1),
+                   f[2]]), "1", "zero quaternion")
+    case("nan_seconds.xml", document([f[0], frame(1, 100_000_000, time='<time ns="100000000" s="NaN"/>'), f[2]]),
+         "1", 'time s="NaN" is out of range')
+    ns_valid = valid.replace("<recording ", '<ct:recording xmlns:ct="urn:example:other" ').replace(
+        "</recording>", "</ct:recording>")
+    case("namespaced_root.xml", ns_valid, "-", "namespaced root <ct:recording>")
+    case("default_namespace_root.xml", valid.replace("<recording ", '<recording xmlns="urn:example:other" '), "-",
+         "namespaced root <recording>")
+    case("utf16_no_bom.xml", valid.encode("utf-16-le"), "-", "UTF-16 without a byte-order mark")
+    case("mcap_named_xml.xml", b"\x89MCAP0\r\n" + bytes(range(64)), "-", "MCAP magic")
+    case("unclosed_quote.xml", document([f[0], frame(1, 100_000_000, vertex_attr='x="0 y="0" z="0"'), f[2]]), "1",
+         "inside an attribute value that opens in this tag")
+    case("huge_attribute.xml",
+         document([f[0], frame(1, 100_000_000, vertex_attr='x="' + "9" * 60_000 + 'x" y="0" z="0"'), f[2]]), "1",
+         "(60001 bytes)")
     with open(OUT / "expected.tsv", "w") as fh:
         fh.write("# file\tframe ('-' = none)\tsubstring of the error\n")
         for name, (fr, needle) in sorted(cases.items()):

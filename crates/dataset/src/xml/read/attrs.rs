@@ -34,7 +34,9 @@ fn plain_attrs<'a>(raw: &'a str, out: &mut Vec<(u64, &'a str, Attr<'a>)>) -> Opt
     loop {
         let j = skip_ws(b, i);
         if j == b.len() {
-            return Some(());
+            return first_duplicate(out.iter().map(|(f, k, _)| (*f, *k)))
+                .is_none()
+                .then_some(());
         }
         if j == i {
             return None;
@@ -57,11 +59,7 @@ fn plain_attrs<'a>(raw: &'a str, out: &mut Vec<(u64, &'a str, Attr<'a>)>) -> Opt
             return None;
         }
         let key = &raw[j..k];
-        let fp = key_fingerprint(key);
-        if out.iter().any(|(f, k, _)| *f == fp && *k == key) {
-            return None;
-        }
-        out.push((fp, key, Attr::Borrowed(value)));
+        out.push((key_fingerprint(key), key, Attr::Borrowed(value)));
         i = start + len + 1;
     }
 }
@@ -73,15 +71,24 @@ impl<'a> Attrs<'a> {
             return Ok(Attrs(v));
         }
         v.clear();
-        // Duplicates are checked here, with fingerprints, instead of by quick-xml.
+        // Duplicates are checked once at the end, in linear time, instead of by
+        // quick-xml (whose check is quadratic in the attribute count).
         for a in e.attributes().with_checks(false) {
             let a = a.map_err(|err| format!("xml syntax: bad attribute: {err}"))?;
             let key = a.key.0;
-            let fp = key_fingerprint(key);
-            if v.iter().any(|(f, k, _)| *f == fp && *k == key) {
-                return Err(format!("xml syntax: duplicate attribute `{key}`"));
-            }
-            v.push((fp, key, a.value));
+            // Character and entity references (`&#48;.25`) are resolved like XML does.
+            let value = if a.value.contains('&') {
+                let v = a
+                    .normalized_value(quick_xml::XmlVersion::Explicit1_0)
+                    .map_err(|err| format!("attribute {key}: {err}"))?;
+                Attr::Owned(v.into_owned())
+            } else {
+                a.value
+            };
+            v.push((key_fingerprint(key), key, value));
+        }
+        if let Some(key) = first_duplicate(v.iter().map(|(f, k, _)| (*f, *k))) {
+            return Err(format!("xml syntax: duplicate attribute `{key}`"));
         }
         Ok(Attrs(v))
     }
@@ -105,7 +112,7 @@ impl<'a> Attrs<'a> {
             .map(|v| {
                 v.trim()
                     .parse()
-                    .map_err(|_| format!("{key}=\"{v}\" is not a non-negative integer"))
+                    .map_err(|_| format!("{key}={} is not a non-negative integer", shown(v)))
             })
             .transpose()
     }
@@ -127,6 +134,7 @@ impl<'a> Attrs<'a> {
         for (slot, k) in q.iter_mut().zip(["qx", "qy", "qz", "qw"]) {
             *slot = self.f32(k)?.ok_or("orientation needs qx, qy, qz and qw")?;
         }
+        check_rotation(q)?;
         Ok(q)
     }
 
@@ -134,10 +142,52 @@ impl<'a> Attrs<'a> {
         match self.get(key) {
             Some("1") | Some("true") => Ok(true),
             Some("0") | Some("false") => Ok(false),
-            Some(v) => Err(format!("{key}=\"{v}\" is not 0 or 1")),
+            Some(v) => Err(format!("{key}={} is not 0 or 1", shown(v))),
             None => Err(format!("missing {key} attribute")),
         }
     }
+}
+
+/// Rejects an orientation that is no rotation: the zero quaternion (any other one
+/// normalises to a rotation).
+pub(super) fn check_rotation(q: [f32; 4]) -> std::result::Result<(), String> {
+    if q.iter().all(|&v| v == 0.0) {
+        return Err("orientation (0, 0, 0, 0) is a zero quaternion, not a rotation".into());
+    }
+    Ok(())
+}
+
+/// The first key that occurs twice, in linear expected time: pairwise for the handful
+/// of attributes real elements have, a hash set beyond that (an element with 200k
+/// attributes took 22 s with the pairwise check).
+pub(crate) fn first_duplicate<'k>(
+    keys: impl ExactSizeIterator<Item = (u64, &'k str)> + Clone,
+) -> Option<&'k str> {
+    if keys.len() <= 16 {
+        let all: Vec<(u64, &str)> = keys.collect();
+        return all
+            .iter()
+            .enumerate()
+            .find_map(|(i, (f, k))| all[..i].iter().any(|(g, l)| g == f && l == k).then_some(*k));
+    }
+    let mut seen = std::collections::HashSet::with_capacity(keys.len());
+    keys.map(|(_, k)| k).find(|k| !seen.insert(*k))
+}
+
+/// Longest attribute value quoted whole in an error message, bytes.
+const SHOWN_MAX: usize = 40;
+
+/// `"value"` for an error message, cut after [`SHOWN_MAX`] bytes (a 20 MB attribute
+/// was echoed whole) with its length said.
+pub(crate) fn shown(v: &str) -> String {
+    if v.len() <= SHOWN_MAX {
+        return format!("\"{v}\"");
+    }
+    let mut end = SHOWN_MAX;
+    while !v.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("\"{}...\" ({} bytes)", &v[..end], v.len())
 }
 
 pub(super) fn attr_u32(e: &BytesStart<'_>, key: &str) -> std::result::Result<Option<u32>, String> {

@@ -1,5 +1,6 @@
 //! Decimal text to f32, correctly rounded.
 
+use super::attrs::shown;
 pub(super) fn parse_f32(s: &str) -> std::result::Result<f32, String> {
     if let Some((v, n)) = parse_decimal_f32(s.as_bytes())
         && n == s.len()
@@ -9,9 +10,9 @@ pub(super) fn parse_f32(s: &str) -> std::result::Result<f32, String> {
     let x: f32 = s
         .trim()
         .parse()
-        .map_err(|_| format!("{s:?} is not a number"))?;
+        .map_err(|_| format!("{} is not a number", shown(s)))?;
     if !x.is_finite() {
-        return Err(format!("{s:?} is not a finite 32-bit float"));
+        return Err(format!("{} is not a finite 32-bit float", shown(s)));
     }
     Ok(x)
 }

@@ -5,6 +5,7 @@ use std::io::BufRead;
 
 use quick_xml::events::Event;
 
+use super::attrs::shown;
 use super::{ReadMode, XmlReader};
 use crate::error::{DatasetError, Result};
 use crate::model::{
@@ -47,6 +48,25 @@ impl<R: BufRead> XmlReader<R> {
             }
         };
         let ours = root.name == "recording" && root.attr("format") == Some("clothtool-recording");
+        let local_name = root.name.rsplit(':').next().unwrap_or("");
+        let namespaced = root.name.contains(':')
+            || root
+                .attrs
+                .iter()
+                .any(|(k, _)| k == "xmlns" || k.starts_with("xmlns:"));
+        if namespaced
+            && local_name == "recording"
+            && root.attr_any(&["format"]).map(|(_, v)| v) == Some("clothtool-recording")
+        {
+            return Err(self.err_at(
+                (root.line, root.col),
+                None,
+                format!(
+                    "namespaced root <{}>: clothtool recordings use no XML namespace",
+                    root.name
+                ),
+            ));
+        }
         if ours {
             match root.attr("schema").map(str::parse::<u32>) {
                 Some(Ok(v)) if v > SCHEMA_VERSION => {
@@ -159,9 +179,9 @@ impl<R: BufRead> XmlReader<R> {
             let x: f64 = v
                 .trim()
                 .parse()
-                .map_err(|_| at(n, format!("{key}=\"{v}\" is not a number")))?;
+                .map_err(|_| at(n, format!("{key}={} is not a number", shown(v))))?;
             if !x.is_finite() {
-                return Err(at(n, format!("{key}=\"{v}\" is not finite")));
+                return Err(at(n, format!("{key}={} is not finite", shown(v))));
             }
             Ok(x)
         };
@@ -169,9 +189,12 @@ impl<R: BufRead> XmlReader<R> {
             let v = n
                 .attr(key)
                 .ok_or_else(|| at(n, format!("<{}> needs a {key} attribute", n.name)))?;
-            v.trim()
-                .parse()
-                .map_err(|_| at(n, format!("{key}=\"{v}\" is not a non-negative integer")))
+            v.trim().parse().map_err(|_| {
+                at(
+                    n,
+                    format!("{key}={} is not a non-negative integer", shown(v)),
+                )
+            })
         };
         let particle_count = int(cloth_node, "particles")?;
         if particle_count == 0 {
@@ -202,7 +225,7 @@ impl<R: BufRead> XmlReader<R> {
                     match it.next() {
                         Some(s) => {
                             *slot = s.parse().map_err(|_| {
-                                at(t, format!("topology index {s:?} is not an integer"))
+                                at(t, format!("topology index {} is not an integer", shown(s)))
                             })?;
                             if *slot >= particle_count {
                                 return Err(at(
@@ -248,7 +271,7 @@ impl<R: BufRead> XmlReader<R> {
             time_unit = u.attr("time").unwrap_or("s").to_owned();
             if let Some(up) = u.attr("up") {
                 up_axis = UpAxis::parse(up)
-                    .ok_or_else(|| at(u, format!("up=\"{up}\" is not x, y or z")))?;
+                    .ok_or_else(|| at(u, format!("up={} is not x, y or z", shown(up))))?;
             }
         }
         if length_unit != "m" || time_unit != "s" {
@@ -266,7 +289,30 @@ impl<R: BufRead> XmlReader<R> {
         }
         let mut grasp_points = Vec::new();
         if let Some(g) = h.child("grasp_points") {
-            for p in g.children.iter().filter(|c| c.name == "grasp_point") {
+            let mut seen_ids = [false; GRASP_POINTS];
+            for (slot, p) in g
+                .children
+                .iter()
+                .filter(|c| c.name == "grasp_point")
+                .enumerate()
+            {
+                // Ids name the frames' <grasp_point id> slots: each once, in order.
+                if let Some(v) = p.attr("id") {
+                    let id = v.trim().parse::<usize>().ok().filter(|&i| i < GRASP_POINTS);
+                    let Some(id) = id else {
+                        return Err(at(p, format!("grasp point id={} is not in 0..8", shown(v))));
+                    };
+                    if seen_ids[id] {
+                        return Err(at(p, format!("duplicate grasp point id {id}")));
+                    }
+                    seen_ids[id] = true;
+                    if id != slot {
+                        return Err(at(
+                            p,
+                            format!("grasp point id {id} is out of order (expected {slot})"),
+                        ));
+                    }
+                }
                 let name = p.attr("name").unwrap_or("").to_owned();
                 let kind = p
                     .attr("kind")
@@ -275,7 +321,10 @@ impl<R: BufRead> XmlReader<R> {
                 let mut particles = Vec::new();
                 for s in p.attr("particles").unwrap_or("").split_ascii_whitespace() {
                     let i: u32 = s.parse().map_err(|_| {
-                        at(p, format!("grasp point particle {s:?} is not an integer"))
+                        at(
+                            p,
+                            format!("grasp point particle {} is not an integer", shown(s)),
+                        )
                     })?;
                     if i >= particle_count {
                         return Err(at(
@@ -314,7 +363,7 @@ impl<R: BufRead> XmlReader<R> {
             task.seed = match t.attr("seed") {
                 Some(s) => Some(
                     s.parse()
-                        .map_err(|_| at(t, format!("seed=\"{s}\" is not an integer")))?,
+                        .map_err(|_| at(t, format!("seed={} is not an integer", shown(s))))?,
                 ),
                 None => None,
             };

@@ -12,6 +12,8 @@ mod positional;
 mod strict;
 mod vertex;
 
+pub(crate) use attrs::first_duplicate;
+
 use std::collections::BTreeSet;
 use std::fs::File;
 use std::io::{BufRead, BufReader};
@@ -127,6 +129,27 @@ impl<R: BufRead> XmlReader<R> {
                 msg: "wrong encoding: UTF-16 byte-order mark (recordings are UTF-8)".into(),
             });
         }
+        // Without a byte-order mark, UTF-16 shows as ASCII bytes alternating with zeros.
+        let utf16 = head.len() >= 2
+            && ((head[0] == 0) != (head[1] == 0))
+            && [head[0], head[1]]
+                .iter()
+                .any(|&b| b == b'<' || b.is_ascii_whitespace());
+        if utf16 {
+            return Err(DatasetError::Xml {
+                loc: loc0,
+                msg: "wrong encoding: UTF-16 without a byte-order mark (recordings are UTF-8)"
+                    .into(),
+            });
+        }
+        if head.starts_with(b"\x89MCAP") {
+            return Err(DatasetError::Xml {
+                loc: loc0,
+                msg: "not XML: the file starts with the MCAP magic bytes (an MCAP recording \
+                      with an .xml name?)"
+                    .into(),
+            });
+        }
         let bom = head.starts_with(&[0xEF, 0xBB, 0xBF]);
         if bom {
             input.consume(3);
@@ -211,13 +234,31 @@ impl<R: BufRead> XmlReader<R> {
         frame: Option<u32>,
     ) -> Result<(Event<'b>, (u32, u32))> {
         buf.clear();
-        let pos = self.pos();
-        match self.xml.read_event_into(buf) {
-            Ok(ev) => Ok((ev, pos)),
+        let start = self.pos();
+        let result = self.xml.read_event_into(buf);
+        if let Some(at) = self.xml.get_ref().nul_at() {
+            return Err(self.err_at(at, frame, "NUL byte (U+0000 is not allowed in XML)"));
+        }
+        match result {
+            Ok(ev) => Ok((ev, start)),
             Err(e) => {
-                let pos = self.pos();
+                let mut pos = self.pos();
                 let at_end = self.xml.get_mut().fill_buf().is_ok_and(<[u8]>::is_empty);
-                let msg = if at_end {
+                use quick_xml::errors::SyntaxError as Syntax;
+                let unclosed = match e {
+                    quick_xml::Error::Syntax(
+                        Syntax::UnclosedSingleQuotedAttributeValue
+                        | Syntax::UnclosedDoubleQuotedAttributeValue,
+                    ) => Some("an attribute value that opens in this tag (a quote left open?)"),
+                    quick_xml::Error::Syntax(Syntax::UnclosedTag) => Some("this tag"),
+                    _ => None,
+                };
+                let msg = if let Some(what) = unclosed.filter(|_| at_end) {
+                    // A quote left open swallows the rest of the file into one tag:
+                    // point at where that tag starts, not at the end of the file.
+                    pos = start;
+                    format!("unexpected end of file inside {what}")
+                } else if at_end {
                     format!("unexpected end of file (truncated file?): {e}")
                 } else {
                     format!("xml syntax: {e}")

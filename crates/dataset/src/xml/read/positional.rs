@@ -5,6 +5,7 @@ use std::io::BufRead;
 use quick_xml::events::Event;
 
 use super::XmlReader;
+use super::attrs::shown;
 use super::decimal::parse_f32;
 use crate::error::{DatasetError, Location, Result};
 use crate::model::{
@@ -284,7 +285,7 @@ fn positional_time(n: &Node) -> Option<std::result::Result<u64, String>> {
         return Some(
             ns.trim()
                 .parse::<u64>()
-                .map_err(|_| format!("time ns=\"{ns}\" is not an integer")),
+                .map_err(|_| format!("time ns={} is not an integer", shown(ns))),
         );
     }
     let text = n.text.trim();

@@ -4,7 +4,7 @@ use std::io::BufRead;
 
 use quick_xml::events::{BytesStart, Event};
 
-use super::attrs::{Attrs, attr_u32};
+use super::attrs::{Attrs, attr_u32, shown};
 use super::{FrameError, FrameResult, XmlReader};
 use crate::error::{DatasetError, Result};
 use crate::model::{Controller, Frame, GRASP_POINTS, GraspPointState, Holder, seconds_to_ns};
@@ -400,9 +400,8 @@ fn parse_grasp_point(a: &Attrs<'_>) -> std::result::Result<GraspPointState, Stri
         .ok_or("grasp point needs x, y and z")?;
     let orientation = a.quat()?;
     let holder = match a.get("held") {
-        Some(v) => {
-            Holder::parse(v).ok_or_else(|| format!("held=\"{v}\" is not none, left or right"))?
-        }
+        Some(v) => Holder::parse(v)
+            .ok_or_else(|| format!("held={} is not none, left or right", shown(v)))?,
         None => return Err("grasp point needs a held attribute".into()),
     };
     Ok(GraspPointState {
@@ -413,21 +412,28 @@ fn parse_grasp_point(a: &Attrs<'_>) -> std::result::Result<GraspPointState, Stri
 }
 
 fn parse_time(a: &Attrs<'_>) -> std::result::Result<u64, String> {
+    // `s` is checked even beside `ns`: a file with s="NaN" must not validate.
+    let seconds = match a.get("s") {
+        Some(v) => {
+            let x: f64 = v
+                .trim()
+                .parse()
+                .map_err(|_| format!("time s={} is not a number", shown(v)))?;
+            if !(x.is_finite() && (0.0..1.8e10).contains(&x)) {
+                return Err(format!("time s={} is out of range", shown(v)));
+            }
+            Some(x)
+        }
+        None => None,
+    };
     if let Some(v) = a.get("ns") {
         return v
             .trim()
             .parse::<u64>()
-            .map_err(|_| format!("time ns=\"{v}\" is not a non-negative integer"));
+            .map_err(|_| format!("time ns={} is not a non-negative integer", shown(v)));
     }
-    if let Some(v) = a.get("s") {
-        let x: f64 = v
-            .trim()
-            .parse()
-            .map_err(|_| format!("time s=\"{v}\" is not a number"))?;
-        if !(x.is_finite() && (0.0..1.8e10).contains(&x)) {
-            return Err(format!("time s=\"{v}\" is out of range"));
-        }
-        return Ok(seconds_to_ns(x));
+    match seconds {
+        Some(x) => Ok(seconds_to_ns(x)),
+        None => Err("<time> needs an ns or s attribute".into()),
     }
-    Err("<time> needs an ns or s attribute".into())
 }
