@@ -80,6 +80,14 @@ pub enum DatasetError {
         /// What is wrong.
         msg: String,
     },
+    /// A layout profile is invalid (TOML syntax, unknown key, bad value).
+    #[error("{file}: invalid layout profile: {msg}")]
+    Layout {
+        /// Profile file.
+        file: Arc<str>,
+        /// What is wrong, naming the key.
+        msg: String,
+    },
     /// A header handed to a writer is inconsistent.
     #[error("{file}: invalid header: {msg}")]
     InvalidHeader {

@@ -46,3 +46,11 @@ pub use model::{
 pub use recording::{Format, FrameSource, Recording, open, read, write};
 pub use segment::{Interval, Segmenter};
 pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};
+/// Layout profiles for positional XML (`docs/format-xml.md`, "Layout profiles").
+pub mod layout {
+    pub use crate::xml::{
+        ChildPath, ControllerPlace, Controllers, Document, GraspPointPlaces, GraspedFlags,
+        LAYOUT_VERSION, Layout, Scalar, Step, Time, Vector, Vertices,
+    };
+}
+pub use xml::Layout;

@@ -1,10 +1,15 @@
 //! XML recording format v1 (`docs/format-xml.md`): streaming reader and writer.
 
 mod dom;
+mod layout;
 mod lines;
 mod read;
 mod write;
 
+pub use layout::{
+    ChildPath, ControllerPlace, Controllers, Document, GraspPointPlaces, GraspedFlags,
+    LAYOUT_VERSION, Layout, Scalar, Step, Time, Vector, Vertices,
+};
 pub use read::{ReadMode, ReadOptions, XmlReader};
 pub use write::{WriteSummary, XmlWriter};
 pub(crate) use write::{check_frame, check_header};

@@ -105,12 +105,13 @@ impl<R: BufRead> XmlReader<R> {
         let mut header_node = None;
         let mut topology = None;
         let mut index = 0usize;
+        let frames_at = self.opts.layout.as_ref().map_or(2, |l| l.document.frames);
         loop {
             let (ev, pos) = self.next_event(&mut buf, None)?;
             match ev {
                 Event::Start(e) => {
                     let is_frames = e.name().as_ref() == "frames";
-                    if (self.positional && index == 2) || (!self.positional && is_frames) {
+                    if (self.positional && index == frames_at) || (!self.positional && is_frames) {
                         break;
                     }
                     let node = self.read_node(&e.into_owned(), pos, 1, None)?;
@@ -122,16 +123,19 @@ impl<R: BufRead> XmlReader<R> {
                     index += 1;
                 }
                 Event::Empty(e) => {
-                    if self.positional && index == 2 || e.name().as_ref() == "frames" {
+                    if self.positional && index == frames_at || e.name().as_ref() == "frames" {
                         return Err(self.err_at(pos, None, "the frame list is empty"));
                     }
                     index += 1;
                 }
                 Event::End(_) => {
                     let what = if self.positional {
-                        "the root has fewer than 3 children: no frame list at root[2]"
+                        format!(
+                            "the root has fewer than {} children: no frame list at root[{frames_at}]",
+                            frames_at + 1
+                        )
                     } else {
-                        "no <frames> element"
+                        "no <frames> element".to_owned()
                     };
                     return Err(self.err_at(pos, None, what));
                 }

@@ -9,6 +9,7 @@ mod attrs;
 mod decimal;
 mod header;
 mod positional;
+mod profile;
 mod strict;
 mod vertex;
 
@@ -23,6 +24,7 @@ use std::sync::Arc;
 use quick_xml::events::{BytesStart, Event};
 
 use super::dom::Node;
+use super::layout::Layout;
 use super::lines::LineCounter;
 use crate::error::{DatasetError, Location, Result};
 use crate::model::{Frame, Header};
@@ -52,6 +54,9 @@ pub struct ReadOptions {
     pub max_particles: u32,
     /// Frame rate assumed in positional mode when frames carry no recognisable time, Hz.
     pub fallback_rate_hz: f64,
+    /// Where each field lives in a positional layout; `None` guesses (see
+    /// [`XmlReader::notes`]). Used only when the file is read positionally.
+    pub layout: Option<Arc<Layout>>,
 }
 
 impl Default for ReadOptions {
@@ -61,6 +66,7 @@ impl Default for ReadOptions {
             max_depth: 64,
             max_particles: 1 << 22,
             fallback_rate_hz: 10.0,
+            layout: None,
         }
     }
 }

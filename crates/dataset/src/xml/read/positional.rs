@@ -80,7 +80,10 @@ impl<R: BufRead> XmlReader<R> {
         }
         let spread: Vec<f64> = (0..3).map(|k| hi[k] - lo[k]).collect();
         // The up axis is the axis of least spread in the first (flat) frame.
-        let up = if spread[1] < spread[2] && spread[1] < spread[0] {
+        let fixed_up = self.opts.layout.as_ref().and_then(|l| l.up_axis());
+        let up = if let Some(up) = fixed_up {
+            up
+        } else if spread[1] < spread[2] && spread[1] < spread[0] {
             UpAxis::Y
         } else {
             UpAxis::Z
@@ -90,8 +93,13 @@ impl<R: BufRead> XmlReader<R> {
             UpAxis::Y => (spread[0], spread[2]),
         };
         self.notes.insert(format!(
-            "header derived from the first frame: {n} particles, up axis {} (least spread)",
-            up.as_str()
+            "header derived from the first frame: {n} particles, up axis {} ({})",
+            up.as_str(),
+            if fixed_up.is_some() {
+                "from the layout"
+            } else {
+                "least spread"
+            }
         ));
         let mut header = if side >= 2 && side * side == n {
             self.notes.insert(format!(
@@ -115,11 +123,23 @@ impl<R: BufRead> XmlReader<R> {
         };
         header.up_axis = up;
         header.writer = "unknown (positional read)".into();
-        header.sample_rate_hz = self.opts.fallback_rate_hz;
+        header.sample_rate_hz = self.rate_hz();
         header
     }
 
+    /// Frame rate assumed when frames carry no time: the layout's, else the option's.
+    pub(super) fn rate_hz(&self) -> f64 {
+        self.opts
+            .layout
+            .as_ref()
+            .and_then(|l| l.document.rate_hz)
+            .unwrap_or(self.opts.fallback_rate_hz)
+    }
+
     fn interpret_positional(&mut self, node: &Node) -> Result<Frame> {
+        if let Some(layout) = self.opts.layout.clone() {
+            return self.interpret_layout(node, &layout);
+        }
         let fr = Some(self.ordinal);
         let at = |n: &Node, m: String| DatasetError::Xml {
             loc: Location {

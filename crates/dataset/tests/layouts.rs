@@ -1,0 +1,405 @@
+//! Issue 15: positional files read through layout profiles. Several synthetic layouts
+//! (different element names, attribute spellings, child orders) are generated from one
+//! ground truth; each is read with its own written profile and the grasp intervals,
+//! triggers and poses must match the ground truth, which the generator knows
+//! independently of the reader.
+
+use std::sync::Arc;
+
+use dataset::{DatasetError, Holder, Layout, ReadOptions, Segmenter, XmlReader};
+
+const FRAMES: usize = 40;
+const N: usize = 16; // a 4 x 4 cloth
+
+/// Ground truth of one frame.
+struct Truth {
+    t_s: f64,
+    trigger: [f32; 2],
+    hand: [[f32; 3]; 2],
+    rotation: [f32; 4],
+    grasped: [bool; 8],
+    gp: [[f32; 3]; 8],
+}
+
+fn truth(f: usize) -> Truth {
+    // Grasp point 0 is held by the left hand in frames 10..20, point 2 by the right
+    // hand in 25..31; the trigger rises one frame before each grasp.
+    let held0 = (10..20).contains(&f);
+    let held2 = (25..31).contains(&f);
+    let mut grasped = [false; 8];
+    grasped[0] = held0;
+    grasped[2] = held2;
+    let gp: [[f32; 3]; 8] = std::array::from_fn(|g| [g as f32 * 0.1, 0.02 * f as f32, 0.0]);
+    let mut hand = [[-0.5, 0.0, 0.3], [0.5, 0.0, 0.3]];
+    if held0 {
+        hand[0] = gp[0];
+    }
+    if held2 {
+        hand[1] = gp[2];
+    }
+    Truth {
+        t_s: f as f64 * 0.1 + 0.05,
+        trigger: [
+            if (9..20).contains(&f) { 0.75 } else { 0.125 },
+            if (24..31).contains(&f) { 0.5 } else { 0.0 },
+        ],
+        hand,
+        rotation: [0.0, 0.6, 0.0, 0.8],
+        grasped,
+        gp,
+    }
+}
+
+/// How one synthetic layout spells things.
+struct Spelling {
+    /// Names of: frame list, frame, time, left, right, left trigger, right trigger,
+    /// grasped list, grasped item, grasp-point list, grasp-point item, position,
+    /// rotation, mesh, vertex.
+    names: [&'static str; 15],
+    /// Coordinate attribute names.
+    xyz: [&'static str; 3],
+    /// Spellings of held / not held.
+    yes_no: [&'static str; 2],
+    /// Order of the frame's children: indices into [time, left, right, ltrig, rtrig,
+    /// grasped, gps, cloth]; the cloth must stay at child 11, so filler elements pad.
+    order: [usize; 8],
+}
+
+const A: Spelling = Spelling {
+    names: [
+        "Frames",
+        "Frame",
+        "Time",
+        "LeftController",
+        "RightController",
+        "LeftTrigger",
+        "RightTrigger",
+        "GraspedPoints",
+        "Grasped",
+        "GraspPoints",
+        "GraspPoint",
+        "Position",
+        "Rotation",
+        "Mesh",
+        "Vertex",
+    ],
+    xyz: ["x", "y", "z"],
+    yes_no: ["True", "False"],
+    order: [0, 1, 2, 3, 4, 5, 6, 7],
+};
+
+const B: Spelling = Spelling {
+    names: [
+        "toma",
+        "instante",
+        "tiempo",
+        "manoIzq",
+        "manoDer",
+        "gatilloIzq",
+        "gatilloDer",
+        "agarrados",
+        "agarre",
+        "puntos",
+        "punto",
+        "pos",
+        "rot",
+        "malla",
+        "v",
+    ],
+    xyz: ["X", "Y", "Z"],
+    yes_no: ["1", "0"],
+    order: [6, 5, 2, 1, 4, 3, 0, 7],
+};
+
+const C: Spelling = Spelling {
+    names: [
+        "seq", "f", "stamp", "hl", "hr", "tl", "tr", "held", "h", "gpl", "g", "p", "q", "cloth",
+        "pt",
+    ],
+    xyz: ["px", "py", "pz"],
+    yes_no: ["yes", "no"],
+    order: [3, 0, 6, 2, 5, 1, 4, 7],
+};
+
+fn xyz_attrs(s: &Spelling, p: [f32; 3]) -> String {
+    // Attribute order varies with the spelling too: z first for B.
+    if s.xyz[0] == "X" {
+        format!(
+            r#"{}="{}" {}="{}" {}="{}""#,
+            s.xyz[2], p[2], s.xyz[0], p[0], s.xyz[1], p[1]
+        )
+    } else {
+        format!(
+            r#"{}="{}" {}="{}" {}="{}""#,
+            s.xyz[0], p[0], s.xyz[1], p[1], s.xyz[2], p[2]
+        )
+    }
+}
+
+fn document(s: &Spelling) -> String {
+    let n = &s.names;
+    let mut out = format!(
+        "<?xml version=\"1.0\"?>\n<Root>\n<Info/>\n<Extra/>\n<{}>\n",
+        n[0]
+    );
+    for f in 0..FRAMES {
+        let t = truth(f);
+        let pose = |name: &str, p: [f32; 3]| {
+            format!(
+                r#"<{name}><{pos} {xyz}/><{rot} x="{}" y="{}" z="{}" w="{}"/><Sibling a="1"/></{name}>"#,
+                t.rotation[0],
+                t.rotation[1],
+                t.rotation[2],
+                t.rotation[3],
+                pos = n[11],
+                rot = n[12],
+                xyz = xyz_attrs(s, p),
+            )
+        };
+        let grasped: String = t
+            .grasped
+            .iter()
+            .enumerate()
+            .map(|(g, &b)| {
+                format!(
+                    r#"<{} id="{g}" value="{}"/>"#,
+                    n[8],
+                    s.yes_no[usize::from(!b)]
+                )
+            })
+            .collect();
+        let gps: String = t.gp.iter().map(|&p| pose(n[10], p)).collect();
+        let mut cloth = format!("<{}><Obj><Verts>", n[13]);
+        for i in 0..N {
+            let p = [(i % 4) as f32 * 0.1, (i / 4) as f32 * 0.1, 0.001 * f as f32];
+            cloth.push_str(&format!(
+                r#"<{} id="{i}"><C {}/><N a="0"/></{}>"#,
+                n[14],
+                xyz_attrs(s, p),
+                n[14]
+            ));
+        }
+        cloth.push_str(&format!("</Verts></Obj></{}>", n[13]));
+        let parts = [
+            format!("<{}>{}</{}>", n[2], t.t_s, n[2]),
+            pose(n[3], t.hand[0]),
+            pose(n[4], t.hand[1]),
+            format!(r#"<{} value="{}"/>"#, n[5], t.trigger[0]),
+            format!(r#"<{} value="{}"/>"#, n[6], t.trigger[1]),
+            format!("<{}>{grasped}</{}>", n[7], n[7]),
+            format!("<{}>{gps}</{}>", n[9], n[9]),
+            cloth,
+        ];
+        out.push_str(&format!("<{}>\n", n[1]));
+        for &k in &s.order[..7] {
+            out.push_str(&parts[k]);
+            out.push('\n');
+        }
+        // Fillers keep the cloth at child 11.
+        for _ in 7..11 {
+            out.push_str("<Unknown k=\"v\"/>\n");
+        }
+        out.push_str(&parts[7]);
+        out.push_str(&format!("\n</{}>\n", n[1]));
+    }
+    out.push_str(&format!("</{}>\n</Root>\n", n[0]));
+    out
+}
+
+fn profile(s: &Spelling) -> String {
+    let n = &s.names;
+    let x = |v: [&str; 3]| format!("[\"{}\", \"{}\", \"{}\"]", v[0], v[1], v[2]);
+    format!(
+        r#"format = "clothtool-layout"
+version = 1
+name = "synthetic-{frame}"
+
+[document]
+frames = 2
+up = "z"
+
+[vertices]
+child = [11, 0, 0]
+item = 0
+attrs = {xyz}
+
+[time]
+child = "{time}"
+unit = "s"
+
+[controllers.left]
+position = {{ child = ["{left}", "{pos}"], attrs = {xyz} }}
+rotation = {{ child = ["{left}", "{rot}"], attrs = ["x", "y", "z", "w"] }}
+trigger = {{ child = "{ltrig}", attr = "value" }}
+
+[controllers.right]
+position = {{ child = ["{right}", "{pos}"], attrs = {xyz} }}
+rotation = {{ child = ["{right}", "{rot}"], attrs = ["x", "y", "z", "w"] }}
+trigger = {{ child = "{rtrig}", attr = "value" }}
+
+[grasped]
+child = "{glist}"
+item = "{gitem}"
+attr = "value"
+true = ["{yes}"]
+false = ["{no}"]
+
+[grasp_points]
+child = "{plist}"
+item = "{pitem}"
+position = {{ child = "{pos}", attrs = {xyz} }}
+rotation = {{ child = "{rot}", attrs = ["x", "y", "z", "w"] }}
+"#,
+        frame = n[1],
+        xyz = x(s.xyz),
+        time = n[2],
+        left = n[3],
+        right = n[4],
+        ltrig = n[5],
+        rtrig = n[6],
+        glist = n[7],
+        gitem = n[8],
+        plist = n[9],
+        pitem = n[10],
+        pos = n[11],
+        rot = n[12],
+        yes = s.yes_no[0],
+        no = s.yes_no[1],
+    )
+}
+
+fn read_with(text: &str, layout: Layout) -> Result<Vec<dataset::Frame>, DatasetError> {
+    let opts = ReadOptions {
+        layout: Some(Arc::new(layout)),
+        ..ReadOptions::default()
+    };
+    XmlReader::new(text.as_bytes(), "synthetic.xml".into(), opts)?.collect()
+}
+
+/// Grasp intervals of the ground truth, as (first frame, last frame, point).
+fn truth_intervals() -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for f in 0..=FRAMES {
+        let held = f < FRAMES && truth(f).grasped.iter().any(|&b| b);
+        match (held, start) {
+            (true, None) => start = Some(f as u32),
+            (false, Some(s)) => {
+                out.push((s, f as u32 - 1));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+fn written_profiles_read_every_field_of_several_layouts() {
+    for s in [&A, &B, &C] {
+        let text = document(s);
+        let layout = Layout::from_toml(&profile(s), "synthetic.toml").expect("valid profile");
+        let frames = read_with(&text, layout).unwrap_or_else(|e| panic!("{}: {e}", s.names[1]));
+        assert_eq!(frames.len(), FRAMES);
+        let mut seg = Segmenter::new();
+        for (f, fr) in frames.iter().enumerate() {
+            let t = truth(f);
+            assert_eq!(
+                fr.t_ns,
+                (t.t_s * 1e9).round() as u64,
+                "{} frame {f}",
+                s.names[1]
+            );
+            assert_eq!(fr.positions.len(), N);
+            assert_eq!(fr.positions[5], [0.1, 0.1, 0.001 * f as f32]);
+            for side in 0..2 {
+                assert_eq!(fr.controllers[side].trigger, t.trigger[side], "frame {f}");
+                assert_eq!(fr.controllers[side].position, t.hand[side], "frame {f}");
+                assert_eq!(fr.controllers[side].orientation, t.rotation);
+            }
+            for g in 0..8 {
+                assert_eq!(fr.grasp_points[g].position, t.gp[g]);
+                let want = match (t.grasped[g], g) {
+                    (false, _) => Holder::None,
+                    (true, 0) => Holder::Left,
+                    (true, _) => Holder::Right,
+                };
+                assert_eq!(
+                    fr.grasp_points[g].holder, want,
+                    "{} frame {f} point {g}",
+                    s.names[1]
+                );
+            }
+            seg.push(fr);
+        }
+        let got: Vec<(u32, u32)> = seg
+            .grasp_intervals()
+            .iter()
+            .map(|i| (i.start_frame, i.end_frame))
+            .collect();
+        assert_eq!(got, truth_intervals(), "{}", s.names[1]);
+    }
+}
+
+#[test]
+fn a_wrong_profile_names_the_key_file_line_and_frame() {
+    let text = document(&A);
+    let good = profile(&A);
+    let cases = [
+        // A child index that does not exist.
+        (
+            good.replace("child = [11, 0, 0]", "child = [11, 0, 5]"),
+            "vertices.child",
+            "has no child 5",
+        ),
+        // A child name that does not exist.
+        (
+            good.replace("child = \"LeftTrigger\"", "child = \"LeftTriger\""),
+            "controllers.left.trigger.child",
+            "no child <LeftTriger>",
+        ),
+        // An attribute that is missing.
+        (
+            good.replace("attr = \"value\"\ntrue", "attr = \"state\"\ntrue"),
+            "grasped.attr",
+            "has no state attribute",
+        ),
+    ];
+    for (p, key, what) in cases {
+        let layout = Layout::from_toml(&p, "wrong.toml").expect("parses");
+        let err = read_with(&text, layout).expect_err(key);
+        let msg = err.to_string();
+        assert!(msg.contains(&format!("key `{key}`")), "{msg}");
+        assert!(msg.contains(what) && msg.contains("wrong.toml"), "{msg}");
+        assert!(msg.starts_with("synthetic.xml:"), "{msg}");
+        assert_eq!(err.frame(), Some(0), "{msg}");
+    }
+    // An attribute missing in one frame only: the error names that frame and line.
+    let marker = r#"<GraspedPoints><Grasped id="0" value="False"/>"#;
+    let nth = text.match_indices(marker).nth(7).expect("frame 7").0;
+    let broken = format!(
+        "{}{}{}",
+        &text[..nth],
+        marker.replace("value=", "valeur="),
+        &text[nth + marker.len()..]
+    );
+    let layout = Layout::from_toml(&good, "good.toml").expect("parses");
+    let err = read_with(&broken, layout).expect_err("missing attribute");
+    assert_eq!(err.frame(), Some(7), "{err}");
+    let line = broken[..nth].lines().count() as u32 + 1;
+    let DatasetError::Xml { loc, .. } = &err else {
+        panic!("{err:?}")
+    };
+    assert_eq!(loc.line, line, "{err}");
+    assert!(err.to_string().contains("key `grasped.attr`"), "{err}");
+}
+
+#[test]
+fn the_shipped_close_profile_reads_the_public_layout() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../layouts/close.toml");
+    let layout = Layout::open(path).expect("shipped profile");
+    let text = document(&A);
+    let frames = read_with(&text, layout).expect("vertices only");
+    assert_eq!(frames.len(), FRAMES);
+    assert_eq!(frames[3].positions[5], [0.1, 0.1, 0.003]);
+}
