@@ -36,6 +36,8 @@ pub enum Command {
     Simulate(super::simulate::SimulateArgs),
     /// Render a recording to PNG frames or an animated GIF.
     Render(super::render::RenderArgs),
+    /// Layout profiles of positional XML files (`layout guess FILE`).
+    Layout(super::layout::LayoutArgs),
 }
 
 /// How to read the input files.
@@ -58,4 +60,20 @@ impl From<ModeArg> for dataset::ReadMode {
             ModeArg::Positional => dataset::ReadMode::Positional,
         }
     }
+}
+
+/// Read options from `--mode` and `--layout FILE` (the profile is read once here).
+pub fn read_options(
+    mode: ModeArg,
+    layout: Option<&std::path::Path>,
+) -> anyhow::Result<dataset::ReadOptions> {
+    let layout = match layout {
+        Some(p) => Some(std::sync::Arc::new(dataset::Layout::open(p)?)),
+        None => None,
+    };
+    Ok(dataset::ReadOptions {
+        mode: mode.into(),
+        layout,
+        ..dataset::ReadOptions::default()
+    })
 }

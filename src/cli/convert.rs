@@ -40,6 +40,10 @@ pub struct ConvertArgs {
     /// How to read XML files.
     #[arg(long, value_enum, default_value_t)]
     pub mode: ModeArg,
+    /// Layout profile (TOML, see layouts/) saying where each field of a positional XML
+    /// file lives; without it the layout is guessed.
+    #[arg(long, value_name = "FILE")]
+    pub layout: Option<PathBuf>,
 }
 
 fn extension(f: Format) -> &'static str {
@@ -159,10 +163,7 @@ pub fn run(ctx: &Context, args: ConvertArgs) -> anyhow::Result<Outcome> {
             args.input.display()
         );
     }
-    let opts = ReadOptions {
-        mode: args.mode.into(),
-        ..ReadOptions::default()
-    };
+    let opts = super::args::read_options(args.mode, args.layout.as_deref())?;
     let pb = bar(ctx, jobs.len() as u64, "converting");
     let results: Vec<_> = jobs
         .par_iter()

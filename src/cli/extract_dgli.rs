@@ -7,7 +7,6 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use clothtool::features::{self, ExtractOptions, FeatureTable, FileFailure, Representation};
-use dataset::ReadOptions;
 use dgli::{ImageOptions, Method};
 
 use super::args::ModeArg;
@@ -59,6 +58,10 @@ pub struct ExtractDgliArgs {
     /// How to read XML files.
     #[arg(long, value_enum, default_value_t)]
     pub mode: ModeArg,
+    /// Layout profile (TOML, see layouts/) saying where each field of a positional XML
+    /// file lives; without it the layout is guessed.
+    #[arg(long, value_name = "FILE")]
+    pub layout: Option<PathBuf>,
 }
 
 /// `--repr`.
@@ -140,10 +143,7 @@ pub fn run(ctx: &Context, args: ExtractDgliArgs) -> anyhow::Result<Outcome> {
             height: args.image_size,
             ..ImageOptions::default()
         },
-        read: ReadOptions {
-            mode: args.mode.into(),
-            ..ReadOptions::default()
-        },
+        read: super::args::read_options(args.mode, args.layout.as_deref())?,
         // The global --threads already sized the global pool.
         threads: None,
     };

@@ -20,10 +20,21 @@ pub struct InfoArgs {
     /// How to read XML files.
     #[arg(long, value_enum, default_value_t)]
     pub mode: ModeArg,
+    /// Layout profile (TOML, see layouts/) saying where each field of a positional XML
+    /// file lives; without it the layout is guessed.
+    #[arg(long, value_name = "FILE")]
+    pub layout: Option<PathBuf>,
 }
 
 pub fn run(ctx: &Context, args: InfoArgs) -> anyhow::Result<Outcome> {
-    let (_, results) = super::inspect_inputs(ctx, &args.inputs, args.mode, 1, "reading")?;
+    let (_, results) = super::inspect_inputs(
+        ctx,
+        &args.inputs,
+        args.mode,
+        args.layout.as_deref(),
+        1,
+        "reading",
+    )?;
     let failed = results.iter().any(|r| !r.is_valid());
     let text = if args.json {
         render_json(&results)?

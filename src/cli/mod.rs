@@ -7,6 +7,7 @@ mod demo;
 mod dgli;
 mod extract_dgli;
 mod info;
+mod layout;
 mod render;
 mod simulate;
 mod validate;
@@ -65,6 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Convert(a) => convert::run(&ctx, a),
         Command::Simulate(a) => simulate::run(&ctx, a),
         Command::Render(a) => render::run(&ctx, a),
+        Command::Layout(a) => layout::run(&ctx, a),
     }
 }
 
@@ -90,6 +92,7 @@ pub fn inspect_inputs(
     ctx: &Context,
     inputs: &[std::path::PathBuf],
     mode: args::ModeArg,
+    layout: Option<&std::path::Path>,
     max_problems: usize,
     what: &str,
 ) -> anyhow::Result<(Vec<std::path::PathBuf>, Vec<clothtool::inspect::Inspection>)> {
@@ -99,10 +102,7 @@ pub fn inspect_inputs(
     if files.is_empty() {
         anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
     }
-    let opts = dataset::ReadOptions {
-        mode: mode.into(),
-        ..dataset::ReadOptions::default()
-    };
+    let opts = args::read_options(mode, layout)?;
     let pb = bar(ctx, files.len() as u64, what);
     let results = files
         .par_iter()

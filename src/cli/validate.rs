@@ -20,6 +20,10 @@ pub struct ValidateArgs {
     /// How to read XML files.
     #[arg(long, value_enum, default_value_t)]
     pub mode: ModeArg,
+    /// Layout profile (TOML, see layouts/) saying where each field of a positional XML
+    /// file lives; without it the layout is guessed.
+    #[arg(long, value_name = "FILE")]
+    pub layout: Option<PathBuf>,
     /// Most problems listed per file (the rest are counted).
     #[arg(long, default_value_t = 100)]
     pub max_problems: usize,
@@ -30,6 +34,7 @@ pub fn run(ctx: &Context, args: ValidateArgs) -> anyhow::Result<Outcome> {
         ctx,
         &args.inputs,
         args.mode,
+        args.layout.as_deref(),
         args.max_problems,
         "validating",
     )?;

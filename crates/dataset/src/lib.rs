@@ -52,5 +52,6 @@ pub mod layout {
         ChildPath, ControllerPlace, Controllers, Document, GraspPointPlaces, GraspedFlags,
         LAYOUT_VERSION, Layout, Scalar, Step, Time, Vector, Vertices,
     };
+    pub use crate::xml::{GUESS_FRAMES, LayoutGuess, guess_layout};
 }
 pub use xml::Layout;

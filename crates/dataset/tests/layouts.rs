@@ -403,3 +403,57 @@ fn the_shipped_close_profile_reads_the_public_layout() {
     assert_eq!(frames.len(), FRAMES);
     assert_eq!(frames[3].positions[5], [0.1, 0.1, 0.003]);
 }
+
+#[test]
+fn guessed_profiles_read_the_same_fields_as_written_ones() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for s in [&A, &B] {
+        let path = dir.path().join(format!("{}.xml", s.names[1]));
+        let text = document(s);
+        std::fs::write(&path, &text).expect("write");
+        let g = dataset::layout::guess_layout(&path).expect("guess");
+        for field in [
+            "time:",
+            "controllers.left:",
+            "controllers.right:",
+            "grasped:",
+            "grasp_points:",
+        ] {
+            assert!(
+                g.reasons.iter().any(|r| r.starts_with(field)),
+                "{field} {:?}",
+                g.reasons
+            );
+        }
+        assert!(
+            g.reasons
+                .iter()
+                .any(|r| r.contains("rises within 3 frames before 1 of 2 grasps")),
+            "{:?}",
+            g.reasons
+        );
+        let written = Layout::from_toml(&profile(s), "w.toml").expect("valid");
+        let by_guess = read_with(&text, g.layout.clone()).expect("guessed profile reads");
+        let by_profile = read_with(&text, written).expect("written profile reads");
+        assert_eq!(by_guess, by_profile, "{}\n{}", s.names[1], g.toml);
+        // The automatic mode (no profile) uses the same guesser on the first frame.
+        let auto: Vec<_> =
+            XmlReader::new(text.as_bytes(), "auto.xml".into(), ReadOptions::default())
+                .expect("header")
+                .collect::<Result<_, _>>()
+                .expect("frames");
+        let intervals = |frames: &[dataset::Frame]| {
+            let mut seg = Segmenter::new();
+            frames.iter().for_each(|f| seg.push(f));
+            seg.grasp_intervals()
+                .iter()
+                .map(|i| (i.start_frame, i.end_frame))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(intervals(&auto), truth_intervals(), "{}", s.names[1]);
+        for (a, b) in auto.iter().zip(&by_profile) {
+            assert_eq!(a.controllers, b.controllers);
+            assert_eq!(a.grasp_points, b.grasp_points);
+        }
+    }
+}

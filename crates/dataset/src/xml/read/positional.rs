@@ -56,6 +56,9 @@ impl<R: BufRead> XmlReader<R> {
                 _ => {}
             }
         };
+        if derive_header && self.opts.layout.is_none() {
+            self.adopt_guessed_layout(&node);
+        }
         let frame = self.interpret_positional(&node)?;
         if derive_header {
             self.header = self.derive_header(&frame);
@@ -121,10 +124,35 @@ impl<R: BufRead> XmlReader<R> {
             h.grasp_points.clear();
             h
         };
+        if let Some(l) = &self.opts.layout {
+            self.notes.insert(format!(
+                "layout {} ({}): reads {}",
+                l.name,
+                l.source,
+                l.mapped_fields().join(", ")
+            ));
+        }
         header.up_axis = up;
         header.writer = "unknown (positional read)".into();
         header.sample_rate_hz = self.rate_hz();
         header
+    }
+
+    /// Automatic mode: the `layout guess` rules on the first frame. The guess is used
+    /// when it finds per-point lists (grasped flags or poses), which the per-child
+    /// recognition below cannot read; otherwise that recognition stays.
+    fn adopt_guessed_layout(&mut self, first: &Node) {
+        let Ok(g) = crate::xml::guess::guess_from_frames(std::slice::from_ref(first), &self.file)
+        else {
+            return;
+        };
+        if g.layout.grasped.is_none() && g.layout.grasp_points.is_none() {
+            return;
+        }
+        for r in &g.reasons {
+            self.notes.insert(format!("guessed layout: {r}"));
+        }
+        self.opts.layout = Some(std::sync::Arc::new(g.layout));
     }
 
     /// Frame rate assumed when frames carry no time: the layout's, else the option's.

@@ -231,9 +231,9 @@ impl<R: BufRead> XmlReader<R> {
             }
             for (k, n) in it.into_iter().enumerate() {
                 let v = text(n, g.attr.as_deref(), "grasped.attr")?;
-                let holder = if g.true_words.iter().any(|w| *w == v) {
+                let holder = if g.true_words.contains(&v) {
                     None
-                } else if g.false_words.iter().any(|w| *w == v) {
+                } else if g.false_words.contains(&v) {
                     Some(Holder::None)
                 } else if v.eq_ignore_ascii_case("left") {
                     Some(Holder::Left)
