@@ -503,13 +503,25 @@ impl PyRecording {
 /// int8 and the other columns listed on `Recording`. The GIL is released while the file
 /// is parsed.
 ///
+/// `layout` is a layout profile (TOML file, see `layouts/`) for positional XML files;
+/// without it the layout is guessed.
+///
 /// Raises `DatasetError` (a `ClothtoolError`) naming the file, line and frame when the file
-/// is missing, malformed, or written by a newer clothtool.
+/// is missing, malformed, or written by a newer clothtool, and naming the profile key when
+/// `layout` does not match the file.
 #[pyfunction]
-pub fn read(py: Python<'_>, path: PathBuf) -> PyResult<PyRecording> {
+#[pyo3(signature = (path, layout = None))]
+pub fn read(py: Python<'_>, path: PathBuf, layout: Option<PathBuf>) -> PyResult<PyRecording> {
     let (header, columns) = py
         .detach(move || -> dataset::Result<(Header, Columns)> {
-            let mut src = dataset::open(&path, &ReadOptions::default())?;
+            let opts = ReadOptions {
+                layout: match layout {
+                    Some(p) => Some(std::sync::Arc::new(dataset::Layout::open(p)?)),
+                    None => None,
+                },
+                ..ReadOptions::default()
+            };
+            let mut src = dataset::open(&path, &opts)?;
             let mut columns = Columns::default();
             for frame in src.by_ref() {
                 columns.push(&frame?);
