@@ -22,6 +22,18 @@ impl<R: BufRead> LineCounter<R> {
         }
     }
 
+    /// A counter whose first byte is at `(line, col)` of an enclosing file (for a
+    /// frame's bytes read again on their own); [`Self::consumed`] is then offset.
+    pub(crate) fn at(inner: R, line: u32, col: u32) -> Self {
+        LineCounter {
+            inner,
+            consumed: u64::from(col.max(1) - 1),
+            line,
+            line_start: 0,
+            nul_at: None,
+        }
+    }
+
     /// `(line, column)` of the next unread byte, both 1-based.
     pub(crate) fn position(&self) -> (u32, u32) {
         let col = self.consumed - self.line_start + 1;

@@ -10,6 +10,7 @@ mod decimal;
 mod header;
 mod positional;
 mod profile;
+mod scan;
 mod strict;
 mod vertex;
 
@@ -90,6 +91,10 @@ pub struct XmlReader<R: BufRead> {
     finished: bool,
     pending: Option<Result<Frame>>,
     notes: BTreeSet<String>,
+    /// The positional fast path's tokenizer (reused buffers).
+    scan: scan::FrameScan,
+    /// Reads the small rest of a positional frame from its collected bytes.
+    sub: Option<Box<XmlReader<std::io::Cursor<Vec<u8>>>>>,
 }
 
 /// The result of parsing one frame's XML: syntax errors end the stream, content
@@ -175,6 +180,8 @@ impl<R: BufRead> XmlReader<R> {
             finished: false,
             pending: None,
             notes: BTreeSet::new(),
+            scan: scan::FrameScan::default(),
+            sub: None,
         };
         r.read_prologue()?;
         Ok(r)

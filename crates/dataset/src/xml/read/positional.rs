@@ -17,6 +17,10 @@ impl<R: BufRead> XmlReader<R> {
     /// Positional mode: reads the next child of the frame list as a tree and
     /// interprets it by position. With `derive_header`, also builds the header.
     pub(super) fn read_frame_positional(&mut self, derive_header: bool) -> Result<Option<Frame>> {
+        // The first frame is read as a tree: the header and the guess need all of it.
+        if !derive_header && let Some(r) = self.read_frame_fast() {
+            return r;
+        }
         let mut buf = self.take_buf();
         let ordinal = Some(self.ordinal);
         let node = loop {
@@ -59,7 +63,7 @@ impl<R: BufRead> XmlReader<R> {
         if derive_header && self.opts.layout.is_none() {
             self.adopt_guessed_layout(&node);
         }
-        let frame = self.interpret_positional(&node)?;
+        let frame = self.interpret_positional(&node, None)?;
         if derive_header {
             self.header = self.derive_header(&frame);
         }
@@ -164,9 +168,15 @@ impl<R: BufRead> XmlReader<R> {
             .unwrap_or(self.opts.fallback_rate_hz)
     }
 
-    fn interpret_positional(&mut self, node: &Node) -> Result<Frame> {
+    /// Interprets a frame tree; `pre` holds the vertices when the fast path read them
+    /// (the tree's vertex list is then empty).
+    pub(super) fn interpret_positional(
+        &mut self,
+        node: &Node,
+        pre: Option<Vec<[f32; 3]>>,
+    ) -> Result<Frame> {
         if let Some(layout) = self.opts.layout.clone() {
-            return self.interpret_layout(node, &layout);
+            return self.interpret_layout(node, &layout, pre);
         }
         let fr = Some(self.ordinal);
         let at = |n: &Node, m: String| DatasetError::Xml {
@@ -194,7 +204,6 @@ impl<R: BufRead> XmlReader<R> {
             .first()
             .and_then(|m| m.children.first())
             .ok_or_else(|| at(&kids[11], "frame child 11 has no [0][0] vertex list".into()))?;
-        let mut positions = Vec::with_capacity(verts.children.len());
         if verts.children.len() > self.opts.max_particles as usize {
             return Err(DatasetError::Limit {
                 loc: self.loc((verts.line, verts.col), fr),
@@ -202,7 +211,9 @@ impl<R: BufRead> XmlReader<R> {
                 limit: u64::from(self.opts.max_particles),
             });
         }
-        for (i, v) in verts.children.iter().enumerate() {
+        let read = pre.is_some();
+        let mut positions = pre.unwrap_or_else(|| Vec::with_capacity(verts.children.len()));
+        for (i, v) in verts.children.iter().enumerate().filter(|_| !read) {
             let p = v
                 .children
                 .first()

@@ -44,7 +44,12 @@ fn items<'n>(list: &'n Node, item: &str) -> Vec<&'n Node> {
 }
 
 impl<R: BufRead> XmlReader<R> {
-    pub(super) fn interpret_layout(&mut self, node: &Node, layout: &Layout) -> Result<Frame> {
+    pub(super) fn interpret_layout(
+        &mut self,
+        node: &Node,
+        layout: &Layout,
+        pre: Option<Vec<[f32; 3]>>,
+    ) -> Result<Frame> {
         let fr = Some(self.ordinal);
         let file = self.file.clone();
         let err = |n: &Node, key: &str, m: String| DatasetError::Xml {
@@ -91,8 +96,9 @@ impl<R: BufRead> XmlReader<R> {
                 limit: u64::from(self.opts.max_particles),
             });
         }
-        let mut positions = Vec::with_capacity(verts.children.len());
-        for (i, v) in verts.children.iter().enumerate() {
+        let read = pre.is_some();
+        let mut positions = pre.unwrap_or_else(|| Vec::with_capacity(verts.children.len()));
+        for (i, v) in verts.children.iter().enumerate().filter(|_| !read) {
             let p = walk(v, &layout.vertices.item).map_err(|(n, m)| err(n, "vertices.item", m))?;
             let mut xyz = [0f32; 3];
             for (k, a) in layout.vertices.attrs.iter().enumerate() {
