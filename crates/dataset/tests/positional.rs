@@ -137,3 +137,59 @@ fn short_frames_name_the_missing_child() {
     assert!(msg.contains("needs the cloth at child 11"), "{msg}");
     assert!(msg.contains("x.xml:1:"), "{msg}");
 }
+
+/// Reads every frame (or the error in its place) with a `cap`-byte input buffer.
+fn read_all(text: &str, cap: usize, opts: &ReadOptions) -> Vec<Result<dataset::Frame, String>> {
+    let input = std::io::BufReader::with_capacity(cap, text.as_bytes());
+    let r = XmlReader::new(input, "legacy.xml".into(), opts.clone()).expect("header");
+    r.map(|f| f.map_err(|e| e.to_string())).collect()
+}
+
+#[test]
+fn the_fast_path_reads_what_the_tree_path_reads_for_any_buffer_size() {
+    // Frame 2 has a vertex value that is not a number, frame 4 a vertex without z.
+    let text = legacy(6, 400);
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let frame_starts: Vec<usize> = (0..lines.len())
+        .filter(|&i| lines[i] == "<Frame>")
+        .collect();
+    lines[frame_starts[2] + 20] = lines[frame_starts[2] + 20].replacen("x=\"", "x=\"1.2.", 1);
+    lines[frame_starts[4] + 30] = lines[frame_starts[4] + 30].replacen(" z=\"", " w=\"", 1);
+    let text = lines.join("\n") + "\n";
+    // A comment in every frame sends it through the tree path (same lines and columns
+    // for everything after it).
+    let tree = text.replace("<Frame>\n", "<Frame><!-- tree -->\n");
+    let layout = dataset::Layout::from_toml(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../layouts/close.toml"
+        ))
+        .expect("close.toml"),
+        "close.toml",
+    )
+    .expect("profile");
+    for opts in [
+        ReadOptions::default(),
+        ReadOptions {
+            layout: Some(std::sync::Arc::new(layout)),
+            ..ReadOptions::default()
+        },
+    ] {
+        let want = read_all(&tree, 1 << 16, &opts);
+        assert_eq!(want.len(), 6);
+        assert!(
+            want[2].as_ref().is_err_and(|e| e.contains("1.2.")),
+            "{:?}",
+            want[2]
+        );
+        assert!(
+            want[4].as_ref().is_err_and(|e| e.contains("no z")),
+            "{:?}",
+            want[4]
+        );
+        assert!(want[5].is_ok());
+        for cap in [7, 64, 1000, 4096, 1 << 18] {
+            assert_eq!(read_all(&text, cap, &opts), want, "buffer {cap}");
+        }
+    }
+}
