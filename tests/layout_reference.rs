@@ -387,10 +387,13 @@ fn written_profile(v: &Variant) -> String {
         "format = \"clothtool-layout\"\nversion = 1\nname = \"test\"\n\n\
          [document]\nframes = 2\nup = \"y\"\n\n\
          [vertices]\nchild = [11, 0, 0]\nitem = 0\nattrs = {}\n\n\
-         [time]\nchild = \"{}\"{}\nunit = \"s\"\n\n",
+         [time]\nchild = \"{}\"\n{}unit = \"s\"\n\n",
         q(&v.coords),
         v.time.0,
-        attr(v.time.1)
+        v.time
+            .1
+            .map(|a| format!("attr = \"{a}\"\n"))
+            .unwrap_or_default()
     );
     for (side, name) in ["left", "right"].iter().enumerate() {
         s.push_str(&format!(
