@@ -251,17 +251,19 @@ impl FrameScan {
         if memchr::memchr(b'&', content).is_some() || !content.is_ascii() {
             return None;
         }
-        // Every element under the list must have attributes the tree path accepts.
-        let l = &self.elems[list as usize];
-        for e in list + 1..l.desc_end {
-            check_attrs(self.attr_bytes(e))?;
-        }
         out.clear();
         for v in self.children(list) {
             if out.len() >= max {
                 return None;
             }
             let p = self.walk(v, item)?;
+            // Every element under the list must have attributes the tree path accepts;
+            // the coordinates' element is checked while its values are picked out.
+            for e in v..self.elems[v as usize].desc_end {
+                if e != p {
+                    check_attrs(self.attr_bytes(e))?;
+                }
+            }
             let mut xyz = [0f32; 3];
             let mut vals: [&[u8]; 3] = [&[]; 3];
             let mut found = [NONE; 3];
