@@ -162,7 +162,7 @@ impl FrameScan {
                     if name_end == at + 1 {
                         self.odd = true;
                     }
-                    let empty = b[gt - 1] == b'/' && gt - 1 >= name_end;
+                    let empty = b[gt - 1] == b'/' && gt > name_end;
                     let tag_end = if empty { gt - 1 } else { gt };
                     let idx = self.elems.len() as u32;
                     self.elems.push(Elem {
@@ -370,71 +370,6 @@ fn each_attr<'b>(b: &'b [u8], mut f: impl FnMut(&'b [u8], &'b [u8]) -> Option<()
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn scan(text: &str, chunk: usize) -> FrameScan {
-        let mut s = FrameScan::default();
-        for c in text.as_bytes().chunks(chunk) {
-            s.bytes.extend_from_slice(c);
-            if let Scan::Done(n) = s.feed(64) {
-                assert_eq!(n, text.len());
-                return s;
-            }
-        }
-        panic!("frame did not end");
-    }
-
-    #[test]
-    fn reads_vertices_across_any_chunking() {
-        let text = r#"<F><a/><b k='1'><c/></b><M><O><L><V><C y="2" x="1" z="3"/><N n="q"/></V><V> <C z="6" x="4" y="5" /></V></L><S/></O></M></F>"#;
-        for chunk in [1, 2, 3, 7, 1000] {
-            let s = scan(text, chunk);
-            assert!(!s.odd);
-            let list = s
-                .walk(0, &[Step::Index(2), Step::Index(0), Step::Index(0)])
-                .expect("list");
-            let mut out = Vec::new();
-            s.vertices(list, &[Step::Index(0)], [b"x", b"y", b"z"], 10, &mut out)
-                .expect("fast");
-            assert_eq!(out, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
-        }
-    }
-
-    #[test]
-    fn leaves_what_it_does_not_handle_to_the_tree_path() {
-        let base = |v: &str| format!("<F><L>{v}</L></F>");
-        let list = |s: &FrameScan| s.walk(0, &[Step::Index(0)]).expect("list");
-        for bad in [
-            r#"<V><C x="1" y="2"/></V>"#,
-            r#"<V><C x="1" y="2" z="&#48;"/></V>"#,
-            r#"<V><C x="1" y="2" z="3" x="1"/></V>"#,
-            r#"<V><C x="1"y="2" z="3"/></V>"#,
-            r#"<V><C x="1" y="2" z="NaN"/></V>"#,
-            r#"<V><C x="1" y="2" z=" 3"/></V>"#,
-        ] {
-            let s = scan(&base(bad), 5);
-            let mut out = Vec::new();
-            let r = s.vertices(
-                list(&s),
-                &[Step::Index(0)],
-                [b"x", b"y", b"z"],
-                10,
-                &mut out,
-            );
-            assert!(r.is_none(), "{bad}");
-        }
-        for odd in [
-            "<F><!-- c --><L/></F>",
-            "<F><L></X></F>",
-            "<F><?p?><L/></F>",
-        ] {
-            assert!(scan(odd, 3).odd, "{odd}");
-        }
-    }
-}
-
 impl<R: BufRead> super::XmlReader<R> {
     /// Reads the next positional frame through the fast path. `None` when the next
     /// item is not a frame's start tag (the end of the list, a comment, an input
@@ -595,5 +530,70 @@ impl<R: BufRead> super::XmlReader<R> {
             self.finished = true;
         }
         node
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scan(text: &str, chunk: usize) -> FrameScan {
+        let mut s = FrameScan::default();
+        for c in text.as_bytes().chunks(chunk) {
+            s.bytes.extend_from_slice(c);
+            if let Scan::Done(n) = s.feed(64) {
+                assert_eq!(n, text.len());
+                return s;
+            }
+        }
+        panic!("frame did not end");
+    }
+
+    #[test]
+    fn reads_vertices_across_any_chunking() {
+        let text = r#"<F><a/><b k='1'><c/></b><M><O><L><V><C y="2" x="1" z="3"/><N n="q"/></V><V> <C z="6" x="4" y="5" /></V></L><S/></O></M></F>"#;
+        for chunk in [1, 2, 3, 7, 1000] {
+            let s = scan(text, chunk);
+            assert!(!s.odd);
+            let list = s
+                .walk(0, &[Step::Index(2), Step::Index(0), Step::Index(0)])
+                .expect("list");
+            let mut out = Vec::new();
+            s.vertices(list, &[Step::Index(0)], [b"x", b"y", b"z"], 10, &mut out)
+                .expect("fast");
+            assert_eq!(out, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+        }
+    }
+
+    #[test]
+    fn leaves_what_it_does_not_handle_to_the_tree_path() {
+        let base = |v: &str| format!("<F><L>{v}</L></F>");
+        let list = |s: &FrameScan| s.walk(0, &[Step::Index(0)]).expect("list");
+        for bad in [
+            r#"<V><C x="1" y="2"/></V>"#,
+            r#"<V><C x="1" y="2" z="&#48;"/></V>"#,
+            r#"<V><C x="1" y="2" z="3" x="1"/></V>"#,
+            r#"<V><C x="1"y="2" z="3"/></V>"#,
+            r#"<V><C x="1" y="2" z="NaN"/></V>"#,
+            r#"<V><C x="1" y="2" z=" 3"/></V>"#,
+        ] {
+            let s = scan(&base(bad), 5);
+            let mut out = Vec::new();
+            let r = s.vertices(
+                list(&s),
+                &[Step::Index(0)],
+                [b"x", b"y", b"z"],
+                10,
+                &mut out,
+            );
+            assert!(r.is_none(), "{bad}");
+        }
+        for odd in [
+            "<F><!-- c --><L/></F>",
+            "<F><L></X></F>",
+            "<F><?p?><L/></F>",
+        ] {
+            assert!(scan(odd, 3).odd, "{odd}");
+        }
     }
 }
