@@ -409,9 +409,10 @@ impl<R: BufRead> super::XmlReader<R> {
                 self.scan = scan;
                 return Some(Err(self.truncated(start, ordinal, "frame")));
             }
+            // At most 64 KiB at a time: a slice input's buffer is the whole rest of it.
+            let n = avail.len().min(1 << 16);
             let before = scan.bytes.len();
-            scan.bytes.extend_from_slice(avail);
-            let n = avail.len();
+            scan.bytes.extend_from_slice(&avail[..n]);
             match scan.feed(depth) {
                 Scan::Done(end) => {
                     self.xml.get_mut().consume(end - before);
