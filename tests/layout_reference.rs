@@ -277,7 +277,11 @@ fn trigger(side: usize, k: usize, f: usize) -> f32 {
 
 /// Grasp point `g`: left points on the left side of the cloth, right on the right.
 fn gp_pos(g: usize) -> [f32; 3] {
-    [if g % 2 == 0 { -0.3 } else { 0.5 }, 0.0, g as f32 * 0.01]
+    [
+        if g.is_multiple_of(2) { -0.3 } else { 0.5 },
+        0.0,
+        g as f32 * 0.01,
+    ]
 }
 
 fn generate(v: &Variant, k: usize, missing_trigger_attr_in: Option<usize>) -> String {
