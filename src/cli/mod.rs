@@ -7,6 +7,7 @@ mod demo;
 mod dgli;
 mod extract_dgli;
 mod info;
+mod layout;
 mod limits;
 mod render;
 mod simulate;
@@ -69,6 +70,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Convert(a) => convert::run(&ctx, a),
         Command::Simulate(a) => simulate::run(&ctx, a),
         Command::Render(a) => render::run(&ctx, a),
+        Command::Layout(a) => layout::run(&ctx, a),
     }
 }
 
@@ -150,6 +152,7 @@ pub fn inspect_inputs(
     ctx: &Context,
     inputs: &[std::path::PathBuf],
     mode: args::ModeArg,
+    layout: Option<&std::path::Path>,
     max_problems: usize,
     what: &str,
 ) -> anyhow::Result<(
@@ -162,10 +165,7 @@ pub fn inspect_inputs(
     if files.is_empty() {
         anyhow::bail!("no .xml or .mcap recordings found in the given inputs");
     }
-    let opts = dataset::ReadOptions {
-        mode: mode.into(),
-        ..dataset::ReadOptions::default()
-    };
+    let opts = args::read_options(mode, layout)?;
     let pb = bar(ctx, files.len() as u64, what);
     let results = files
         .par_iter()

@@ -81,6 +81,9 @@ pub(crate) fn check_frame(
             return Err(bad(format!("controller {side} has a non-finite value")));
         }
         check_trigger(c.trigger).map_err(|msg| bad(format!("controller {side}: {msg}")))?;
+        if c.orientation.iter().all(|&v| v == 0.0) {
+            return Err(bad(format!("controller {side} has a zero quaternion")));
+        }
     }
     for (i, g) in frame.grasp_points.iter().enumerate() {
         if !g
@@ -90,6 +93,9 @@ pub(crate) fn check_frame(
             .all(|v| v.is_finite())
         {
             return Err(bad(format!("grasp point {i} has a non-finite pose")));
+        }
+        if g.orientation.iter().all(|&v| v == 0.0) {
+            return Err(bad(format!("grasp point {i} has a zero quaternion")));
         }
     }
     Ok(())

@@ -53,3 +53,12 @@ pub use model::{
 pub use recording::{Format, FrameSource, Recording, open, read, special_file_kind, write};
 pub use segment::{Interval, Segmenter};
 pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};
+/// Layout profiles for positional XML (`docs/format-xml.md`, "Layout profiles").
+pub mod layout {
+    pub use crate::xml::{
+        ChildPath, ControllerPlace, Controllers, Document, GraspPointPlaces, GraspedFlags,
+        LAYOUT_VERSION, Layout, Scalar, Step, Time, Vector, Vertices,
+    };
+    pub use crate::xml::{GUESS_FRAMES, LayoutGuess, guess_layout};
+}
+pub use xml::Layout;
