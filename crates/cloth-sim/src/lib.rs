@@ -39,6 +39,7 @@
 
 mod collide;
 mod constraints;
+mod diagnostics;
 mod drive;
 mod error;
 mod grasp;
@@ -50,6 +51,10 @@ mod solver;
 mod state;
 
 pub use collide::{Collider, Friction, Shape};
+pub use diagnostics::{
+    Crossing, CrossingCounter, Crossings, Footprint, FootprintParams, RESTING_SPEED, Strain,
+    count_crossings, fastest_particle, footprint, layers_at, strain,
+};
 pub use drive::{ControllerInput, Drive, GraspMode, Hand};
 pub use error::{Result, SimError};
 pub use grasp::GraspRegistry;
