@@ -412,3 +412,39 @@ fn example_scene_files_load_and_unknown_keys_are_named() {
     let o = clothtool(&["simulate", "--scene", "tablecoth", "--out", path_str(&out)]);
     assert!(stderr(&o).contains("built-in scenes: napkin, tablecloth, drop"));
 }
+
+#[test]
+fn simulate_reports_self_intersections_and_peak_strain_at_the_end() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("fold.xml");
+    let run = |limit: &str| {
+        clothtool(&[
+            "simulate",
+            "--builtin",
+            "corner-fold",
+            "--out",
+            path_str(&out),
+            "--strain-limit",
+            limit,
+        ])
+    };
+    // The clean corner fold ends layered, at rest and under the 10 % default.
+    let o = run("0.1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("at the end: 0 self-intersections"),
+        "stdout: {text}"
+    );
+    assert!(text.contains("peak strain"), "stdout: {text}");
+    assert!(!stderr(&o).contains("warning"), "stderr: {}", stderr(&o));
+    // Any strain is above a zero limit: warned on stderr, still exit 0 with the file.
+    let o = run("0");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("warning: peak strain") && err.contains("above the 0.00 % limit"),
+        "stderr: {err}"
+    );
+    assert!(!err.contains("intersects itself"), "stderr: {err}");
+}

@@ -81,6 +81,94 @@ pub struct SimulateArgs {
     /// A `key=value` tag for the header (repeatable).
     #[arg(long = "tag", value_parser = parse_tag)]
     pub tags: Vec<(String, String)>,
+    /// Warn when the peak edge strain of the episode is above this fraction.
+    #[arg(long, default_value_t = DEFAULT_STRAIN_LIMIT)]
+    pub strain_limit: f32,
+}
+
+/// Default of `--strain-limit`: 10 % (issue 10's bar for a cloth that folds like cloth).
+pub const DEFAULT_STRAIN_LIMIT: f32 = 0.10;
+
+/// Physics checks of a finished episode, measured on its last recorded frames.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EndCheck {
+    /// Mesh edges passing through a triangle they do not touch, at the last frame.
+    pub crossings: u32,
+    /// Fastest particle's mean speed over the last frame interval, m/s (`None` with a
+    /// single frame).
+    pub final_speed: Option<f32>,
+    /// Largest edge strain over all solver steps.
+    pub peak_strain: f32,
+    /// The `--strain-limit` in force.
+    pub strain_limit: f32,
+}
+
+/// Reads the recording back and measures its last frame against the scene's mesh.
+fn end_check(
+    mesh: &cloth_sim::ClothMesh,
+    out: &std::path::Path,
+    peak_strain: f32,
+    strain_limit: f32,
+) -> anyhow::Result<EndCheck> {
+    let reading = || format!("reading back {}", out.display());
+    let mut frames = dataset::open(out, &dataset::ReadOptions::default()).with_context(reading)?;
+    let (mut prev, mut last): (Option<dataset::Frame>, Option<dataset::Frame>) = (None, None);
+    for frame in frames.by_ref() {
+        prev = last.replace(frame.with_context(reading)?);
+    }
+    let last = last.with_context(|| format!("{} has no frames", out.display()))?;
+    anyhow::ensure!(
+        last.positions.len() == mesh.particle_count(),
+        "{}: frame {} has {} particles, the scene's cloth {}",
+        out.display(),
+        last.index,
+        last.positions.len(),
+        mesh.particle_count()
+    );
+    let final_speed = prev.filter(|p| p.t_ns < last.t_ns).map(|p| {
+        let dt = (last.t_ns - p.t_ns) as f32 * 1e-9;
+        let v: Vec<[f32; 3]> = p
+            .positions
+            .iter()
+            .zip(&last.positions)
+            .map(|(a, b)| std::array::from_fn(|k| (b[k] - a[k]) / dt))
+            .collect();
+        cloth_sim::fastest_particle(&v).map_or(0.0, |(_, s)| s)
+    });
+    Ok(EndCheck {
+        crossings: cloth_sim::count_crossings(mesh, &last.positions).count,
+        final_speed,
+        peak_strain,
+        strain_limit,
+    })
+}
+
+/// The end-of-run report line (stdout) and the warnings (stderr), one per problem.
+pub fn render_end_check(c: &EndCheck) -> (String, Vec<String>) {
+    let speed = match c.final_speed {
+        Some(v) => format!(", fastest particle {:.1} mm/s", 1e3 * v),
+        None => String::new(),
+    };
+    let line = format!(
+        "  at the end: {} self-intersections (edges through triangles){speed}; peak strain {:.2} %\n",
+        c.crossings,
+        100.0 * c.peak_strain
+    );
+    let mut warnings = Vec::new();
+    if c.crossings > 0 {
+        warnings.push(format!(
+            "the cloth intersects itself at the end: {} mesh edges pass through triangles",
+            c.crossings
+        ));
+    }
+    if c.peak_strain > c.strain_limit {
+        warnings.push(format!(
+            "peak strain {:.2} % is above the {:.2} % limit (--strain-limit)",
+            100.0 * c.peak_strain,
+            100.0 * c.strain_limit
+        ));
+    }
+    (line, warnings)
 }
 
 fn parse_tag(s: &str) -> Result<(String, String), String> {
@@ -195,6 +283,47 @@ pub fn run(ctx: &Context, args: SimulateArgs) -> anyhow::Result<Outcome> {
             return Err(anyhow::Error::new(e).context(format!("writing {}", args.out.display())));
         }
     };
-    print(&episode::render_summary(&args.out, &summary))?;
+    let check = end_check(
+        &scene.mesh,
+        &args.out,
+        summary.max_strain,
+        args.strain_limit,
+    )?;
+    let (line, warnings) = render_end_check(&check);
+    print(&(episode::render_summary(&args.out, &summary) + &line))?;
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
     Ok(Outcome::Success)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn end_check_warns_about_crossings_and_strain() {
+        let mut c = EndCheck {
+            crossings: 0,
+            final_speed: Some(0.001),
+            peak_strain: 0.03,
+            strain_limit: DEFAULT_STRAIN_LIMIT,
+        };
+        let (line, warnings) = render_end_check(&c);
+        assert_eq!(
+            line,
+            "  at the end: 0 self-intersections (edges through triangles), fastest particle 1.0 mm/s; peak strain 3.00 %\n"
+        );
+        assert!(warnings.is_empty());
+        c.crossings = 45;
+        c.peak_strain = 0.376;
+        let (_, warnings) = render_end_check(&c);
+        assert_eq!(
+            warnings,
+            [
+                "the cloth intersects itself at the end: 45 mesh edges pass through triangles",
+                "peak strain 37.60 % is above the 10.00 % limit (--strain-limit)"
+            ]
+        );
+    }
 }
