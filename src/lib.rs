@@ -11,6 +11,8 @@
 //!   summarises it (frames, duration, grasp intervals).
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
+//! - [`scenarios`]: scripted physics scenarios (every grasp type and edge of the state
+//!   graph, plus the hard cases of issue 10) with measured diagnostics.
 //!
 //! ```
 //! let rec = clothtool::procedural::corner_fold(&clothtool::procedural::CornerFoldParams::default());
@@ -26,3 +28,4 @@ pub mod files;
 pub mod inspect;
 pub mod procedural;
 pub mod render;
+pub mod scenarios;

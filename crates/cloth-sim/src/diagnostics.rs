@@ -40,12 +40,12 @@ pub struct Crossings {
 /// Counts mesh edges crossing non-adjacent triangles with a uniform grid over the
 /// cloth's bounding box; the scratch buffers are kept between calls.
 ///
-/// The grid's cell is the longest current edge, so an edge overlaps few cells; each
+/// The grid's cell is the mean current edge length, so an edge overlaps few cells; each
 /// triangle is listed in every cell its bounding box touches (counting sort, so cells
 /// list triangles in index order) and each edge tests the triangles of the cells its
-/// bounding box touches, once each. For a cloth that is not blown up the cost is about
-/// linear in the triangle count (`cargo bench --bench diagnostics` times it against a
-/// solver step).
+/// bounding box touches, once each, after a bounding-box reject. For a cloth that is not
+/// blown up the cost is about linear in the triangle count; a crumpled cloth puts more
+/// triangles in each cell and costs more.
 ///
 /// # Examples
 /// ```
@@ -56,6 +56,7 @@ pub struct Crossings {
 /// ```
 #[derive(Debug, Clone, Default)]
 pub struct CrossingCounter {
+    boxes: Vec<[V3; 2]>,
     start: Vec<u32>,
     items: Vec<u32>,
     stamp: Vec<u32>,
@@ -127,17 +128,17 @@ impl CrossingCounter {
                 hi[k] = hi[k].max(p[k]);
             }
         }
-        let mut cell = edges
-            .iter()
-            .map(|e| {
-                let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
-                if finite(a) && finite(b) {
-                    crate::math::norm(crate::math::sub(a, b))
-                } else {
-                    0.0
-                }
-            })
-            .fold(0.0f32, f32::max);
+        // Cells of the mean current edge length: a triangle spans a few cells and a cell
+        // holds a few triangles even where the cloth is crumpled.
+        let (mut sum, mut n_ok) = (0.0f64, 0u32);
+        for e in edges {
+            let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
+            if finite(a) && finite(b) {
+                sum += f64::from(crate::math::norm(crate::math::sub(a, b)));
+                n_ok += 1;
+            }
+        }
+        let mut cell = (sum / f64::from(n_ok.max(1))) as f32;
         if tris.is_empty() || !(cell > 0.0 && lo[0].is_finite()) {
             return out;
         }
@@ -192,6 +193,13 @@ impl CrossingCounter {
             });
         }
 
+        self.boxes.clear();
+        self.boxes.extend(tris.iter().map(|t| {
+            let p = t.map(|v| x[v as usize]);
+            let lo: V3 = std::array::from_fn(|k| p[0][k].min(p[1][k]).min(p[2][k]));
+            let hi: V3 = std::array::from_fn(|k| p[0][k].max(p[1][k]).max(p[2][k]));
+            [lo, hi]
+        }));
         self.stamp.clear();
         self.stamp.resize(tris.len(), 0);
         for (ei, e) in edges.iter().enumerate() {
@@ -201,6 +209,8 @@ impl CrossingCounter {
             }
             let mark = ei as u32 + 1;
             let r = cell_range(&[p, q]);
+            let elo: V3 = std::array::from_fn(|k| p[k].min(q[k]));
+            let ehi: V3 = std::array::from_fn(|k| p[k].max(q[k]));
             let (mut hits, mut lowest) = (0u32, u32::MAX);
             for_cells(r, &mut |c| {
                 for &ti in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
@@ -208,6 +218,10 @@ impl CrossingCounter {
                         continue;
                     }
                     self.stamp[ti as usize] = mark;
+                    let [blo, bhi] = self.boxes[ti as usize];
+                    if (0..3).any(|k| blo[k] > ehi[k] || bhi[k] < elo[k]) {
+                        continue;
+                    }
                     let t = tris[ti as usize];
                     if t.contains(&e[0]) || t.contains(&e[1]) {
                         continue;

@@ -1,0 +1,1546 @@
+//! Scripted physics scenarios (issue 10): human-like controller traces for every grasp
+//! type of the state graph R* and for the hard cases of the issue, run on the solver with
+//! the cloth-sim diagnostics measured at every step.
+//!
+//! A scenario is a scene and a list of manipulations. Each manipulation is a pure
+//! function from [`Landmarks`] (where the grasp points are now, read from the simulated
+//! state just before it) to a [`Plan`]: a controller [`Trace`] in the format of
+//! `clothtool simulate --trace` and the grasp points each hand must be recorded as
+//! holding. [`run`] plays the plans one after the other on one solver and measures
+//! crossings, strain, resting, the footprint signature and the grasp flags into an
+//! [`Outcome`]; [`check`] compares it with the thresholds of issue 10 and returns what
+//! fails, in words.
+//!
+//! Trajectories follow the domain notes §7.5: rest, minimum-jerk approach to 5 cm above
+//! the grasp point, descend to 1 cm, trigger ramp, lift and carry on a half ellipse (apex
+//! 0.6 x the distance to the fold line, at least 5 cm), place, release, retract 10 cm,
+//! back to rest, settle. The wrist roll of §7.5 is left out: held particles move rigidly
+//! with the controller, so a roll would swing them about the tool point rather than turn
+//! a flap over. Everything is deterministic (no random draws; the "sloppy" fold has fixed
+//! errors).
+//!
+//! ```
+//! use clothtool::scenarios::{self, Intended};
+//! let s = scenarios::find("fl_to_fo_1c_pp_c").expect("a built-in scenario");
+//! assert!(matches!(s.intended, Intended::State { label: "FO_1C", .. }));
+//! let outcome = scenarios::run(&s)?;
+//! assert_eq!(outcome.manipulations, 1);
+//! # Ok::<(), clothtool::episode::PipelineError>(())
+//! ```
+
+use cloth_sim::{
+    ClothMesh, CrossingCounter, Drive, Footprint, FootprintParams, GraspMode, Hand, RESTING_SPEED,
+    Scene, Solver, fastest_particle, footprint, strain,
+};
+use dataset::seconds_to_ns;
+
+use crate::episode::{HandSample, PinchMode, PipelineError, Trace, TraceSample};
+
+/// Internal sampling rate of the scripted traces, Hz (§7.5: 100-200 Hz).
+pub const SCRIPT_HZ: f64 = 120.0;
+
+/// Peak edge strain a scenario may reach (issue 10: under 10 %).
+pub const MAX_STRAIN: f32 = 0.10;
+/// The cloth must rest (fastest particle under [`RESTING_SPEED`]) within this many
+/// seconds of the last release.
+pub const REST_WITHIN_S: f32 = 2.0;
+/// Footprint tolerance against the intended signature, in units of the flat area
+/// (a human fold lands 1-3 cm off; 0.08 of the napkin is 200 cm²).
+pub const FOOTPRINT_TOLERANCE: f32 = 0.08;
+/// Relative tolerance of the outline aspect against the intended signature.
+pub const ASPECT_TOLERANCE: f32 = 0.25;
+/// Lowest a particle may go on a table scene, m (the table top is z = 0; one
+/// Gauss-Seidel sweep may leave a millimetre of a contact).
+pub const LOWEST_Z: f32 = -0.001;
+
+/// Grasp point indices in [`cloth_sim::GRASP_POINT_NAMES`] order.
+const C0: usize = 0;
+const C1: usize = 1;
+const C2: usize = 2;
+const C3: usize = 3;
+const M01: usize = 4;
+const M12: usize = 5;
+const M23: usize = 6;
+const M30: usize = 7;
+
+/// Where the cloth is now: the 8 grasp points (mean of their particles), the mean of all
+/// particles, and the cloth's thickness. The input of every manipulation planner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Landmarks {
+    /// `c0, c1, c2, c3, m01, m12, m23, m30`, m, world frame.
+    pub points: [[f32; 3]; 8],
+    /// Mean particle position, m.
+    pub center: [f32; 3],
+    /// Cloth thickness (one layer), m.
+    pub thickness: f32,
+}
+
+impl Landmarks {
+    /// Reads the landmarks of `mesh` at positions `x`. A mesh without 8 grasp points uses
+    /// the centre for the missing ones.
+    pub fn read(mesh: &ClothMesh, x: &[[f32; 3]], thickness: f32) -> Self {
+        let mean = |ids: &mut dyn Iterator<Item = usize>| {
+            let (mut s, mut n) = ([0.0f64; 3], 0.0f64);
+            for i in ids {
+                for k in 0..3 {
+                    s[k] += f64::from(x[i][k]);
+                }
+                n += 1.0;
+            }
+            s.map(|v| (v / n.max(1.0)) as f32)
+        };
+        let center = mean(&mut (0..mesh.particle_count()));
+        let mut points = [center; 8];
+        for (slot, gp) in points.iter_mut().zip(mesh.grasp_points()) {
+            *slot = mean(&mut gp.particles.iter().map(|&p| p as usize));
+        }
+        Self {
+            points,
+            center,
+            thickness,
+        }
+    }
+
+    /// The highest of the given grasp points (the top of a stack of layers).
+    fn top(&self, ids: &[usize]) -> [f32; 3] {
+        ids.iter()
+            .map(|&i| self.points[i])
+            .fold([0.0, 0.0, f32::NEG_INFINITY], |a, b| {
+                if b[2] > a[2] { b } else { a }
+            })
+    }
+}
+
+/// One scripted controller move: to `to` over `dur` seconds with a minimum-jerk profile,
+/// lifted by `arc * sin(pi s)` on the way (a half ellipse), while the trigger ramps
+/// linearly to `trigger`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Move {
+    /// Duration, s.
+    pub dur: f64,
+    /// End position, m.
+    pub to: [f32; 3],
+    /// Height of the half ellipse added on the way, m.
+    pub arc: f32,
+    /// Trigger at the end, 0..=1.
+    pub trigger: f32,
+}
+
+/// A hand's script: a start point (trigger open), a constant orientation, a pinch mode
+/// and moves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandScript {
+    /// Position at t = 0, m.
+    pub start: [f32; 3],
+    /// Orientation `[x, y, z, w]` throughout.
+    pub orientation: [f32; 4],
+    /// Pinch mode when the trigger closes.
+    pub mode: PinchMode,
+    /// The moves, in order.
+    pub moves: Vec<Move>,
+}
+
+impl HandScript {
+    /// Total duration, s.
+    pub fn duration(&self) -> f64 {
+        self.moves.iter().map(|m| m.dur).sum()
+    }
+
+    /// Position and trigger at `t` seconds (held at the end after the last move).
+    pub fn at(&self, t: f64) -> ([f32; 3], f32) {
+        let (mut from, mut trig, mut t0) = (self.start, 0.0f32, 0.0);
+        for m in &self.moves {
+            if t <= t0 + m.dur {
+                let u = if m.dur > 0.0 {
+                    ((t - t0) / m.dur).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                let s = (u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)) as f32;
+                let mut p: [f32; 3] = std::array::from_fn(|k| from[k] + (m.to[k] - from[k]) * s);
+                p[2] += m.arc * (std::f32::consts::PI * s).sin();
+                return (p, trig + (m.trigger - trig) * u as f32);
+            }
+            t0 += m.dur;
+            from = m.to;
+            trig = m.trigger;
+        }
+        (from, trig)
+    }
+}
+
+/// Samples two hand scripts (`None`: that hand idles at `idle`, trigger open) at
+/// [`SCRIPT_HZ`] into a trace, with `settle_s` seconds appended after the longer one.
+pub fn sample(scripts: [Option<&HandScript>; 2], idle: [[f32; 3]; 2], settle_s: f64) -> Trace {
+    let end = scripts
+        .iter()
+        .flatten()
+        .map(|s| s.duration())
+        .fold(0.0, f64::max)
+        + settle_s;
+    let n = (end * SCRIPT_HZ).ceil() as u64;
+    let samples = (0..=n)
+        .map(|k| {
+            let t = k as f64 / SCRIPT_HZ;
+            let hands = std::array::from_fn(|h| {
+                let (position, trigger, orientation, mode) = match scripts[h] {
+                    Some(s) => {
+                        let (p, tr) = s.at(t);
+                        (p, tr, s.orientation, s.mode)
+                    }
+                    None => (idle[h], 0.0, [0.0, 0.0, 0.0, 1.0], PinchMode::Point),
+                };
+                HandSample {
+                    position,
+                    orientation,
+                    trigger,
+                    mode,
+                    tracked: true,
+                    ..HandSample::default()
+                }
+            });
+            TraceSample {
+                t_ns: seconds_to_ns(t),
+                hands,
+            }
+        })
+        .collect();
+    Trace::new(samples).expect("scripted samples are finite and increasing")
+}
+
+/// Durations of the phases around the carry (§7.5), s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timing {
+    /// Wait at the rest point before moving.
+    pub rest: f64,
+    /// Minimum-jerk move to 5 cm above the grasp point.
+    pub approach: f64,
+    /// Down to [`Timing::hold_height`] above the grasp point.
+    pub descend: f64,
+    /// Trigger ramp 0 -> 1.
+    pub grasp: f64,
+    /// Trigger ramp 1 -> 0.
+    pub release: f64,
+    /// Up by 10 cm after the release.
+    pub retract: f64,
+    /// Back to the rest point.
+    pub back: f64,
+    /// Settling after the manipulation, with no grasp (§7.5: at least 1.5 s).
+    pub settle: f64,
+    /// Height of the tool point above the grasped particle while holding it, m.
+    pub hold_height: f32,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Self {
+            rest: 0.4,
+            approach: 0.8,
+            descend: 0.4,
+            grasp: 0.15,
+            release: 0.1,
+            retract: 0.65,
+            back: 0.8,
+            settle: 2.5,
+            hold_height: 0.01,
+        }
+    }
+}
+
+impl Timing {
+    /// A hurried demonstrator: everything about twice as fast, grasping 5 mm above.
+    pub fn hurried() -> Self {
+        Self {
+            rest: 0.2,
+            approach: 0.5,
+            descend: 0.2,
+            grasp: 0.1,
+            release: 0.1,
+            retract: 0.4,
+            back: 0.5,
+            settle: 2.5,
+            hold_height: 0.005,
+        }
+    }
+}
+
+/// One hand's part of a manipulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grip {
+    /// The controller.
+    pub hand: Hand,
+    /// Where it pinches, m (the grasped particle's position now).
+    pub at: [f32; 3],
+    /// Point or line pinch.
+    pub mode: PinchMode,
+    /// Controller yaw about z, rad: the line of a line pinch runs along it.
+    pub yaw: f32,
+    /// Path of the grasped point after the trigger closes, trigger held (the hand stays
+    /// [`Timing::hold_height`] above it).
+    pub carry: Vec<Move>,
+    /// Extra wait before this hand starts, s (bimanual onset lag).
+    pub lag: f64,
+}
+
+/// The grasp points a hand must be recorded as holding during a manipulation; an empty
+/// list (a place that is none of the 8 points, e.g. the middle of a folded edge) only
+/// asks that the hand holds some particle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpectedHold {
+    /// The controller.
+    pub hand: Hand,
+    /// Acceptable grasp point indices (any one of them; a stack lists its layers).
+    pub points: Vec<usize>,
+}
+
+/// A manipulation ready to run: the trace and the holds it must produce.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Grasp code of §3.2 (`PP_c`, `LL_m`, ...).
+    pub grasp: &'static str,
+    /// Controller trace, starting at 0 s.
+    pub trace: Trace,
+    /// Holds to find in the grasp registry.
+    pub holds: Vec<ExpectedHold>,
+}
+
+fn above(p: [f32; 3], dz: f32) -> [f32; 3] {
+    [p[0], p[1], p[2] + dz]
+}
+
+fn dist_xy(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+fn mid(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    std::array::from_fn(|k| 0.5 * (a[k] + b[k]))
+}
+
+/// `p` mirrored across the line through `a` and `b` in the table plane (z kept), and
+/// its distance to that line.
+fn mirror(p: [f32; 3], a: [f32; 3], b: [f32; 3]) -> ([f32; 3], f32) {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let len = d[0].hypot(d[1]).max(1e-9);
+    let d = [d[0] / len, d[1] / len];
+    let along = (p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1];
+    let foot = [a[0] + along * d[0], a[1] + along * d[1]];
+    let off = [p[0] - foot[0], p[1] - foot[1]];
+    (
+        [foot[0] - off[0], foot[1] - off[1], p[2]],
+        off[0].hypot(off[1]),
+    )
+}
+
+/// The rest point of a hand working at `p`: 0.15 m beyond it, away from the cloth
+/// centre, 0.30 m above the table (§7.5).
+fn rest_near(p: [f32; 3], center: [f32; 3]) -> [f32; 3] {
+    let d = [p[0] - center[0], p[1] - center[1]];
+    let len = d[0].hypot(d[1]).max(1e-9);
+    [p[0] + 0.15 * d[0] / len, p[1] + 0.15 * d[1] / len, 0.30]
+}
+
+/// Yaw from the rest point toward `p`, and the orientation of a pinch there: pitched
+/// 40° down (§7.5) for a point pinch, level for a line pinch (the line is the x-axis).
+fn orientation(yaw: f32, mode: PinchMode) -> [f32; 4] {
+    let pitch = match mode {
+        PinchMode::Point => 40f32.to_radians(),
+        PinchMode::Line => 0.0,
+    };
+    let (sy, cy) = (0.5 * yaw).sin_cos();
+    let (sp, cp) = (0.5 * pitch).sin_cos();
+    // q = q_yaw(z) * q_pitch(y)
+    [-sy * sp, cy * sp, sy * cp, cy * cp]
+}
+
+/// Where a folded point lands: its mirror image, 1 cm short (a person aims at the edge,
+/// not past it), one layer up.
+fn landing(p: [f32; 3], mirrored: [f32; 3], thickness: f32) -> [f32; 3] {
+    let d = dist_xy(p, mirrored).max(1e-9);
+    let s = (1.0 - 0.01 / d).max(0.0);
+    [
+        p[0] + (mirrored[0] - p[0]) * s,
+        p[1] + (mirrored[1] - p[1]) * s,
+        p[2] + thickness,
+    ]
+}
+
+/// The carry of a fold: a half ellipse to `to` (apex 0.6 x the distance to the fold
+/// line, at least 5 cm) over `0.8 + 1.2 * travel / 0.5 m` seconds, then 0.3 s placing.
+fn fold_carry(to: [f32; 3], travel: f32, to_line: f32) -> Vec<Move> {
+    vec![
+        Move {
+            dur: 0.8 + 1.2 * f64::from(travel) / 0.5,
+            to,
+            arc: (0.6 * to_line).max(0.05),
+            trigger: 1.0,
+        },
+        Move {
+            dur: 0.3,
+            to,
+            arc: 0.0,
+            trigger: 1.0,
+        },
+    ]
+}
+
+/// A point or line fold of several grasped points about the line `a`-`b`, carried in
+/// step (the transport time of the longest travel for all).
+fn fold(
+    grips: &[(Hand, [f32; 3], PinchMode, f32)],
+    a: [f32; 3],
+    b: [f32; 3],
+    l: &Landmarks,
+) -> Vec<Grip> {
+    let legs: Vec<([f32; 3], f32, f32)> = grips
+        .iter()
+        .map(|&(_, p, _, _)| {
+            let (m, to_line) = mirror(p, a, b);
+            let to = landing(p, m, l.thickness);
+            (to, dist_xy(p, to), to_line)
+        })
+        .collect();
+    let travel = legs.iter().map(|g| g.1).fold(0.0, f32::max);
+    let to_line = legs.iter().map(|g| g.2).fold(0.0, f32::max);
+    grips
+        .iter()
+        .zip(legs)
+        .map(|(&(hand, at, mode, yaw), (to, _, _))| Grip {
+            hand,
+            at,
+            mode,
+            yaw,
+            carry: fold_carry(to, travel, to_line),
+            lag: 0.0,
+        })
+        .collect()
+}
+
+/// Builds the trace of a manipulation: each hand rests, approaches, descends, closes,
+/// carries, opens, retracts and goes back to rest; then `timing.settle` seconds.
+pub fn manipulation(grips: &[Grip], l: &Landmarks, timing: &Timing) -> Trace {
+    let scripts: Vec<(Hand, HandScript)> = grips
+        .iter()
+        .map(|g| {
+            let rest = rest_near(g.at, l.center);
+            let yaw = match g.mode {
+                PinchMode::Point => (g.at[1] - rest[1]).atan2(g.at[0] - rest[0]),
+                PinchMode::Line => g.yaw,
+            };
+            let h = timing.hold_height;
+            let mv = |dur: f64, to: [f32; 3], trigger: f32| Move {
+                dur,
+                to,
+                arc: 0.0,
+                trigger,
+            };
+            let mut moves = vec![
+                mv(timing.rest + g.lag, rest, 0.0),
+                mv(timing.approach, above(g.at, 0.05), 0.0),
+                mv(timing.descend, above(g.at, h), 0.0),
+                mv(timing.grasp, above(g.at, h), 1.0),
+            ];
+            moves.extend(g.carry.iter().map(|m| Move {
+                to: above(m.to, h),
+                ..*m
+            }));
+            let last = moves.last().expect("moves are not empty").to;
+            moves.extend([
+                mv(timing.release, last, 0.0),
+                mv(timing.retract, above(last, 0.10), 0.0),
+                mv(timing.back, rest, 0.0),
+            ]);
+            (
+                g.hand,
+                HandScript {
+                    start: rest,
+                    orientation: orientation(yaw, g.mode),
+                    mode: g.mode,
+                    moves,
+                },
+            )
+        })
+        .collect();
+    let script = |hand: Hand| scripts.iter().find(|s| s.0 == hand).map(|s| &s.1);
+    let idle = [
+        rest_near(l.points[C0], l.center),
+        rest_near(l.points[C1], l.center),
+    ];
+    sample(
+        [script(Hand::Left), script(Hand::Right)],
+        idle,
+        timing.settle,
+    )
+}
+
+fn hold(hand: Hand, points: &[usize]) -> ExpectedHold {
+    ExpectedHold {
+        hand,
+        points: points.to_vec(),
+    }
+}
+
+/// The hand on the side of `p` (left for x below the cloth centre).
+fn side(p: [f32; 3], l: &Landmarks) -> Hand {
+    if p[0] < l.center[0] {
+        Hand::Left
+    } else {
+        Hand::Right
+    }
+}
+
+fn yaw_of(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (b[1] - a[1]).atan2(b[0] - a[0])
+}
+
+// ---------------------------------------------------------------------------------------
+// Planners: Landmarks -> Plan, one per manipulation.
+// ---------------------------------------------------------------------------------------
+
+/// `PP_c`: corner `k` (0..=3) to the centre, folding about the line through its two
+/// adjacent edge midpoints (FL -> FO_1C -> FO_2C -> FO_3C -> FO_S), with the hand on
+/// its side. `offset` moves the pinch off the corner (m, in the table plane).
+fn corner_to_centre(l: &Landmarks, k: usize, offset: [f32; 2]) -> Plan {
+    let (ma, mb) = [(M01, M30), (M01, M12), (M12, M23), (M23, M30)][k];
+    let p = l.points[k];
+    let hand = side(p, l);
+    let mut grips = fold(
+        &[(hand, p, PinchMode::Point, 0.0)],
+        l.points[ma],
+        l.points[mb],
+        l,
+    );
+    grips[0].at = [p[0] + offset[0], p[1] + offset[1], p[2]];
+    Plan {
+        grasp: "PP_c",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(hand, &[k])],
+    }
+}
+
+/// `PP_cc` on FL: c0 and c1 (edge m01) onto c3 and c2, folding about m30-m12.
+fn half_fold_pp_cc(l: &Landmarks) -> Plan {
+    let grips = fold(
+        &[
+            (Hand::Left, l.points[C0], PinchMode::Point, 0.0),
+            (Hand::Right, l.points[C1], PinchMode::Point, 0.0),
+        ],
+        l.points[M30],
+        l.points[M12],
+        l,
+    );
+    Plan {
+        grasp: "PP_cc",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[C0]), hold(Hand::Right, &[C1])],
+    }
+}
+
+/// `LL_m` on FL: a line pinch along edge c0-c1 at its middle m01, carried onto m23.
+fn half_fold_ll_m(l: &Landmarks) -> Plan {
+    let yaw = yaw_of(l.points[C0], l.points[C1]);
+    let grips = fold(
+        &[(Hand::Right, l.points[M01], PinchMode::Line, yaw)],
+        l.points[M30],
+        l.points[M12],
+        l,
+    );
+    Plan {
+        grasp: "LL_m",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Right, &[M01])],
+    }
+}
+
+/// `PP_mm` in the air: both hands pinch the midpoints `a`, `b` of two opposite edges,
+/// lift until the halves (hanging `hang` m below the grasp line) clear the table by
+/// 10 cm, hold 0.4 s for the swing to damp, then move `hang / 2` sideways (toward
+/// `toward`) while descending, so one half lies down first and the other drapes over,
+/// and release on the fold line. Peak hand speed stays under 0.3 m/s.
+fn in_air(l: &Landmarks, a: [f32; 3], b: [f32; 3], hang: f32, toward: [f32; 3]) -> Vec<Grip> {
+    let line = mid(a, b);
+    let d = [toward[0] - line[0], toward[1] - line[1]];
+    let len = d[0].hypot(d[1]).max(1e-9);
+    let shift = [0.5 * hang * d[0] / len, 0.5 * hang * d[1] / len];
+    let lift = hang + 0.10;
+    let down = 2.0 * l.thickness;
+    // Minimum jerk peaks at 1.875 x the mean speed: mean 0.15 m/s keeps under 0.3.
+    let lift_s = f64::from(lift / 0.15).max(1.0);
+    let lay_s = f64::from(shift[0].hypot(shift[1]).hypot(lift) / 0.15).max(1.0);
+    [(Hand::Left, a), (Hand::Right, b)]
+        .into_iter()
+        .map(|(hand, p)| {
+            let up = [p[0], p[1], lift];
+            let lay = [p[0] + shift[0], p[1] + shift[1], down];
+            Grip {
+                hand,
+                at: p,
+                mode: PinchMode::Point,
+                yaw: 0.0,
+                carry: vec![
+                    Move {
+                        dur: lift_s,
+                        to: up,
+                        arc: 0.0,
+                        trigger: 1.0,
+                    },
+                    Move {
+                        dur: 0.4,
+                        to: up,
+                        arc: 0.0,
+                        trigger: 1.0,
+                    },
+                    Move {
+                        dur: lay_s,
+                        to: lay,
+                        arc: 0.0,
+                        trigger: 1.0,
+                    },
+                    Move {
+                        dur: 0.3,
+                        to: lay,
+                        arc: 0.0,
+                        trigger: 1.0,
+                    },
+                ],
+                lag: 0.0,
+            }
+        })
+        .collect()
+}
+
+/// `PP_mm` on FL: m30 and m12, lifted, laid down toward m01 (FO_H without the table).
+fn half_fold_pp_mm(l: &Landmarks) -> Plan {
+    let hang = dist_xy(l.points[M30], l.points[C0]);
+    let grips = in_air(l, l.points[M30], l.points[M12], hang, l.points[M01]);
+    Plan {
+        grasp: "PP_mm",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[M30]), hold(Hand::Right, &[M12])],
+    }
+}
+
+/// The short edges of FO_H made by [`half_fold_pp_cc`]: (corner stack, fold-end
+/// midpoint) on the left (c0 on c3, m30) and on the right (c1 on c2, m12).
+fn fo_h_short_edges(l: &Landmarks) -> [([f32; 3], [f32; 3]); 2] {
+    [
+        (l.top(&[C0, C3]), l.points[M30]),
+        (l.top(&[C1, C2]), l.points[M12]),
+    ]
+}
+
+/// The quarter-fold line of FO_H: through the middles of its two long edges.
+fn quarter_line(l: &Landmarks) -> ([f32; 3], [f32; 3]) {
+    let [(sl, ml), (sr, mr)] = fo_h_short_edges(l);
+    (mid(sl, sr), mid(ml, mr))
+}
+
+/// The strip-fold line of FO_H: through the middles of its two short edges.
+fn strip_line(l: &Landmarks) -> ([f32; 3], [f32; 3]) {
+    let [(sl, ml), (sr, mr)] = fo_h_short_edges(l);
+    (mid(sl, ml), mid(sr, mr))
+}
+
+/// `PP_cm` on FO_H: the left corner stack and m30 onto the right short edge (FO_H2).
+fn quarter_pp_cm(l: &Landmarks) -> Plan {
+    let [(stack, m), _] = fo_h_short_edges(l);
+    let (a, b) = quarter_line(l);
+    let grips = fold(
+        &[
+            (Hand::Left, stack, PinchMode::Point, 0.0),
+            (Hand::Right, m, PinchMode::Point, 0.0),
+        ],
+        a,
+        b,
+        l,
+    );
+    Plan {
+        grasp: "PP_cm",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[C0, C3]), hold(Hand::Right, &[M30])],
+    }
+}
+
+/// `LL_m` on FO_H: a line pinch along the left short edge at its middle (no grasp point
+/// there), onto the right short edge (FO_H2).
+fn quarter_ll_m(l: &Landmarks) -> Plan {
+    let [(stack, m), _] = fo_h_short_edges(l);
+    let (a, b) = quarter_line(l);
+    let grips = fold(
+        &[(Hand::Left, mid(stack, m), PinchMode::Line, yaw_of(m, stack))],
+        a,
+        b,
+        l,
+    );
+    Plan {
+        grasp: "LL_m",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[])],
+    }
+}
+
+/// `PP_c` on FO_H: the left corner stack onto the right one (FO_H2, §7.5).
+fn quarter_pp_c(l: &Landmarks) -> Plan {
+    let [(stack, _), _] = fo_h_short_edges(l);
+    let (a, b) = quarter_line(l);
+    let grips = fold(&[(Hand::Left, stack, PinchMode::Point, 0.0)], a, b, l);
+    Plan {
+        grasp: "PP_c",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[C0, C3])],
+    }
+}
+
+/// `PP_cc` on FO_H: both corner stacks onto the fold edge (FO_H_A, a strip).
+fn strip_pp_cc(l: &Landmarks) -> Plan {
+    let [(sl, _), (sr, _)] = fo_h_short_edges(l);
+    let (a, b) = strip_line(l);
+    let grips = fold(
+        &[
+            (Hand::Left, sl, PinchMode::Point, 0.0),
+            (Hand::Right, sr, PinchMode::Point, 0.0),
+        ],
+        a,
+        b,
+        l,
+    );
+    Plan {
+        grasp: "PP_cc",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[C0, C3]), hold(Hand::Right, &[C1, C2])],
+    }
+}
+
+/// `LL_m` on FO_H: a line pinch along the open long edge at its middle (m01 on m23),
+/// onto the fold edge (FO_H_A).
+fn strip_ll_m(l: &Landmarks) -> Plan {
+    let [(sl, _), (sr, _)] = fo_h_short_edges(l);
+    let (a, b) = strip_line(l);
+    let grips = fold(
+        &[(
+            Hand::Right,
+            l.top(&[M01, M23]),
+            PinchMode::Line,
+            yaw_of(sl, sr),
+        )],
+        a,
+        b,
+        l,
+    );
+    Plan {
+        grasp: "LL_m",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Right, &[M01, M23])],
+    }
+}
+
+/// `PP_mm` on FO_H: the middles of the two short edges (no grasp points there), lifted
+/// and laid down toward the fold edge (FO_H_A).
+fn strip_pp_mm(l: &Landmarks) -> Plan {
+    let [(sl, ml), (sr, mr)] = fo_h_short_edges(l);
+    let hang = 0.5 * dist_xy(sl, ml);
+    let grips = in_air(l, mid(sl, ml), mid(sr, mr), hang, mid(ml, mr));
+    Plan {
+        grasp: "PP_mm",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[]), hold(Hand::Right, &[])],
+    }
+}
+
+/// `PP_c`: c0 onto the opposite corner c2, folding about the diagonal c1-c3.
+fn diagonal_fold(l: &Landmarks) -> Plan {
+    let grips = fold(
+        &[(Hand::Left, l.points[C0], PinchMode::Point, 0.0)],
+        l.points[C1],
+        l.points[C3],
+        l,
+    );
+    Plan {
+        grasp: "PP_c",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[C0])],
+    }
+}
+
+/// `PP_cc` in a hurry: grasp to release in about 1.5 s, a low arc, the right hand
+/// 0.1 s late, landings 1.5 cm off.
+fn fast_sloppy_half_fold(l: &Landmarks) -> Plan {
+    let mut grips = fold(
+        &[
+            (Hand::Left, l.points[C0], PinchMode::Point, 0.0),
+            (Hand::Right, l.points[C1], PinchMode::Point, 0.0),
+        ],
+        l.points[M30],
+        l.points[M12],
+        l,
+    );
+    for (g, err) in grips.iter_mut().zip([[0.012, -0.009], [-0.015, 0.008]]) {
+        let to = g.carry[0].to;
+        let to = [to[0] + err[0], to[1] + err[1], to[2]];
+        let arc = 0.5 * g.carry[0].arc;
+        g.carry = vec![
+            Move {
+                dur: 1.1,
+                to,
+                arc,
+                trigger: 1.0,
+            },
+            Move {
+                dur: 0.1,
+                to,
+                arc: 0.0,
+                trigger: 1.0,
+            },
+        ];
+    }
+    grips[1].lag = 0.1;
+    Plan {
+        grasp: "PP_cc",
+        trace: manipulation(&grips, l, &Timing::hurried()),
+        holds: vec![hold(Hand::Left, &[C0]), hold(Hand::Right, &[C1])],
+    }
+}
+
+/// `PP_cc`: c0 and c1 lifted 0.6 m (the napkin hangs clear), held 1 s, let go.
+fn lift_and_drop(l: &Landmarks) -> Plan {
+    let grips: Vec<Grip> = [(Hand::Left, l.points[C0]), (Hand::Right, l.points[C1])]
+        .into_iter()
+        .map(|(hand, p)| {
+            let up = [p[0], p[1], 0.6];
+            Grip {
+                hand,
+                at: p,
+                mode: PinchMode::Point,
+                yaw: 0.0,
+                carry: vec![
+                    Move {
+                        dur: 2.0,
+                        to: up,
+                        arc: 0.0,
+                        trigger: 1.0,
+                    },
+                    Move {
+                        dur: 1.0,
+                        to: up,
+                        arc: 0.0,
+                        trigger: 1.0,
+                    },
+                ],
+                lag: 0.0,
+            }
+        })
+        .collect();
+    Plan {
+        grasp: "PP_cc",
+        trace: manipulation(&grips, l, &Timing::default()),
+        holds: vec![hold(Hand::Left, &[C0]), hold(Hand::Right, &[C1])],
+    }
+}
+
+/// A pinch 1.5 cm along the edge c0-c1 and 0.5 cm in (1.6 cm off corner c0, nearer to
+/// its neighbour along the edge than to the corner), folding it to the centre: the
+/// registry must still say c0 is held.
+fn pinch_off_corner(l: &Landmarks) -> Plan {
+    let c = l.points[C0];
+    let d = [l.center[0] - c[0], l.center[1] - c[1]];
+    let s = [d[0].signum(), d[1].signum()];
+    corner_to_centre(l, C0, [0.015 * s[0], 0.005 * s[1]])
+}
+
+/// `PP_cc` on the tablecloth hanging over its bar: both corners of the front hanging
+/// edge, pulled up and forward off the bar (2.6 m from it, farther than the cloth is
+/// long), brought over the near end of the table with the far edge just touching it,
+/// then carried forward and down along `z = 1.17 m - y` so the cloth lies down behind
+/// the hands and passes under the bar (8 cm clear at y = 0), released at the far end.
+/// Corner to corner 1.6 m while carrying (§7.5).
+fn tablecloth_off_the_bar(l: &Landmarks) -> Plan {
+    let (c0, c1) = (l.points[C0], l.points[C1]);
+    let m = mid(c0, c1);
+    let d = [c1[0] - c0[0], c1[1] - c0[1]];
+    let len = d[0].hypot(d[1]).max(1e-9);
+    let half = [0.8 * d[0] / len, 0.8 * d[1] / len];
+    let y0 = l.center[1];
+    let grips: Vec<Grip> = [(Hand::Left, c0, -1.0f32), (Hand::Right, c1, 1.0)]
+        .into_iter()
+        .map(|(hand, p, sgn)| {
+            let x = m[0] + sgn * half[0];
+            let mv = |dur: f64, to: [f32; 3]| Move {
+                dur,
+                to,
+                arc: 0.0,
+                trigger: 1.0,
+            };
+            Grip {
+                hand,
+                at: p,
+                mode: PinchMode::Point,
+                yaw: 0.0,
+                carry: vec![
+                    mv(3.0, [x, y0 - 2.0, 3.0]),
+                    mv(0.5, [x, y0 - 2.0, 3.0]),
+                    mv(1.5, [x, y0 - 1.3, 2.47]),
+                    mv(4.5, [x, y0 + 1.12, 0.05]),
+                    mv(0.3, [x, y0 + 1.12, 0.05]),
+                ],
+                lag: 0.0,
+            }
+        })
+        .collect();
+    Plan {
+        grasp: "PP_cc",
+        trace: manipulation(
+            &grips,
+            l,
+            &Timing {
+                settle: 3.0,
+                ..Timing::default()
+            },
+        ),
+        holds: vec![hold(Hand::Left, &[C0]), hold(Hand::Right, &[C1])],
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Scenarios
+// ---------------------------------------------------------------------------------------
+
+/// What a scenario should end in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Intended {
+    /// A labelled state with its ideal signature (domain notes §7.4), in units of the
+    /// flat cloth: footprint / L², max layers, outline corners, aspect (`None`: any).
+    State {
+        /// Label (`FO_1C`, `FO_H2`, ...), or a descriptive name for states off the graph.
+        label: &'static str,
+        /// Footprint over the flat area.
+        footprint: f32,
+        /// Max layers.
+        layers: u32,
+        /// Outline corners (reported, not asserted: a real fold rounds its corners).
+        outline: u32,
+        /// Long over short side of the outline, if the signature fixes it.
+        aspect: Option<f32>,
+    },
+    /// A pile after a drop: only intersection-free and at rest.
+    Pile,
+    /// Spread on the table: footprint at least this fraction of the flat area.
+    Spread {
+        /// Smallest footprint over the flat area.
+        min_footprint: f32,
+    },
+}
+
+const FO_1C: Intended = Intended::State {
+    label: "FO_1C",
+    footprint: 0.875,
+    layers: 2,
+    outline: 5,
+    aspect: None,
+};
+const FO_2C: Intended = Intended::State {
+    label: "FO_2C",
+    footprint: 0.75,
+    layers: 2,
+    outline: 5,
+    aspect: None,
+};
+const FO_3C: Intended = Intended::State {
+    label: "FO_3C",
+    footprint: 0.625,
+    layers: 2,
+    outline: 5,
+    aspect: None,
+};
+const FO_S: Intended = Intended::State {
+    label: "FO_S",
+    footprint: 0.5,
+    layers: 2,
+    outline: 4,
+    aspect: Some(1.0),
+};
+const FO_H: Intended = Intended::State {
+    label: "FO_H",
+    footprint: 0.5,
+    layers: 2,
+    outline: 4,
+    aspect: Some(2.0),
+};
+const FO_H2: Intended = Intended::State {
+    label: "FO_H2",
+    footprint: 0.25,
+    layers: 4,
+    outline: 4,
+    aspect: Some(1.0),
+};
+const FO_H_A: Intended = Intended::State {
+    label: "FO_H_A",
+    footprint: 0.25,
+    layers: 4,
+    outline: 4,
+    aspect: Some(4.0),
+};
+const TRIANGLE: Intended = Intended::State {
+    label: "diagonal triangle",
+    footprint: 0.5,
+    layers: 2,
+    outline: 3,
+    aspect: None,
+};
+
+/// A planner: landmarks of the current state to a manipulation.
+pub type Planner = fn(&Landmarks) -> Plan;
+
+/// A scripted scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Identifier (also the test's name).
+    pub name: &'static str,
+    /// What it exercises (the issue 10 row or the R* edge).
+    pub what: &'static str,
+    /// The world.
+    pub scene: fn() -> Scene,
+    /// Manipulations in order.
+    pub steps: Vec<Planner>,
+    /// What it should end in.
+    pub intended: Intended,
+    /// A table is under the cloth: no particle may go below [`LOWEST_Z`].
+    pub on_table: bool,
+    /// Idle time before the first manipulation, s (a hanging cloth first stretches to
+    /// its hanging length, so its corners are read where they will be grasped).
+    pub lead_in_s: f64,
+}
+
+/// Every scenario: each edge of R* with each of its grasp types (§7.3), then the issue
+/// 10 rows that are not one of those (diagonal fold, fast fold, drop, pinch off the
+/// corner, tablecloth). The tilted table belongs to the friction tests of the solver.
+pub fn all() -> Vec<Scenario> {
+    fn c0(l: &Landmarks) -> Plan {
+        corner_to_centre(l, C0, [0.0; 2])
+    }
+    fn c1(l: &Landmarks) -> Plan {
+        corner_to_centre(l, C1, [0.0; 2])
+    }
+    fn c2(l: &Landmarks) -> Plan {
+        corner_to_centre(l, C2, [0.0; 2])
+    }
+    fn c3(l: &Landmarks) -> Plan {
+        corner_to_centre(l, C3, [0.0; 2])
+    }
+    let napkin = |name, what, steps: Vec<Planner>, intended| Scenario {
+        name,
+        what,
+        scene: Scene::napkin,
+        steps,
+        intended,
+        on_table: true,
+        lead_in_s: 0.0,
+    };
+    let h: Planner = half_fold_pp_cc;
+    vec![
+        napkin("fl_to_fo_1c_pp_c", "R*: FL -PP_c-> FO_1C", vec![c0], FO_1C),
+        napkin(
+            "fo_1c_to_fo_2c_pp_c",
+            "R*: FO_1C -PP_c-> FO_2C (c0, then c1)",
+            vec![c0, c1],
+            FO_2C,
+        ),
+        napkin(
+            "fo_2c_to_fo_3c_pp_c",
+            "R*: FO_2C -PP_c-> FO_3C (c0, c1, then c2)",
+            vec![c0, c1, c2],
+            FO_3C,
+        ),
+        napkin(
+            "fo_3c_to_fo_s_pp_c",
+            "R*: FO_3C -PP_c-> FO_S; issue: four corners to the centre in turn",
+            vec![c0, c1, c2, c3],
+            FO_S,
+        ),
+        napkin(
+            "fl_to_fo_h_pp_cc",
+            "R*: FL -PP_cc-> FO_H; issue: two-hand half fold",
+            vec![h],
+            FO_H,
+        ),
+        napkin(
+            "fl_to_fo_h_ll_m",
+            "R*: FL -LL_m-> FO_H; issue: LL_m line grasp of an edge's middle",
+            vec![half_fold_ll_m],
+            FO_H,
+        ),
+        napkin(
+            "fl_to_fo_h_pp_mm",
+            "R*: FL -PP_mm-> FO_H; issue: PP_mm in the air, laid down",
+            vec![half_fold_pp_mm],
+            FO_H,
+        ),
+        napkin(
+            "fo_h_to_fo_h2_pp_cm",
+            "R*: FO_H -PP_cm-> FO_H2; issue: half fold, then a PP_cm quarter fold",
+            vec![h, quarter_pp_cm],
+            FO_H2,
+        ),
+        napkin(
+            "fo_h_to_fo_h2_ll_m",
+            "R*: FO_H -LL_m-> FO_H2",
+            vec![h, quarter_ll_m],
+            FO_H2,
+        ),
+        napkin(
+            "fo_h_to_fo_h2_pp_c",
+            "R*: FO_H -PP_c-> FO_H2",
+            vec![h, quarter_pp_c],
+            FO_H2,
+        ),
+        napkin(
+            "fo_h_to_fo_h_a_pp_cc",
+            "R*: FO_H -PP_cc-> FO_H_A (strip)",
+            vec![h, strip_pp_cc],
+            FO_H_A,
+        ),
+        napkin(
+            "fo_h_to_fo_h_a_ll_m",
+            "R*: FO_H -LL_m-> FO_H_A (strip)",
+            vec![h, strip_ll_m],
+            FO_H_A,
+        ),
+        napkin(
+            "fo_h_to_fo_h_a_pp_mm",
+            "R*: FO_H -PP_mm-> FO_H_A (strip)",
+            vec![h, strip_pp_mm],
+            FO_H_A,
+        ),
+        napkin(
+            "diagonal_fold",
+            "issue: diagonal fold (corner onto opposite corner)",
+            vec![diagonal_fold],
+            TRIANGLE,
+        ),
+        napkin(
+            "fast_sloppy_half_fold",
+            "issue: fast sloppy half fold (1.5 s)",
+            vec![fast_sloppy_half_fold],
+            FO_H,
+        ),
+        napkin(
+            "lift_and_drop",
+            "issue: lifted by two corners and dropped",
+            vec![lift_and_drop],
+            Intended::Pile,
+        ),
+        napkin(
+            "pinch_off_corner",
+            "issue: a pinch 1-2 cm off the corner",
+            vec![pinch_off_corner],
+            FO_1C,
+        ),
+        Scenario {
+            name: "tablecloth_off_the_bar",
+            what: "issue: tablecloth pulled off the bar by two corners, laid on the table",
+            scene: Scene::tablecloth,
+            steps: vec![tablecloth_off_the_bar],
+            intended: Intended::Spread { min_footprint: 0.8 },
+            on_table: false,
+            lead_in_s: 1.0,
+        },
+    ]
+}
+
+/// The scenario called `name`.
+pub fn find(name: &str) -> Option<Scenario> {
+    all().into_iter().find(|s| s.name == name)
+}
+
+/// Whether a hand was recorded holding what a manipulation needed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HoldCheck {
+    /// Manipulation index (0-based).
+    pub manipulation: usize,
+    /// Grasp code of the manipulation.
+    pub grasp: &'static str,
+    /// What was expected.
+    pub expected: ExpectedHold,
+    /// It was seen at some step of the manipulation.
+    pub seen: bool,
+}
+
+/// What a scenario measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// Scenario name.
+    pub name: &'static str,
+    /// Manipulations run.
+    pub manipulations: usize,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Edge-through-triangle crossings at the last step.
+    pub crossings_at_rest: u32,
+    /// Most crossings at any step.
+    pub peak_crossings: u32,
+    /// From the last release (no particle held) until the fastest particle stays under
+    /// [`RESTING_SPEED`] to the end, s; `None` if it is still moving at the end.
+    pub rest_after_release_s: Option<f32>,
+    /// Time from the last release to the end of the run, s.
+    pub observed_after_release_s: f32,
+    /// Fastest particle at the last step, m/s.
+    pub final_speed: f32,
+    /// Largest edge strain at any step.
+    pub peak_strain: f32,
+    /// Lowest particle z at any step, m.
+    pub lowest_z: f32,
+    /// Footprint of the last step.
+    pub footprint: Footprint,
+    /// Flat area of the cloth, m² (the unit of the signature's footprint).
+    pub flat_area_m2: f32,
+    /// One entry per expected hold of each manipulation.
+    pub holds: Vec<HoldCheck>,
+}
+
+impl Outcome {
+    /// Footprint over the flat area.
+    pub fn footprint_fraction(&self) -> f32 {
+        self.footprint.area_m2 / self.flat_area_m2
+    }
+}
+
+fn drive_of(hands: &[HandSample; 2]) -> Drive {
+    let mut drive = Drive::idle();
+    for (c, h) in drive.controllers.iter_mut().zip(hands) {
+        c.position = h.position;
+        c.orientation = h.orientation;
+        c.trigger = h.trigger;
+        c.mode = match h.mode {
+            PinchMode::Point => GraspMode::Point,
+            PinchMode::Line => GraspMode::Line,
+        };
+    }
+    drive
+}
+
+/// Runs a scenario: builds its scene and solver, then for each manipulation reads the
+/// landmarks, plans, and plays the trace step by step (step `n` of a trace ends at
+/// `n * dt` and is driven by the trace at that time), measuring after every step.
+///
+/// # Errors
+/// [`PipelineError::Sim`] for an invalid scene, [`PipelineError::Diverged`] if the state
+/// becomes non-finite.
+pub fn run(scenario: &Scenario) -> Result<Outcome, PipelineError> {
+    let scene = (scenario.scene)();
+    let mut solver = Solver::new(&scene)?;
+    let mut state = scene.initial_state();
+    let mesh = &scene.mesh;
+    let dt = f64::from(scene.params.dt);
+    let thickness = scene.params.contact.thickness;
+    let mut counter = CrossingCounter::default();
+    let mut peak_crossings = 0;
+    let mut peak_strain = 0.0f32;
+    let mut lowest_z = f32::INFINITY;
+    let mut speeds: Vec<f32> = Vec::new();
+    let mut last_held: Option<usize> = None;
+    let mut holds = Vec::new();
+    let mut crossings = 0;
+    for _ in 0..(scenario.lead_in_s / dt).round() as u64 {
+        let report = solver.step(&mut state, &Drive::idle());
+        if let Some(particle) = report.first_non_finite {
+            return Err(PipelineError::Diverged {
+                step: report.step,
+                particle,
+            });
+        }
+    }
+    for (k, planner) in scenario.steps.iter().enumerate() {
+        let plan = planner(&Landmarks::read(mesh, state.positions(), thickness));
+        let mut seen = vec![false; plan.holds.len()];
+        let steps = (plan.trace.duration_s() / dt).ceil() as u64;
+        for n in 1..=steps {
+            let drive = drive_of(&plan.trace.at(n as f64 * dt));
+            let report = solver.step(&mut state, &drive);
+            if let Some(particle) = report.first_non_finite {
+                return Err(PipelineError::Diverged {
+                    step: report.step,
+                    particle,
+                });
+            }
+            let x = state.positions();
+            crossings = counter.count(mesh, x).count;
+            peak_crossings = peak_crossings.max(crossings);
+            peak_strain = peak_strain.max(strain(mesh, x).max);
+            lowest_z = x.iter().map(|p| p[2]).fold(lowest_z, f32::min);
+            speeds.push(fastest_particle(state.velocities()).map_or(0.0, |(_, s)| s));
+            let mut any = false;
+            for hand in Hand::BOTH {
+                any |= state.held_particles(hand).next().is_some();
+            }
+            if any {
+                last_held = Some(speeds.len() - 1);
+            }
+            for (s, e) in seen.iter_mut().zip(&plan.holds) {
+                *s |= if e.points.is_empty() {
+                    state.held_particles(e.hand).next().is_some()
+                } else {
+                    e.points
+                        .iter()
+                        .any(|&p| report.grasp.holder(p) == Some(e.hand))
+                };
+            }
+        }
+        holds.extend(
+            plan.holds
+                .into_iter()
+                .zip(seen)
+                .map(|(expected, seen)| HoldCheck {
+                    manipulation: k,
+                    grasp: plan.grasp,
+                    expected,
+                    seen,
+                }),
+        );
+    }
+    // The first step with nothing held after the last hold (0 if nothing was held).
+    let released = last_held.map_or(0, |i| i + 1);
+    let moving_until = speeds
+        .iter()
+        .rposition(|&s| s >= RESTING_SPEED || s.is_nan())
+        .map_or(0, |i| i + 1);
+    let rest_after_release_s = (moving_until < speeds.len())
+        .then(|| (moving_until.saturating_sub(released) as f64 * dt) as f32);
+    let flat_area_m2 = footprint(mesh, mesh.positions(), &FootprintParams::default()).area_m2;
+    Ok(Outcome {
+        name: scenario.name,
+        manipulations: scenario.steps.len(),
+        duration_s: speeds.len() as f64 * dt,
+        crossings_at_rest: crossings,
+        peak_crossings,
+        rest_after_release_s,
+        observed_after_release_s: ((speeds.len() - released.min(speeds.len())) as f64 * dt) as f32,
+        final_speed: speeds.last().copied().unwrap_or(0.0),
+        peak_strain,
+        lowest_z,
+        footprint: footprint(mesh, state.positions(), &FootprintParams::default()),
+        flat_area_m2,
+        holds,
+    })
+}
+
+/// Compares an outcome with the issue 10 thresholds: zero crossings at rest, at rest
+/// within [`REST_WITHIN_S`] of the last release, peak strain under [`MAX_STRAIN`], no
+/// particle under the table, every expected hold seen, and the intended signature
+/// (footprint within [`FOOTPRINT_TOLERANCE`], max layers exact, aspect within
+/// [`ASPECT_TOLERANCE`]) or spread. Returns one sentence per failure (empty: passes).
+pub fn check(scenario: &Scenario, o: &Outcome) -> Vec<String> {
+    let mut fail = Vec::new();
+    if o.crossings_at_rest != 0 {
+        fail.push(format!(
+            "{} edge-through-triangle crossings at rest (peak {})",
+            o.crossings_at_rest, o.peak_crossings
+        ));
+    }
+    match o.rest_after_release_s {
+        Some(t) if t <= REST_WITHIN_S => {}
+        Some(t) => fail.push(format!(
+            "at rest {t:.2} s after the last release (limit {REST_WITHIN_S} s)"
+        )),
+        None => fail.push(format!(
+            "still moving at {:.1} mm/s {:.2} s after the last release",
+            1e3 * o.final_speed,
+            o.observed_after_release_s
+        )),
+    }
+    if o.peak_strain >= MAX_STRAIN {
+        fail.push(format!(
+            "peak strain {:.1} % (limit {:.0} %)",
+            100.0 * o.peak_strain,
+            100.0 * MAX_STRAIN
+        ));
+    }
+    if scenario.on_table && o.lowest_z < LOWEST_Z {
+        fail.push(format!(
+            "a particle went {:.1} mm below the table top",
+            -1e3 * o.lowest_z
+        ));
+    }
+    for h in o.holds.iter().filter(|h| !h.seen) {
+        let what = if h.expected.points.is_empty() {
+            "any particle".to_owned()
+        } else {
+            h.expected
+                .points
+                .iter()
+                .map(|&p| cloth_sim::GRASP_POINT_NAMES[p])
+                .collect::<Vec<_>>()
+                .join(" or ")
+        };
+        fail.push(format!(
+            "manipulation {} ({}): {:?} hand never recorded holding {what}",
+            h.manipulation + 1,
+            h.grasp,
+            h.expected.hand
+        ));
+    }
+    let fp = o.footprint_fraction();
+    match scenario.intended {
+        Intended::State {
+            label,
+            footprint,
+            layers,
+            aspect,
+            ..
+        } => {
+            if (fp - footprint).abs() > FOOTPRINT_TOLERANCE {
+                fail.push(format!(
+                    "footprint {fp:.3} of flat, {label} is {footprint} (±{FOOTPRINT_TOLERANCE})"
+                ));
+            }
+            if o.footprint.max_layers != layers {
+                fail.push(format!(
+                    "{} layers, {label} has {layers}",
+                    o.footprint.max_layers
+                ));
+            }
+            if let Some(a) = aspect
+                && (o.footprint.aspect / a - 1.0).abs() > ASPECT_TOLERANCE
+            {
+                fail.push(format!(
+                    "aspect {:.2}, {label} is {a} (±{:.0} %)",
+                    o.footprint.aspect,
+                    100.0 * ASPECT_TOLERANCE
+                ));
+            }
+        }
+        Intended::Pile => {}
+        Intended::Spread { min_footprint } => {
+            if fp < min_footprint {
+                fail.push(format!(
+                    "footprint {fp:.3} of flat, spread needs at least {min_footprint}"
+                ));
+            }
+        }
+    }
+    fail
+}
+
+/// The report table (Markdown) of measured outcomes: crossings at rest (peak), time to
+/// rest after the last release, peak strain, footprint / layers / outline corners /
+/// aspect against the intended signature, grasp flags seen, lowest particle, and the
+/// failed checks.
+pub fn render_table(rows: &[(Scenario, Result<Outcome, PipelineError>)]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    s.push_str("| scenario | crossings at rest (peak) | rest after release | peak strain | footprint / flat (want) | layers (want) | outline, aspect (want) | grasp flags | lowest z | verdict |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    for (sc, r) in rows {
+        let o = match r {
+            Ok(o) => o,
+            Err(e) => {
+                let _ = writeln!(s, "| {} | error: {e} | | | | | | | | fail |", sc.name);
+                continue;
+            }
+        };
+        let rest = match o.rest_after_release_s {
+            Some(t) => format!("{t:.2} s"),
+            None => format!(
+                "moving ({:.1} mm/s after {:.1} s)",
+                1e3 * o.final_speed,
+                o.observed_after_release_s
+            ),
+        };
+        let (want_fp, want_layers, want_shape) = match sc.intended {
+            Intended::State {
+                label,
+                footprint,
+                layers,
+                outline,
+                aspect,
+            } => (
+                format!("{label} {footprint}"),
+                layers.to_string(),
+                format!(
+                    "{outline}, {}",
+                    aspect.map_or("-".to_owned(), |a| format!("{a}"))
+                ),
+            ),
+            Intended::Pile => ("pile".to_owned(), "-".to_owned(), "-".to_owned()),
+            Intended::Spread { min_footprint } => (
+                format!(">= {min_footprint}"),
+                "-".to_owned(),
+                "-".to_owned(),
+            ),
+        };
+        let seen = o.holds.iter().filter(|h| h.seen).count();
+        let failures = check(sc, o);
+        let verdict = if failures.is_empty() {
+            "pass".to_owned()
+        } else {
+            format!("FAIL: {}", failures.join("; "))
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} ({}) | {rest} | {:.1} % | {:.3} ({want_fp}) | {} ({want_layers}) | {}, {:.2} ({want_shape}) | {seen}/{} | {:.1} mm | {verdict} |",
+            sc.name,
+            o.crossings_at_rest,
+            o.peak_crossings,
+            100.0 * o.peak_strain,
+            o.footprint_fraction(),
+            o.footprint.max_layers,
+            o.footprint.outline.len(),
+            o.footprint.aspect,
+            o.holds.len(),
+            1e3 * o.lowest_z,
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scripts_follow_minimum_jerk_and_end_where_they_say() {
+        let s = HandScript {
+            start: [0.0; 3],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            mode: PinchMode::Point,
+            moves: vec![Move {
+                dur: 1.0,
+                to: [1.0, 0.0, 0.0],
+                arc: 0.2,
+                trigger: 1.0,
+            }],
+        };
+        let (p, tr) = s.at(0.5);
+        assert!((p[0] - 0.5).abs() < 1e-6 && (p[2] - 0.2).abs() < 1e-6);
+        assert!((tr - 0.5).abs() < 1e-6);
+        assert_eq!(s.at(2.0), ([1.0, 0.0, 0.0], 1.0));
+        // Minimum jerk: a quarter of the way in time is 10.4 % of the way in space.
+        assert!((s.at(0.25).0[0] - 0.103_515_625).abs() < 1e-6);
+    }
+
+    #[test]
+    fn mirror_reflects_across_the_fold_line() {
+        let (m, d) = mirror([-0.25, -0.25, 0.1], [0.0, -0.25, 0.0], [-0.25, 0.0, 0.0]);
+        assert!(m[0].abs() < 1e-6 && m[1].abs() < 1e-6 && m[2] == 0.1);
+        assert!((d - 0.125 * 2f32.sqrt()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn every_plan_is_a_valid_trace_and_names_its_holds() {
+        let scene = Scene::napkin();
+        let st = scene.initial_state();
+        let l = Landmarks::read(&scene.mesh, st.positions(), 0.003);
+        assert!((l.points[C0][0] + 0.25).abs() < 1e-6 && (l.points[M01][0]).abs() < 1e-6);
+        for s in all() {
+            let scene = (s.scene)();
+            let st = scene.initial_state();
+            let l = Landmarks::read(&scene.mesh, st.positions(), 0.003);
+            let plan = (s.steps[0])(&l);
+            assert!(!plan.holds.is_empty(), "{}", s.name);
+            assert!(plan.trace.duration_s() > 3.0, "{}", s.name);
+            // The trace starts and ends open.
+            let first = plan.trace.samples()[0].hands;
+            let last = plan.trace.samples().last().expect("not empty").hands;
+            assert!(first.iter().chain(&last).all(|h| h.trigger == 0.0));
+            // Deterministic: planning twice gives the same trace.
+            assert_eq!(plan, (s.steps[0])(&l), "{}", s.name);
+        }
+    }
+}

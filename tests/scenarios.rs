@@ -1,0 +1,191 @@
+//! The physics scenario suite of issue 10: every edge of the state graph R* with each of
+//! its grasp types, and the hard cases of the issue (diagonal fold, fast fold, drop,
+//! pinch off the corner, tablecloth), each a scripted trace run on the solver.
+//!
+//! Every test asserts the full thresholds of [`clothtool::scenarios::check`]: zero
+//! edge-through-triangle crossings at rest, at rest (fastest particle under 5 mm/s)
+//! within 2 s of the last release, peak strain under 10 %, no particle under the table,
+//! grasp flags set for every manipulation, and the intended state's signature (§7.4).
+//! Scenarios the current solver fails are `#[ignore]`d with what was measured, so
+//! `cargo test --test scenarios -- --ignored` lists what remains of issue 10;
+//! `cargo run --release --example scenarios` prints the whole measured table.
+
+use clothtool::scenarios::{self, Intended};
+
+fn assert_scenario(name: &str) {
+    let s = scenarios::find(name).expect("a built-in scenario");
+    let o = scenarios::run(&s).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let failures = scenarios::check(&s, &o);
+    assert!(
+        failures.is_empty(),
+        "{name} ({}):\n  {}",
+        s.what,
+        failures.join("\n  ")
+    );
+}
+
+/// Every scenario has a test below (a new scenario must get one).
+const TESTED: [&str; 18] = [
+    "fl_to_fo_1c_pp_c",
+    "fo_1c_to_fo_2c_pp_c",
+    "fo_2c_to_fo_3c_pp_c",
+    "fo_3c_to_fo_s_pp_c",
+    "fl_to_fo_h_pp_cc",
+    "fl_to_fo_h_ll_m",
+    "fl_to_fo_h_pp_mm",
+    "fo_h_to_fo_h2_pp_cm",
+    "fo_h_to_fo_h2_ll_m",
+    "fo_h_to_fo_h2_pp_c",
+    "fo_h_to_fo_h_a_pp_cc",
+    "fo_h_to_fo_h_a_ll_m",
+    "fo_h_to_fo_h_a_pp_mm",
+    "diagonal_fold",
+    "fast_sloppy_half_fold",
+    "lift_and_drop",
+    "pinch_off_corner",
+    "tablecloth_off_the_bar",
+];
+
+#[test]
+fn every_scenario_is_tested_and_every_graph_edge_and_grasp_is_covered() {
+    let names: Vec<&str> = scenarios::all().iter().map(|s| s.name).collect();
+    assert_eq!(names, TESTED);
+    // R* (domain notes §7.3): each (edge, grasp) pair has a scenario ending in the
+    // edge's target label, its last manipulation using that grasp.
+    let edges: [(&str, &str, &[&str]); 7] = [
+        ("FL", "FO_1C", &["PP_c"]),
+        ("FO_1C", "FO_2C", &["PP_c"]),
+        ("FO_2C", "FO_3C", &["PP_c"]),
+        ("FO_3C", "FO_S", &["PP_c"]),
+        ("FL", "FO_H", &["PP_cc", "LL_m", "PP_mm"]),
+        ("FO_H", "FO_H2", &["PP_cm", "LL_m", "PP_c"]),
+        ("FO_H", "FO_H_A", &["PP_cc", "LL_m", "PP_mm"]),
+    ];
+    let scene = cloth_sim::Scene::napkin();
+    let st = scene.initial_state();
+    let l = scenarios::Landmarks::read(&scene.mesh, st.positions(), 0.003);
+    for (from, to, grasps) in edges {
+        for g in grasps {
+            let name = format!("{}_to_{}_{}", from, to, g).to_lowercase();
+            let s = scenarios::find(&name).unwrap_or_else(|| panic!("no scenario {name}"));
+            assert!(matches!(s.intended, Intended::State { label, .. } if label == to));
+            let last = s.steps.last().expect("has manipulations");
+            assert_eq!(last(&l).grasp, *g, "{name}");
+        }
+    }
+}
+
+#[test]
+fn a_scenario_is_deterministic() {
+    let s = scenarios::find("fl_to_fo_1c_pp_c").expect("a built-in scenario");
+    let a = scenarios::run(&s).expect("runs");
+    let b = scenarios::run(&s).expect("runs");
+    assert_eq!(a, b);
+}
+
+#[test]
+fn fl_to_fo_1c_pp_c() {
+    assert_scenario("fl_to_fo_1c_pp_c");
+}
+
+#[test]
+#[ignore = "issue 10: 10 crossings at rest (peak 16)"]
+fn fo_1c_to_fo_2c_pp_c() {
+    assert_scenario("fo_1c_to_fo_2c_pp_c");
+}
+
+#[test]
+#[ignore = "issue 10: 11 crossings at rest (peak 19)"]
+fn fo_2c_to_fo_3c_pp_c() {
+    assert_scenario("fo_2c_to_fo_3c_pp_c");
+}
+
+#[test]
+#[ignore = "issue 10: 10 crossings at rest (peak 24), at rest 3.97 s after release"]
+fn fo_3c_to_fo_s_pp_c() {
+    assert_scenario("fo_3c_to_fo_s_pp_c");
+}
+
+#[test]
+#[ignore = "issue 10: at rest 3.07 s after release (flap settles for 2.2 s, then a 7 mm/s blip)"]
+fn fl_to_fo_h_pp_cc() {
+    assert_scenario("fl_to_fo_h_pp_cc");
+}
+
+#[test]
+#[ignore = "issue 10: 110 crossings at rest, 20.8 mm/s after 4 s, 3 layers"]
+fn fl_to_fo_h_ll_m() {
+    assert_scenario("fl_to_fo_h_ll_m");
+}
+
+#[test]
+#[ignore = "issue 10: 239 crossings at rest, 184 mm/s after 4 s, footprint 0.31, 6 layers"]
+fn fl_to_fo_h_pp_mm() {
+    assert_scenario("fl_to_fo_h_pp_mm");
+}
+
+#[test]
+#[ignore = "issue 10: 200 crossings at rest, 82 mm/s after 4 s, m30 not flagged, footprint 0.34, 5 layers"]
+fn fo_h_to_fo_h2_pp_cm() {
+    assert_scenario("fo_h_to_fo_h2_pp_cm");
+}
+
+#[test]
+#[ignore = "issue 10: 1961 crossings at rest, strain 41.9 %, footprint 0.11, 12 layers"]
+fn fo_h_to_fo_h2_ll_m() {
+    assert_scenario("fo_h_to_fo_h2_ll_m");
+}
+
+#[test]
+#[ignore = "issue 10: 134 crossings at rest, 12.7 mm/s after 4 s, footprint 0.43, aspect 1.63"]
+fn fo_h_to_fo_h2_pp_c() {
+    assert_scenario("fo_h_to_fo_h2_pp_c");
+}
+
+#[test]
+#[ignore = "issue 10: only the top layer is pinched: footprint 0.57, 3 layers, aspect 1.71, at rest 3.87 s after release"]
+fn fo_h_to_fo_h_a_pp_cc() {
+    assert_scenario("fo_h_to_fo_h_a_pp_cc");
+}
+
+#[test]
+#[ignore = "issue 10: 178 crossings at rest, strain 20.3 %, 43.9 mm/s after 4 s, footprint 0.37"]
+fn fo_h_to_fo_h_a_ll_m() {
+    assert_scenario("fo_h_to_fo_h_a_ll_m");
+}
+
+#[test]
+#[ignore = "issue 10: 126 crossings at rest, 8.9 mm/s after 4 s, footprint 0.49, 6 layers"]
+fn fo_h_to_fo_h_a_pp_mm() {
+    assert_scenario("fo_h_to_fo_h_a_pp_mm");
+}
+
+#[test]
+#[ignore = "issue 10: 29 crossings at rest (peak 36), at rest 3.13 s after release"]
+fn diagonal_fold() {
+    assert_scenario("diagonal_fold");
+}
+
+#[test]
+#[ignore = "issue 10: at rest 2.57 s after release"]
+fn fast_sloppy_half_fold() {
+    assert_scenario("fast_sloppy_half_fold");
+}
+
+#[test]
+#[ignore = "issue 10: 796 crossings in the pile, 184 mm/s after 4 s"]
+fn lift_and_drop() {
+    assert_scenario("lift_and_drop");
+}
+
+#[test]
+#[ignore = "issue 10: c0 not flagged (a neighbour is pinched), 4 crossings at rest, 7 mm/s after 4 s"]
+fn pinch_off_corner() {
+    assert_scenario("pinch_off_corner");
+}
+
+#[test]
+#[ignore = "issue 10: 363 crossings at rest, strain 14.0 %, 243 mm/s after 4.5 s, footprint 0.75"]
+fn tablecloth_off_the_bar() {
+    assert_scenario("tablecloth_off_the_bar");
+}
