@@ -11,9 +11,9 @@ use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
 /// The napkin with default parameters.
-const GOLDEN: u64 = 0x6f5c_cdf5_5138_b377;
+const GOLDEN: u64 = 0xcb4d_c90d_ca7f_5b0d;
 /// The napkin in blocks of 100 particles.
-const GOLDEN_BLOCKS: u64 = 0x1cd2_2db4_e04a_170e;
+const GOLDEN_BLOCKS: u64 = 0xf876_54fa_d2ed_5f67;
 
 fn run(block_particles: Option<u32>) -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);

@@ -7,9 +7,10 @@ use cloth_sim::{ClothState, Collider, Drive, GraspMode, Hand, Pin, Scene, Shape,
 use common::{HandPath, Seg, dist, flap_clearance, fold_path, min_non_neighbour_gap, run_paths};
 
 /// Tolerance on the thickness checks: one XPBD sweep per substep leaves part of a 3 mm
-/// contact unresolved next to a crease, where the hinge pulls the flap down (0.45 mm
-/// measured for the stiff 30 m/N cloth folded onto the centre, about 0.2 mm elsewhere).
-const GAP_TOLERANCE: f32 = 0.5e-3;
+/// contact unresolved next to a crease, where the hinge pulls the flap down (0.57 mm
+/// measured for the stiff 30 m/N cloth folded onto the centre since static table
+/// friction holds the base under the hinge, 0.45 mm before; about 0.2 mm elsewhere).
+const GAP_TOLERANCE: f32 = 0.6e-3;
 
 #[test]
 fn napkin_hanging_from_two_corners_stretches_under_two_percent() {
@@ -448,11 +449,19 @@ fn tablecloth_hangs_from_the_bar_without_falling_through() {
     // 1 cm above it).
     let top = x.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
     assert!(top > 1.3 && top < 1.34, "highest particle at {top} m");
-    let (front, back) = (x[0], x[x.len() - 1]);
+    // Both halves hang: particles halfway down on either side of the bar (with static
+    // table friction the edges stay where they land, right under the bar).
+    let hanging = |side: f32| {
+        x.iter()
+            .filter(|p| p[1] * side > 0.01 && p[2] > 0.4 && p[2] < 1.0)
+            .count()
+    };
+    let (front, back) = (hanging(-1.0), hanging(1.0));
     assert!(
-        front[1] < -0.01 && back[1] > 0.01 && front[2] < 0.5 && back[2] < 0.5,
-        "not hanging on both sides: {front:?} {back:?}"
+        front > 100 && back > 100,
+        "not hanging on both sides: {front} in front, {back} behind"
     );
+    assert!(x[0][2] < 0.5 && x[x.len() - 1][2] < 0.5, "edges not down");
     // 25 rows hanging on each side with no kinematic particle to tether to: at the
     // default 4 x 1 one sweep per substep left 12 % (strain limiting included); the
     // scene's 8 x 1 leaves about 3 % (measured) once hanging (from frame 30).
@@ -508,4 +517,82 @@ fn tablecloth_lifted_by_two_corners_comes_off_the_bar() {
         })
         .fold(f32::INFINITY, f32::min);
     assert!(clear > 0.05, "a particle is still {clear} m from the bar");
+}
+
+/// Centroid of the positions.
+fn centroid(x: &[[f32; 3]]) -> [f32; 3] {
+    let mut c = [0.0f32; 3];
+    for p in x {
+        for k in 0..3 {
+            c[k] += p[k];
+        }
+    }
+    c.map(|v| v / x.len() as f32)
+}
+
+/// Creep speed (m/s) of the napkin lying on a table tilted by `deg` (gravity tilted in
+/// the x-z plane, which is the same thing for a plane): the centroid's travel between
+/// 1 s and 3 s after it is laid down, over those 2 s.
+fn creep_on_tilted_table(deg: f32) -> f32 {
+    let mut scene = Scene {
+        colliders: vec![Collider::floor(0.0)],
+        ..Scene::napkin()
+    };
+    let (s, c) = deg.to_radians().sin_cos();
+    scene.params.gravity = [9.81 * s, 0.0, -9.81 * c];
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let mut at_1s = [0.0; 3];
+    for f in 0..180 {
+        let r = solver.step(&mut st, &Drive::idle());
+        assert_eq!(r.first_non_finite, None);
+        if f == 59 {
+            at_1s = centroid(st.positions());
+        }
+    }
+    dist(centroid(st.positions()), at_1s) / 2.0
+}
+
+#[test]
+fn napkin_on_a_table_tilted_below_the_friction_angle_does_not_creep() {
+    // Shipped table friction: static 0.6, the friction angle atan(0.6) = 31 degrees.
+    for deg in [10.0, 20.0, 28.0] {
+        let v = creep_on_tilted_table(deg);
+        assert!(v < 1e-4, "tilted {deg} degrees: creeps at {} mm/s", v * 1e3);
+    }
+}
+
+#[test]
+fn napkin_on_a_table_tilted_above_the_friction_angle_slides() {
+    // Dynamic friction 0.4: at 40 degrees it accelerates at g (sin - 0.4 cos) = 3.3 m/s²;
+    // at 35 degrees (just over the static angle) at 2.4 m/s².
+    for deg in [35.0, 40.0] {
+        let v = creep_on_tilted_table(deg);
+        assert!(v > 1.0, "tilted {deg} degrees: slides at only {v} m/s");
+    }
+}
+
+#[test]
+#[ignore = "known failure (issue 10): the base still slides 4.5 cm (5.0 cm with velocity friction), also without self-collision"]
+fn two_hand_half_fold_does_not_drag_the_bottom_layer() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    let t = scene.params.contact.thickness;
+    let to = |_: [f32; 3], q: [f32; 3]| [q[0], q[1], q[2] + t];
+    let left = fold_path(x0[0], to(x0[0], x0[380]), 0.15, 0.015);
+    let right = fold_path(x0[19], to(x0[19], x0[399]), 0.15, 0.015);
+    run_paths(&mut solver, &mut st, [Some(&left), Some(&right)], 2.0);
+    let x = st.positions();
+    // The far edge (row 19) is the bottom layer's: it stays where it lay.
+    let slide = (380..400)
+        .map(|p| dist([x[p][0], x[p][1], 0.0], [x0[p][0], x0[p][1], 0.0]))
+        .fold(0.0, f32::max);
+    assert!(slide < 0.01, "bottom layer dragged {slide} m");
+    // The open edges (rows 0 and 19) end together.
+    let apart = (0..20)
+        .map(|c| dist([x[c][0], x[c][1], 0.0], [x[380 + c][0], x[380 + c][1], 0.0]))
+        .fold(0.0, f32::max);
+    assert!(apart < 0.02, "open edges {apart} m apart");
 }

@@ -2,14 +2,17 @@
 
 use crate::math::{V3, add, axpy, dot, norm2, scale, sub};
 
-/// Static and dynamic (kinetic) friction coefficients, applied to the velocity change of
-/// a contact (Coulomb: tangential change at most `coefficient * normal change`).
+/// Static and dynamic (kinetic) friction coefficients, applied to the displacement of a
+/// contact over a substep (Coulomb: tangential correction at most `coefficient * normal
+/// correction`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Friction {
-    /// Tangential speed within `static_coefficient * normal speed change` is cancelled.
+    /// Tangential displacement within `static_coefficient * normal correction` is
+    /// cancelled (the contact sticks).
     pub static_coefficient: f32,
-    /// Otherwise tangential speed drops by `dynamic_coefficient * normal speed change`.
+    /// Otherwise the tangential displacement shortens by `dynamic_coefficient * normal
+    /// correction` (it slides).
     pub dynamic_coefficient: f32,
 }
 
@@ -139,9 +142,8 @@ fn box_distance(p: V3, c: V3, h: V3) -> (f32, V3) {
 }
 
 /// Per-particle contact of the current substep: total push-out depth (m), the normal of
-/// the last push and its friction. Friction is applied to the velocity in the finalize
-/// stage, so it resists sliding without undoing constraint corrections (position-level
-/// static friction would lock in whatever stretch one Gauss-Seidel sweep leaves).
+/// the last push and its friction. Friction is applied to the positions once all the
+/// substep's projections are done (see [`ContactSlices::apply_friction`]).
 #[derive(Debug, Default, Clone)]
 pub(crate) struct Contacts {
     pub depth: Vec<f32>,
@@ -197,17 +199,27 @@ impl<'a> ContactSlices<'a> {
         }
     }
 
-    /// Coulomb friction on the velocities `v` (one per particle of the range) of the
-    /// particles that touched a collider during the substep: the normal velocity change
-    /// `depth / h` bounds the tangential one.
-    pub fn apply_friction(self, v: &mut [V3], inv_h: f32) {
-        let n = v.len();
+    /// Coulomb friction at the position level (Macklin et al. 2014, "Unified particle
+    /// physics for real-time applications", §6.1) for the particles of the range that
+    /// touched a collider during the substep: the tangential part of the substep's
+    /// displacement `x - prev` is cancelled while it is within `static * depth` (the
+    /// normal correction the collider made), else shortened by `dynamic * depth`. The
+    /// velocity derived from the positions then carries the same friction, and a contact
+    /// inside the friction cone does not move at all, whatever the substep count.
+    pub fn apply_friction(self, x: &mut [V3], prev: &[V3]) {
+        let n = x.len();
         let (depth, normal, friction) = (&self.depth[..n], &self.normal[..n], &self.friction[..n]);
-        for (((vi, &d), &n), &f) in v.iter_mut().zip(depth).zip(normal).zip(friction) {
+        let prev = &prev[..n];
+        for ((((xi, pi), &d), &n), &f) in
+            x.iter_mut().zip(prev).zip(depth).zip(normal).zip(friction)
+        {
             if d <= 0.0 {
                 continue;
             }
-            coulomb(vi, d * inv_h, n, f);
+            let mut dx = sub(*xi, *pi);
+            if coulomb(&mut dx, d, n, f) {
+                *xi = add(*pi, dx);
+            }
         }
     }
 }
@@ -229,29 +241,30 @@ impl ContactsMut<'_> {
     }
 }
 
-/// Coulomb friction on `vi` for a contact with normal `n` and normal velocity change
-/// `dvn` (m/s): tangential speed within `static * dvn` is cancelled, else reduced by
-/// `dynamic * dvn`.
+/// Coulomb friction on the displacement `dx` of a contact with normal `n` and normal
+/// correction `dn` (m): a tangential part within `static * dn` is cancelled, else
+/// shortened by `dynamic * dn`. Returns false if `dx` has no tangential part (unchanged).
 #[inline]
-fn coulomb(vi: &mut V3, dvn: f32, n: V3, f: Friction) {
-    let vn = dot(*vi, n);
-    let mut vt = *vi;
-    axpy(&mut vt, -vn, n);
-    let s2 = norm2(vt);
+fn coulomb(dx: &mut V3, dn: f32, n: V3, f: Friction) -> bool {
+    let xn = dot(*dx, n);
+    let mut xt = *dx;
+    axpy(&mut xt, -xn, n);
+    let s2 = norm2(xt);
     if s2 <= 0.0 {
-        return;
+        return false;
     }
     let s = s2.sqrt();
     let Friction {
         static_coefficient: mu_s,
         dynamic_coefficient: mu_k,
     } = f;
-    let k = if s <= mu_s * dvn {
+    let k = if s <= mu_s * dn {
         1.0
     } else {
-        (mu_k * dvn / s).min(1.0)
+        (mu_k * dn / s).min(1.0)
     };
-    axpy(vi, -k, vt);
+    axpy(dx, -k, xt);
+    true
 }
 
 /// Pushes particles out of every collider to `radius`, recording the contacts. With

@@ -7,14 +7,21 @@ use crate::grasp::GraspRegistry;
 use crate::math::{V3, norm, norm2, sub};
 use crate::state::ClothState;
 
-/// `v = (x - prev) / h`, collider and self-contact friction, then free particles slower
-/// than `sleep` lose their velocity. Their position keeps the substep's corrections, so
-/// tension still propagates through a slowly dragged cloth; only the velocity that would
-/// make resting cloth creep is dropped. With `par` (and the `parallel` feature) the
-/// per-particle parts run in chunks on the rayon pool, with the same result.
+/// Position-level collider friction, `v = (x - prev) / h`, self-contact friction on the
+/// velocities, then free particles slower than `sleep` lose their velocity. Their
+/// position keeps the substep's corrections, so tension still propagates through a slowly
+/// dragged cloth; only the velocity that would make resting cloth creep is dropped. With
+/// `par` (and the `parallel` feature) the per-particle parts run in chunks on the rayon
+/// pool, with the same result.
+///
+/// Collider friction acts on the substep's displacement (the table holds a contact
+/// inside its friction cone still, whatever the substep count), self-contact friction on
+/// the relative velocity: at the position level it also undoes the bending and stretch
+/// corrections that flatten a flap resting on a layer, and a half fold ended with a
+/// 27 mm tent (see docs/PERFORMANCE.md, "Solver fidelity").
 #[allow(clippy::too_many_arguments)]
 pub(super) fn run(
-    x: &[V3],
+    x: &mut [V3],
     v: &mut [V3],
     prev: &[V3],
     w: &[f32],
@@ -26,12 +33,12 @@ pub(super) fn run(
 ) {
     let inv_h = 1.0 / h;
     let sleep2 = sleep * sleep;
-    // Per particle: velocity, collider friction and (if no self-contact friction has to
+    // Per particle: collider friction, velocity and (if no self-contact friction has to
     // come between) sleeping, in one pass.
     let fused = self_contacts.is_none();
-    let first = |x: &[V3], v: &mut [V3], prev: &[V3], w: &[f32], c: ContactSlices<'_>| {
+    let first = |x: &mut [V3], v: &mut [V3], prev: &[V3], w: &[f32], c: ContactSlices<'_>| {
+        c.apply_friction(x, prev);
         velocity(x, v, prev, inv_h);
-        c.apply_friction(v, inv_h);
         if fused {
             fall_asleep(v, w, sleep2);
         }
@@ -47,19 +54,29 @@ pub(super) fn run(
 
 /// Runs `f` on the whole arrays, or with `par` (and the `parallel` feature) on chunks of
 /// them on the rayon pool.
-fn par_particles<F>(par: bool, x: &[V3], v: &mut [V3], prev: &[V3], w: &[f32], c: &Contacts, f: F)
-where
-    F: Fn(&[V3], &mut [V3], &[V3], &[f32], ContactSlices<'_>) + Sync,
+fn par_particles<F>(
+    par: bool,
+    x: &mut [V3],
+    v: &mut [V3],
+    prev: &[V3],
+    w: &[f32],
+    c: &Contacts,
+    f: F,
+) where
+    F: Fn(&mut [V3], &mut [V3], &[V3], &[f32], ContactSlices<'_>) + Sync,
 {
     #[cfg(feature = "parallel")]
     if par && rayon::current_num_threads() > 1 {
         use rayon::prelude::*;
         const C: usize = super::PARTICLE_CHUNK;
-        v.par_chunks_mut(C).enumerate().for_each(|(k, v)| {
-            let r = k * C..k * C + v.len();
-            let cs = ContactSlices::of(c, r.clone());
-            f(&x[r.clone()], v, &prev[r.clone()], &w[r], cs)
-        });
+        x.par_chunks_mut(C)
+            .zip(v.par_chunks_mut(C))
+            .enumerate()
+            .for_each(|(k, (x, v))| {
+                let r = k * C..k * C + v.len();
+                let cs = ContactSlices::of(c, r.clone());
+                f(x, v, &prev[r.clone()], &w[r], cs)
+            });
         return;
     }
     let _ = par;

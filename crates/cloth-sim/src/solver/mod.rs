@@ -400,7 +400,7 @@ impl Solver {
             let self_contacts = (p.contact.self_collision && self.self_collision.active > 0)
                 .then_some((&self.self_collision, p.contact.self_friction));
             finalize::run(
-                &state.x,
+                &mut state.x,
                 &mut state.v,
                 &self.prev,
                 &self.w,
