@@ -27,7 +27,8 @@ impl Hand {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum GraspMode {
-    /// Point pinch (PP): the nearest particle within `grasp.point_radius`.
+    /// Point pinch (PP): every particle within `grasp.pinch_radius` of the tool point
+    /// (all layers), else of the nearest particle within `grasp.point_radius`.
     #[default]
     Point,
     /// Line pinch (LL): every particle within `grasp.line_radius` of a segment of half

@@ -10,7 +10,8 @@ use crate::params::GraspParams;
 use crate::state::{ClothState, Hold};
 
 /// For each grasp point of the mesh (in [`crate::ClothMesh::grasp_points`] order, at most
-/// 8), the controller holding it, if any. A point is held when any of its particles is.
+/// 8), the controller holding it, if any. A point is held when any of its particles is,
+/// or any particle resting within `grasp.held_radius` of them (see [`HeldZones`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct GraspRegistry {
     /// Holder per grasp point; entries past [`GraspRegistry::len`] are `None`.
@@ -36,15 +37,46 @@ impl GraspRegistry {
         self.holders.iter().any(Option::is_some)
     }
 
-    pub(crate) fn from_state(points: &[GraspPoint], state: &ClothState) -> Self {
+    pub(crate) fn from_state(zones: &HeldZones, state: &ClothState) -> Self {
         let mut r = Self {
             holders: [None; 8],
-            len: points.len().min(8) as u8,
+            len: zones.0.len().min(8) as u8,
         };
-        for (slot, gp) in r.holders.iter_mut().zip(points) {
-            *slot = gp.particles.iter().find_map(|&p| state.holder(p));
+        if state.holds.is_empty() {
+            return r;
+        }
+        for (slot, zone) in r.holders.iter_mut().zip(&zones.0) {
+            *slot = zone.iter().find_map(|&p| state.holder(p));
         }
         r
+    }
+}
+
+/// Per grasp point, the particles whose holding flags it: its own particles first, then
+/// every other particle whose rest position is within `held_radius` of one of them, in
+/// index order (so the flag names the same controller whatever the grasp order).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct HeldZones(Vec<Vec<u32>>);
+
+impl HeldZones {
+    pub fn new(points: &[GraspPoint], rest: &[V3], held_radius: f32) -> Self {
+        let r2 = held_radius * held_radius;
+        Self(
+            points
+                .iter()
+                .map(|gp| {
+                    let mut zone = gp.particles.clone();
+                    zone.extend((0..rest.len() as u32).filter(|p| {
+                        !gp.particles.contains(p)
+                            && gp
+                                .particles
+                                .iter()
+                                .any(|&q| norm2(sub(rest[*p as usize], rest[q as usize])) <= r2)
+                    }));
+                    zone
+                })
+                .collect(),
+        )
     }
 }
 
@@ -116,7 +148,10 @@ fn select(
     };
     match mode {
         GraspMode::Point => {
-            let r2 = gp.point_radius * gp.point_radius;
+            // The pinch point: the tool point if a particle lies within the pinch
+            // radius of it, else the nearest particle within `point_radius`.
+            let pr2 = gp.pinch_radius * gp.pinch_radius;
+            let r2 = gp.point_radius.max(gp.pinch_radius).powi(2);
             let mut best: Option<(f32, usize)> = None;
             for p in 0..state.x.len() {
                 let d2 = norm2(sub(state.x[p], tool));
@@ -124,11 +159,11 @@ fn select(
                     best = Some((d2, p));
                 }
             }
-            let Some((_, nearest)) = best else { return };
-            let center = state.x[nearest];
-            let rc2 = gp.point_cluster_radius * gp.point_cluster_radius;
+            let Some((d2, nearest)) = best else { return };
+            let center = if d2 <= pr2 { tool } else { state.x[nearest] };
+            // Every free particle within the pinch radius of it, whatever its layer.
             for p in 0..state.x.len() {
-                if p == nearest || (norm2(sub(state.x[p], center)) <= rc2 && free(state, p)) {
+                if p == nearest || (norm2(sub(state.x[p], center)) <= pr2 && free(state, p)) {
                     take(state, p);
                 }
             }

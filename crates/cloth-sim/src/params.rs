@@ -185,11 +185,21 @@ pub struct GraspParams {
     pub grasp_threshold: f32,
     /// Trigger value below which a grasping controller releases (< `grasp_threshold`).
     pub release_threshold: f32,
-    /// P grasp: the nearest particle within this distance (m) of the tool point.
+    /// P grasp: if no particle is within `pinch_radius` of the tool point, the pinch
+    /// centres on the nearest particle within this distance (m) of it instead.
     pub point_radius: f32,
-    /// P grasp: also take every particle within this distance (m) of the nearest one
-    /// (0 takes just the nearest).
-    pub point_cluster_radius: f32,
+    /// P grasp: every particle within this distance (m) of the pinch point (the tool
+    /// point, or the nearest particle if none is that close) is taken, through every
+    /// layer stacked there, as fingers close on a fold; 0 takes just the nearest
+    /// particle. The default 2 cm is under the napkin's 2.6 cm spacing, so a pinch on
+    /// a particle takes it and what lies on or under it, and a pinch between particles
+    /// takes those around it.
+    pub pinch_radius: f32,
+    /// A grasp point counts as held (the [`crate::GraspRegistry`] flag) when its
+    /// controller holds one of its particles or any particle whose rest position is
+    /// within this distance (m) of one of them: a pinch 1-2 cm off a corner is recorded
+    /// as that corner held. 0 flags only the point's own particles.
+    pub held_radius: f32,
     /// L grasp: half length (m) of the segment along the controller x-axis.
     pub line_half_length: f32,
     /// L grasp: particles within this distance (m) of the segment are taken.
@@ -204,7 +214,8 @@ impl Default for GraspParams {
             grasp_threshold: 0.5,
             release_threshold: 0.3,
             point_radius: 0.04,
-            point_cluster_radius: 0.0,
+            pinch_radius: 0.02,
+            held_radius: 0.03,
             line_half_length: 0.05,
             line_radius: 0.02,
             tool_offset: [0.0; 3],
@@ -329,7 +340,8 @@ impl SimParams {
         )?;
         for (name, v) in [
             ("grasp.point_radius", g.point_radius),
-            ("grasp.point_cluster_radius", g.point_cluster_radius),
+            ("grasp.pinch_radius", g.pinch_radius),
+            ("grasp.held_radius", g.held_radius),
             ("grasp.line_half_length", g.line_half_length),
             ("grasp.line_radius", g.line_radius),
         ] {

@@ -11,9 +11,9 @@ use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
 /// The napkin with default parameters.
-const GOLDEN: u64 = 0xcb4d_c90d_ca7f_5b0d;
+const GOLDEN: u64 = 0x7bc1_dba9_d37f_7a8c;
 /// The napkin in blocks of 100 particles.
-const GOLDEN_BLOCKS: u64 = 0xf876_54fa_d2ed_5f67;
+const GOLDEN_BLOCKS: u64 = 0xf2e0_13bb_884a_40c3;
 
 fn run(block_particles: Option<u32>) -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);

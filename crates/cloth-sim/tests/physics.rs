@@ -596,3 +596,113 @@ fn two_hand_half_fold_does_not_drag_the_bottom_layer() {
         .fold(0.0, f32::max);
     assert!(apart < 0.02, "open edges {apart} m apart");
 }
+
+/// One step of `drive` with the left hand at `pos` (trigger pulled, point mode).
+fn pinch_at(
+    solver: &mut Solver,
+    st: &mut ClothState,
+    drive: &mut Drive,
+    pos: [f32; 3],
+) -> cloth_sim::StepReport {
+    let c = drive.hand_mut(Hand::Left);
+    c.position = pos;
+    c.trigger = 1.0;
+    c.mode = GraspMode::Point;
+    solver.step(st, drive)
+}
+
+#[test]
+fn pinch_off_the_corner_is_recorded_as_the_corner_held() {
+    let scene = Scene::napkin();
+    let c0 = scene.initial_state().positions()[0];
+    // 1 and 2 cm off the corner: along each edge, along the diagonal, and outside.
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    for d in [0.01, 0.015, 0.02] {
+        for dir in [[1.0, 0.0], [0.0, 1.0], [s, s], [-s, -s], [-1.0, 0.0]] {
+            let mut solver = Solver::new(&scene).expect("valid scene");
+            let mut st = scene.initial_state();
+            let mut drive = Drive::idle();
+            let at = [c0[0] + d * dir[0], c0[1] + d * dir[1], c0[2] + 0.005];
+            let r = pinch_at(&mut solver, &mut st, &mut drive, at);
+            assert_eq!(
+                r.grasp.holder(0),
+                Some(Hand::Left),
+                "pinch {d} m off c0 towards {dir:?} not flagged as c0 held"
+            );
+            // Only that corner: the others are 0.5 m away.
+            assert!((1..8).all(|g| r.grasp.holder(g).is_none()), "{:?}", r.grasp);
+        }
+    }
+}
+
+#[test]
+fn pinching_a_folded_corner_lifts_every_layer() {
+    let scene = Scene::napkin();
+    let (mut st, _, _) = fold_corner(&scene, 0.6);
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let x0 = st.positions().to_vec();
+    let corner = x0[0];
+    // The base particles under the folded corner (within 1 cm of it across the table).
+    let under: Vec<usize> = (0..x0.len())
+        .filter(|&p| {
+            let r = p / 20;
+            let c = p % 20;
+            r + c >= 10 && dist([x0[p][0], x0[p][1], 0.0], [corner[0], corner[1], 0.0]) < 0.01
+        })
+        .collect();
+    assert!(
+        !under.is_empty(),
+        "no base particle under the corner at {corner:?}"
+    );
+    let mut drive = Drive::idle();
+    for k in 0..60 {
+        let lift = 0.1 * k as f32 / 59.0;
+        pinch_at(
+            &mut solver,
+            &mut st,
+            &mut drive,
+            [corner[0], corner[1], corner[2] + 0.005 + lift],
+        );
+    }
+    let x = st.positions();
+    assert!(x[0][2] > corner[2] + 0.09, "corner at {:?}", x[0]);
+    for &p in &under {
+        assert!(
+            x[p][2] > x0[p][2] + 0.09,
+            "base particle {p} under the corner left behind at {:?}",
+            x[p]
+        );
+    }
+}
+
+#[test]
+fn held_particles_never_go_below_the_table() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let c0 = st.positions()[0];
+    let r = 0.5 * scene.params.contact.thickness;
+    let mut drive = Drive::idle();
+    // Grasp the corner, press the hand 3 cm into the table, then lift it again.
+    for k in 0..90 {
+        let dz = if k < 60 {
+            -0.03 * k as f32 / 59.0
+        } else {
+            -0.03 + 0.1 * (k - 59) as f32 / 30.0
+        };
+        let rep = pinch_at(&mut solver, &mut st, &mut drive, [c0[0], c0[1], c0[2] + dz]);
+        assert_eq!(rep.grasp.holder(0), Some(Hand::Left), "step {k}");
+        let low = st
+            .positions()
+            .iter()
+            .map(|p| p[2])
+            .fold(f32::INFINITY, f32::min);
+        assert!(low > r - 1e-4, "step {k}: a particle at z = {low}");
+    }
+    // The hand has it again once above the table.
+    assert!(
+        (st.positions()[0][2] - (c0[2] + 0.07)).abs() < 1e-4,
+        "{:?}",
+        st.positions()[0]
+    );
+}

@@ -229,6 +229,6 @@ pub(super) fn report(s: &mut Solver, state: &ClothState, step: u64) -> StepRepor
         contact_count: t.contacts,
         self_contact_count: s.self_collision.active,
         min_gap,
-        grasp: GraspRegistry::from_state(s.mesh.grasp_points(), state),
+        grasp: GraspRegistry::from_state(&s.held_zones, state),
     }
 }

@@ -96,6 +96,8 @@ pub struct Solver {
     tallies: Vec<finalize::Tally>,
     /// Some block colour has more than one block (work for parallel sweeps).
     parallel_blocks: bool,
+    /// Per grasp point, the particles whose holding flags it.
+    held_zones: grasp::HeldZones,
     /// The last step ended with an edge over `material.strain_limit`: limit strain in
     /// the last substep of the next one.
     relax: bool,
@@ -227,6 +229,11 @@ impl Solver {
                 .any(|c| matches!(c.shape, crate::collide::Shape::Capsule { .. })),
             max_edge: edge_rest.iter().map(|e| e.2).fold(0.0, f32::max),
             colliders: scene.colliders.clone(),
+            held_zones: grasp::HeldZones::new(
+                mesh.grasp_points(),
+                mesh.positions(),
+                params.grasp.held_radius,
+            ),
             mesh,
             params,
         };
@@ -371,7 +378,14 @@ impl Solver {
                 h,
                 self.parallel_blocks,
             );
-            predict::move_held(&mut state.x, &state.holds, &poses, t);
+            predict::move_held(
+                &mut state.x,
+                &state.holds,
+                &poses,
+                t,
+                &self.colliders,
+                0.5 * p.contact.thickness,
+            );
             self.attach.reset();
             self.contacts.clear();
             for it in 0..p.iterations {

@@ -1,6 +1,7 @@
 //! Substep prediction: external forces, damping, explicit position update, and moving
 //! held particles with their controllers.
 
+use crate::collide::Collider;
 use crate::math::{
     Quat, V3, add, axpy, cross, dot, lerp, norm, norm2, quat_nlerp, quat_rotate, scale, sub,
 };
@@ -69,15 +70,31 @@ fn chunk(
     }
 }
 
-/// Places held particles on their controller at fraction `t` of the frame.
-pub(super) fn move_held(x: &mut [V3], holds: &[Hold], poses: &[FramePoses; 2], t: f32) {
+/// Places held particles on their controller at fraction `t` of the frame, then out of
+/// every collider to `radius`: a hand pushed into the table leaves its particles on the
+/// table top (the table wins), and they follow the hand again once it rises.
+pub(super) fn move_held(
+    x: &mut [V3],
+    holds: &[Hold],
+    poses: &[FramePoses; 2],
+    t: f32,
+    colliders: &[Collider],
+    radius: f32,
+) {
     if holds.is_empty() {
         return;
     }
     let at = poses.map(|((c0, q0), (c1, q1))| (lerp(c0, c1, t), quat_nlerp(q0, q1, t)));
     for hold in holds {
         let (c, q) = at[hold.hand as usize - 1];
-        x[hold.particle as usize] = add(c, quat_rotate(q, hold.offset));
+        let mut p = add(c, quat_rotate(q, hold.offset));
+        for col in colliders {
+            let (d, n) = col.distance(p);
+            if d < radius {
+                axpy(&mut p, radius - d, n);
+            }
+        }
+        x[hold.particle as usize] = p;
     }
 }
 
