@@ -706,3 +706,153 @@ fn held_particles_never_go_below_the_table() {
         st.positions()[0]
     );
 }
+
+/// A one-segment-per-phase path: grasp above `p`, carry along an arc of height `apex` to
+/// above `to` in `carry` seconds, release there, retract.
+fn carry_path(p: [f32; 3], to: [f32; 3], apex: f32, lift: f32, carry: f32) -> HandPath {
+    let above = |q: [f32; 3], dz: f32| [q[0], q[1], q[2] + dz];
+    let seg = |dur, to, arc, trigger| Seg {
+        dur,
+        to,
+        arc,
+        trigger,
+    };
+    HandPath {
+        start: above(p, 0.01),
+        mode: GraspMode::Point,
+        segs: vec![
+            seg(0.1, above(p, 0.01), 0.0, 1.0),
+            seg(carry, above(to, lift), apex, 1.0),
+            seg(0.1, above(to, lift), 0.0, 0.0),
+            seg(0.3, above(to, 0.1), 0.0, 0.0),
+        ],
+    }
+}
+
+/// Runs the paths and then `settle_s` idle, returning the crossings, the fastest
+/// particle's speed over the last frame (m/s, from displacement) and the peak strain
+/// after the last release.
+fn run_scenario(
+    solver: &mut Solver,
+    st: &mut ClothState,
+    paths: [Option<&HandPath>; 2],
+    settle_s: f32,
+) -> (u32, f32, f32) {
+    let mesh = solver.mesh().clone();
+    let reports = run_paths(solver, st, paths, settle_s);
+    let released = reports
+        .iter()
+        .rposition(|r| r.grasp.any_held())
+        .unwrap_or(0);
+    let peak = reports[released..]
+        .iter()
+        .map(|r| r.max_strain)
+        .fold(0.0, f32::max);
+    let x1 = st.positions().to_vec();
+    solver.step(st, &Drive::idle());
+    let speed = st
+        .positions()
+        .iter()
+        .zip(&x1)
+        .map(|(a, b)| dist(*a, *b) * 60.0)
+        .fold(0.0, f32::max);
+    (
+        cloth_sim::count_crossings(&mesh, st.positions()).count,
+        speed,
+        peak,
+    )
+}
+
+fn half_fold_paths(x0: &[[f32; 3]], t: f32, carry: f32, apex: f32) -> [HandPath; 2] {
+    let to = |q: [f32; 3]| [q[0], q[1] - 0.01, q[2] + t];
+    [
+        carry_path(x0[0], to(x0[380]), apex, 0.01, carry),
+        carry_path(x0[19], to(x0[399]), apex, 0.01, carry),
+    ]
+}
+
+#[test]
+fn fast_half_fold_ends_layered_and_at_rest() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    let [l, r] = half_fold_paths(&x0, scene.params.contact.thickness, 1.0, 0.12);
+    let (crossings, speed, peak) = run_scenario(&mut solver, &mut st, [Some(&l), Some(&r)], 2.0);
+    println!("fast half fold: {crossings} crossings, {speed} m/s, strain {peak}");
+    assert_eq!(crossings, 0, "crossings at rest");
+    assert!(speed < 0.005, "still moving at {speed} m/s");
+    assert!(peak < 0.1, "peak strain {peak}");
+}
+
+#[test]
+#[ignore = "known failure (issue 10): 179 crossings at rest (719 before edge-edge contacts)"]
+fn half_then_quarter_fold_ends_layered_and_at_rest() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    let t = scene.params.contact.thickness;
+    let [l, r] = half_fold_paths(&x0, t, 1.8, 0.15);
+    let (c1, _, _) = run_scenario(&mut solver, &mut st, [Some(&l), Some(&r)], 1.0);
+    println!("half fold: {c1} crossings");
+    // PP_cm: the stacked corners c1/c2 and the crease end m12 (x = +0.25) onto x = -0.23.
+    let x = st.positions().to_vec();
+    let corner = x[19];
+    let crease = x[189];
+    let to = |q: [f32; 3]| [-q[0] + 0.02, q[1], q[2] + 2.0 * t];
+    let left = carry_path(corner, to(corner), 0.12, 0.01, 1.8);
+    let right = carry_path(crease, to(crease), 0.12, 0.01, 1.8);
+    let (crossings, speed, peak) =
+        run_scenario(&mut solver, &mut st, [Some(&left), Some(&right)], 2.0);
+    println!("quarter fold: {crossings} crossings, {speed} m/s, strain {peak}");
+    assert_eq!(crossings, 0, "crossings at rest");
+    assert!(speed < 0.005, "still moving at {speed} m/s");
+    assert!(peak < 0.1, "peak strain {peak}");
+}
+
+#[test]
+#[ignore = "known failure (issue 10): 282 crossings at rest (845 before edge-edge contacts)"]
+fn napkin_lifted_by_two_corners_and_dropped_piles_without_crossings() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    let up = |q: [f32; 3]| [q[0], q[1] + 0.25, 0.45];
+    let lift = |p: [f32; 3]| HandPath {
+        start: [p[0], p[1], p[2] + 0.01],
+        mode: GraspMode::Point,
+        segs: vec![
+            Seg {
+                dur: 0.1,
+                to: [p[0], p[1], p[2] + 0.01],
+                arc: 0.0,
+                trigger: 1.0,
+            },
+            Seg {
+                dur: 1.2,
+                to: up(p),
+                arc: 0.0,
+                trigger: 1.0,
+            },
+            Seg {
+                dur: 1.0,
+                to: up(p),
+                arc: 0.0,
+                trigger: 1.0,
+            },
+            Seg {
+                dur: 0.05,
+                to: up(p),
+                arc: 0.0,
+                trigger: 0.0,
+            },
+        ],
+    };
+    let (l, r) = (lift(x0[0]), lift(x0[19]));
+    let (crossings, speed, peak) = run_scenario(&mut solver, &mut st, [Some(&l), Some(&r)], 2.0);
+    println!("drop: {crossings} crossings, {speed} m/s, strain {peak}");
+    assert_eq!(crossings, 0, "crossings at rest");
+    assert!(speed < 0.005, "still moving at {speed} m/s");
+    assert!(peak < 0.1, "peak strain {peak}");
+}

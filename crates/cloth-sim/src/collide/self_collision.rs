@@ -5,6 +5,11 @@
 //! side of the triangle the particle was at gathering time, and every substep keeps the
 //! particle at least `thickness` on that side, so a flap that starts above a layer stays
 //! above it even if one substep would carry it through.
+//!
+//! Edge-edge candidates (two mesh edges with no common vertex or neighbour whose closest
+//! points are inside both) do the same for the common normal of the two edges: on the
+//! napkin's 2.6 cm triangles, two layers crossing at an angle (a pile, a second fold)
+//! otherwise pass edges through each other's triangles with every vertex clear.
 
 use super::grid::Grid;
 use crate::math::{V3, add, axpy, cross, dot, norm, norm2, scale, sub};
@@ -29,6 +34,24 @@ pub(crate) struct SelfCollision {
     valid: bool,
     /// Contacts pushed apart in the last projection pass, for velocity-level friction.
     contacts: Vec<SelfContact>,
+    /// Mesh edges and, per particle, the edges at it (`inc[inc_start[i]..inc_start[i+1]]`),
+    /// for edge-edge contacts; empty until [`SelfCollision::set_edges`].
+    edges: Vec<[u32; 2]>,
+    inc_start: Vec<u32>,
+    inc: Vec<u32>,
+    edge_stamp: Vec<u32>,
+    /// Edge-edge candidates of the current list.
+    pub edge_candidates: Vec<EdgeCandidate>,
+}
+
+/// Two mesh edges near each other, with the gathering-time unit normal `n0` of both
+/// (`e x f`) and the side of `f` along it `e` was on.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct EdgeCandidate {
+    e: [u32; 2],
+    f: [u32; 2],
+    n0: V3,
+    side: f32,
 }
 
 /// An active particle-triangle contact: barycentric weights of the contact point, the
@@ -57,7 +80,34 @@ impl SelfCollision {
             slack: 0.0,
             valid: false,
             contacts: Vec::with_capacity(n),
+            ..Self::default()
         }
+    }
+
+    /// Enables edge-edge contacts for the mesh `edges` over `n` particles: two sheets
+    /// crossing at an angle can pass an edge through a triangle while every vertex stays
+    /// clear of the other sheet's triangles, which particle-triangle contacts miss.
+    pub fn set_edges(&mut self, n: usize, edges: &[[u32; 2]]) {
+        let mut start = vec![0u32; n + 1];
+        for e in edges {
+            start[e[0] as usize + 1] += 1;
+            start[e[1] as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut inc = vec![0u32; start[n] as usize];
+        for (k, e) in edges.iter().enumerate() {
+            for &p in e {
+                inc[fill[p as usize] as usize] = k as u32;
+                fill[p as usize] += 1;
+            }
+        }
+        self.edges = edges.to_vec();
+        self.inc_start = start;
+        self.inc = inc;
+        self.edge_stamp = vec![u32::MAX; edges.len()];
     }
 
     /// Keeps the candidate list valid for the coming frame, gathering again only when it
@@ -193,6 +243,109 @@ impl SelfCollision {
                 cands.push(Candidate { p, t: *t, side });
             });
         }
+        self.gather_edges(x, reach, &are_neighbours);
+    }
+
+    /// Edge-edge candidates: pairs of edges sharing no vertex and no mesh neighbour whose
+    /// closest points are interior to both and within `reach`, where the second edge has
+    /// an end within `reach` of the first's bounding box (the particles the grid of
+    /// `gather` finds there; an edge spanning the box with both ends outside it is missed,
+    /// which keeps the search as cheap as the particle-triangle one).
+    fn gather_edges(&mut self, x: &[V3], reach: f32, are_neighbours: &impl Fn(u32, u32) -> bool) {
+        self.edge_candidates.clear();
+        let reach2 = reach * reach;
+        let Self {
+            grid,
+            edges,
+            inc_start,
+            inc,
+            edge_stamp,
+            edge_candidates,
+            ..
+        } = self;
+        for (i, e) in edges.iter().enumerate() {
+            let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
+            let lo = [0, 1, 2].map(|k| a[k].min(b[k]) - reach);
+            let hi = [0, 1, 2].map(|k| a[k].max(b[k]) + reach);
+            grid.for_each_in_box(lo, hi, |j| {
+                let (s0, s1) = (
+                    inc_start[j as usize] as usize,
+                    inc_start[j as usize + 1] as usize,
+                );
+                for &k in &inc[s0..s1] {
+                    if (k as usize) <= i || edge_stamp[k as usize] == i as u32 {
+                        continue;
+                    }
+                    edge_stamp[k as usize] = i as u32;
+                    let f = edges[k as usize];
+                    if e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
+                        continue;
+                    }
+                    let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
+                    let Some((_, _, diff)) = closest_interior(a, b, c, d) else {
+                        continue;
+                    };
+                    if norm2(diff) >= reach2 {
+                        continue;
+                    }
+                    let nn = cross(sub(b, a), sub(d, c));
+                    let l = norm(nn);
+                    if !(l > 1e-9) {
+                        continue;
+                    }
+                    let n0 = scale(nn, 1.0 / l);
+                    let dd = dot(diff, n0);
+                    if dd == 0.0 {
+                        continue;
+                    }
+                    edge_candidates.push(EdgeCandidate {
+                        e: *e,
+                        f,
+                        n0,
+                        side: dd.signum(),
+                    });
+                }
+            });
+        }
+    }
+
+    /// One pass over the edge-edge candidates: the closest points of the two edges are
+    /// kept `thickness` apart along their common normal, on the side they were gathered
+    /// on (a pair found more than `max_depth` on the wrong side is left alone).
+    pub fn project_edges(&mut self, x: &mut [V3], w: &[f32], thickness: f32, max_depth: f32) {
+        for c in &self.edge_candidates {
+            let [ia, ib] = c.e.map(|i| i as usize);
+            let [ic, id] = c.f.map(|i| i as usize);
+            let (a, b, cc, d) = (x[ia], x[ib], x[ic], x[id]);
+            let Some((s, t, diff)) = closest_interior(a, b, cc, d) else {
+                continue;
+            };
+            let nn = cross(sub(b, a), sub(d, cc));
+            let l = norm(nn);
+            if !(l > 1e-9) {
+                continue;
+            }
+            // Keep the normal's orientation continuous with the gathering-time one.
+            let mut n = scale(nn, 1.0 / l);
+            if dot(n, c.n0) < 0.0 {
+                n = scale(n, -1.0);
+            }
+            let n = scale(n, c.side);
+            let dist = dot(diff, n);
+            if dist >= thickness || dist < -max_depth {
+                continue;
+            }
+            let (wa, wb, wc, wd) = (w[ia] * (1.0 - s), w[ib] * s, w[ic] * (1.0 - t), w[id] * t);
+            let denom = wa * (1.0 - s) + wb * s + wc * (1.0 - t) + wd * t;
+            if denom <= 0.0 {
+                continue;
+            }
+            let k = (thickness - dist) / denom;
+            axpy(&mut x[ia], wa * k, n);
+            axpy(&mut x[ib], wb * k, n);
+            axpy(&mut x[ic], -wc * k, n);
+            axpy(&mut x[id], -wd * k, n);
+        }
     }
 
     /// One Gauss-Seidel pass over the candidates (hard constraints, so no multipliers).
@@ -295,6 +448,31 @@ impl SelfCollision {
     }
 }
 
+/// Closest points `a + s (b - a)` and `c + t (d - c)` of two segments and their
+/// difference, if both lie strictly inside their segments (otherwise a vertex is closest,
+/// which particle-triangle contacts handle) and the segments are not parallel.
+#[inline]
+fn closest_interior(a: V3, b: V3, c: V3, d: V3) -> Option<(f32, f32, V3)> {
+    let d1 = sub(b, a);
+    let d2 = sub(d, c);
+    let r = sub(a, c);
+    let (aa, e, f) = (dot(d1, d1), dot(d2, d2), dot(d2, r));
+    let cc = dot(d1, r);
+    let bb = dot(d1, d2);
+    let denom = aa * e - bb * bb;
+    if !(denom > 1e-12 * aa * e) {
+        return None;
+    }
+    let s = (bb * f - cc * e) / denom;
+    let t = (aa * f - bb * cc) / denom;
+    if !(s > 0.0 && s < 1.0 && t > 0.0 && t < 1.0) {
+        return None;
+    }
+    let p = add(a, scale(d1, s));
+    let q = add(c, scale(d2, t));
+    Some((s, t, sub(p, q)))
+}
+
 /// Closest point to `p` on triangle `abc` (Ericson, Real-Time Collision Detection 5.1.5).
 pub(crate) fn closest_on_triangle(p: V3, a: V3, b: V3, c: V3) -> V3 {
     let ab = sub(b, a);
@@ -380,6 +558,30 @@ mod tests {
             closest_on_triangle([0.5, -1.0, 0.0], a, b, c),
             [0.5, 0.0, 0.0]
         );
+    }
+
+    #[test]
+    fn keeps_crossing_edges_on_their_sides() {
+        // Edge 0-1 along x at z = 0.002 above edge 2-3 along y at z = 0; a substep then
+        // carries the upper one 2 mm below the lower one.
+        let mut x = vec![
+            [-0.1, 0.0, 0.002],
+            [0.1, 0.0, 0.002],
+            [0.0, -0.005, 0.0],
+            [0.0, 0.1, 0.0],
+        ];
+        let v = vec![[0.0; 3]; 4];
+        let mut sc = SelfCollision::with_capacity(4);
+        sc.set_edges(4, &[[0, 1], [2, 3]]);
+        sc.gather(&x, &v, &[], 0.01, 0.05, |a, b| a == b);
+        assert_eq!(sc.edge_candidates.len(), 1);
+        x[0][2] = -0.002;
+        x[1][2] = -0.002;
+        sc.project_edges(&mut x, &[1.0; 4], 0.003, 0.01);
+        // Closest points: the middle of 0-1, and where 2-3 crosses y = 0.
+        let t = (0.0 - x[2][1]) / (x[3][1] - x[2][1]);
+        let gap = 0.5 * (x[0][2] + x[1][2]) - (x[2][2] + t * (x[3][2] - x[2][2]));
+        assert!((gap - 0.003).abs() < 1e-5, "edges {gap} m apart: {x:?}");
     }
 
     #[test]

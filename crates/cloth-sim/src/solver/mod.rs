@@ -237,6 +237,7 @@ impl Solver {
             mesh,
             params,
         };
+        solver.self_collision.set_edges(n, solver.mesh.edges());
         solver.rebuild_attachments(&[]);
         Ok(solver)
     }

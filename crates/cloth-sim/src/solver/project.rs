@@ -53,10 +53,14 @@ pub(super) fn run(
     if let Some((edges, max_edge)) = b.capsule_edges {
         project_capsule_edges(colliders, edges, max_edge, x, w, radius, b.contacts);
     }
-    if p.contact.self_collision && !b.self_collision.candidates.is_empty() {
+    if p.contact.self_collision
+        && !(b.self_collision.candidates.is_empty() && b.self_collision.edge_candidates.is_empty())
+    {
         let c = &p.contact;
         b.self_collision
             .project(x, w, c.thickness, c.thickness + c.margin);
+        b.self_collision
+            .project_edges(x, w, c.thickness, c.thickness + c.margin);
         project_colliders(colliders, x, w, radius, b.contacts, b.par);
     } else {
         b.self_collision.active = 0;
