@@ -856,3 +856,43 @@ fn napkin_lifted_by_two_corners_and_dropped_piles_without_crossings() {
     assert!(speed < 0.005, "still moving at {speed} m/s");
     assert!(peak < 0.1, "peak strain {peak}");
 }
+
+#[test]
+#[ignore = "known failure (issue 10): 0 crossings, strain 2.6 %, nothing below the table, but still moving at 5.6 mm/s 2.3 s after the release"]
+fn sloppy_fast_half_fold_ends_layered_at_rest_and_above_the_table() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    // 1 s carry, a low arc, 3 cm past the far corners and 2 cm into the table.
+    let to = |q: [f32; 3]| [q[0], q[1] + 0.03, -0.02];
+    let left = carry_path(x0[0], to(x0[380]), 0.08, 0.0, 1.0);
+    let right = carry_path(x0[19], to(x0[399]), 0.08, 0.0, 1.0);
+    let r = 0.5 * scene.params.contact.thickness;
+    let mut drive = Drive::idle();
+    let mut grasped = false;
+    for f in 0..(left.duration() * 60.0).ceil() as usize {
+        let t = (f + 1) as f32 / 60.0;
+        for (hand, p) in Hand::BOTH.into_iter().zip([&left, &right]) {
+            let c = drive.hand_mut(hand);
+            (c.position, c.trigger) = p.at(t);
+            c.mode = p.mode;
+        }
+        let rep = solver.step(&mut st, &drive);
+        grasped |= rep.grasp.holder(0) == Some(Hand::Left);
+        // Held or not, nothing goes into the table (issue 10: a held particle ended
+        // 22 mm below the table top).
+        let low = st
+            .positions()
+            .iter()
+            .map(|p| p[2])
+            .fold(f32::INFINITY, f32::min);
+        assert!(low > r - 1e-4, "step {f}: a particle at z = {low}");
+    }
+    assert!(grasped, "never grasped");
+    let (crossings, speed, peak) = run_scenario(&mut solver, &mut st, [None, None], 2.0);
+    println!("sloppy half fold: {crossings} crossings, {speed} m/s, strain {peak}");
+    assert_eq!(crossings, 0, "crossings at rest");
+    assert!(speed < 0.005, "still moving at {speed} m/s");
+    assert!(peak < 0.1, "peak strain {peak}");
+}

@@ -290,7 +290,7 @@ impl SelfCollision {
                     }
                     let nn = cross(sub(b, a), sub(d, c));
                     let l = norm(nn);
-                    if !(l > 1e-9) {
+                    if l.is_nan() || l <= 1e-9 {
                         continue;
                     }
                     let n0 = scale(nn, 1.0 / l);
@@ -322,7 +322,7 @@ impl SelfCollision {
             };
             let nn = cross(sub(b, a), sub(d, cc));
             let l = norm(nn);
-            if !(l > 1e-9) {
+            if l.is_nan() || l <= 1e-9 {
                 continue;
             }
             // Keep the normal's orientation continuous with the gathering-time one.
@@ -460,7 +460,7 @@ fn closest_interior(a: V3, b: V3, c: V3, d: V3) -> Option<(f32, f32, V3)> {
     let cc = dot(d1, r);
     let bb = dot(d1, d2);
     let denom = aa * e - bb * bb;
-    if !(denom > 1e-12 * aa * e) {
+    if denom.is_nan() || denom <= 1e-12 * aa * e {
         return None;
     }
     let s = (bb * f - cc * e) / denom;
