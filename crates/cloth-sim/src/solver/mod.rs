@@ -96,6 +96,8 @@ pub struct Solver {
     tallies: Vec<finalize::Tally>,
     /// Some block colour has more than one block (work for parallel sweeps).
     parallel_blocks: bool,
+    /// Per grasp point, the particles whose holding flags it.
+    held_zones: grasp::HeldZones,
     /// The last step ended with an edge over `material.strain_limit`: limit strain in
     /// the last substep of the next one.
     relax: bool,
@@ -227,9 +229,15 @@ impl Solver {
                 .any(|c| matches!(c.shape, crate::collide::Shape::Capsule { .. })),
             max_edge: edge_rest.iter().map(|e| e.2).fold(0.0, f32::max),
             colliders: scene.colliders.clone(),
+            held_zones: grasp::HeldZones::new(
+                mesh.grasp_points(),
+                mesh.positions(),
+                params.grasp.held_radius,
+            ),
             mesh,
             params,
         };
+        solver.self_collision.set_edges(n, solver.mesh.edges());
         solver.rebuild_attachments(&[]);
         Ok(solver)
     }
@@ -371,7 +379,14 @@ impl Solver {
                 h,
                 self.parallel_blocks,
             );
-            predict::move_held(&mut state.x, &state.holds, &poses, t);
+            predict::move_held(
+                &mut state.x,
+                &state.holds,
+                &poses,
+                t,
+                &self.colliders,
+                0.5 * p.contact.thickness,
+            );
             self.attach.reset();
             self.contacts.clear();
             for it in 0..p.iterations {
@@ -400,7 +415,7 @@ impl Solver {
             let self_contacts = (p.contact.self_collision && self.self_collision.active > 0)
                 .then_some((&self.self_collision, p.contact.self_friction));
             finalize::run(
-                &state.x,
+                &mut state.x,
                 &mut state.v,
                 &self.prev,
                 &self.w,
