@@ -104,7 +104,8 @@ impl ClothMesh {
     }
 
     /// Builds a rectangular grid, triangulated with alternating diagonals (isotropic
-    /// shear), masses lumped from triangle areas, and the 8 grasp points.
+    /// shear; on an even square grid, both of the square's diagonals are mesh edges),
+    /// masses lumped from triangle areas, and the 8 grasp points.
     ///
     /// # Errors
     /// [`SimError::InvalidParam`] if rows or cols < 2 or a size or density is not positive.
@@ -163,11 +164,29 @@ impl ClothMesh {
             }
         }
         let id = |r: usize, c: usize| (r * c_n + c) as u32;
+        // Quad (r, c) is split along its diagonal from (r, c) to (r + 1, c + 1) when
+        // `slash`: alternating (the 4-8 mesh, isotropic shear), so that lines at 45°
+        // through every other particle are mesh edges. A crease can only lie straight
+        // along mesh edges: across a quad whose diagonal crosses it, the quad folds
+        // whole to one side or the other and the crease is a staircase one cell wide.
+        // On a square grid with an even particle count, the alternation puts the
+        // diagonal through c1 and c3 on the wrong lines, so the quads along it are
+        // flipped (all but the centre one, which both diagonals cross): both diagonal
+        // folds then crease along mesh edges (docs/physics.md, "Creases in any
+        // direction").
+        let anti_flip = r_n == c_n && r_n % 2 == 0;
+        let slash = |r: usize, c: usize| {
+            if anti_flip && r + c == c_n - 2 && r != c {
+                false
+            } else {
+                (r + c) % 2 == 0
+            }
+        };
         let mut triangles = Vec::with_capacity(2 * (r_n - 1) * (c_n - 1));
         for r in 0..r_n - 1 {
             for c in 0..c_n - 1 {
                 let (a, b, cc, d) = (id(r, c), id(r, c + 1), id(r + 1, c + 1), id(r + 1, c));
-                if (r + c) % 2 == 0 {
+                if slash(r, c) {
                     triangles.push([a, b, cc]);
                     triangles.push([a, cc, d]);
                 } else {
