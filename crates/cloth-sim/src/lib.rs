@@ -47,6 +47,7 @@ mod math;
 mod mesh;
 mod params;
 mod scene;
+mod sleep;
 mod solver;
 mod state;
 

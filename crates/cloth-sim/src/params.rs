@@ -21,6 +21,14 @@ pub struct SimParams {
     /// Free particles slower than this (m/s) at the end of a substep have their velocity
     /// zeroed (sleeping), which stops resting cloth from creeping; 0 disables.
     pub sleep_threshold: f32,
+    /// Frame-level sleeping: while no hand holds the cloth, a free particle that has
+    /// stayed within this distance (m) of one point for `sleep_frames` frames is held
+    /// there (position kept, velocity zeroed) until a step moves it farther; this stops
+    /// resting layers that jitter in place. 0 disables.
+    pub sleep_radius: f32,
+    /// Frames a particle must stay within `sleep_radius` before it sleeps (at 60 Hz,
+    /// 15 frames is 0.25 s, a mean speed under 2 mm/s).
+    pub sleep_frames: u32,
     /// Cloth material.
     pub material: Material,
     /// Air drag and lift.
@@ -50,6 +58,8 @@ impl Default for SimParams {
             gravity: [0.0, 0.0, -9.81],
             damping: 0.2,
             sleep_threshold: 0.002,
+            sleep_radius: 0.0005,
+            sleep_frames: 15,
             material: Material::default(),
             aero: Aero::default(),
             contact: ContactParams::default(),
@@ -272,6 +282,8 @@ impl SimParams {
         )?;
         let st = self.sleep_threshold;
         check(fin(st) && st >= 0.0, "sleep_threshold", st as f64)?;
+        let sr = self.sleep_radius;
+        check(fin(sr) && sr >= 0.0, "sleep_radius", sr as f64)?;
         let m = &self.material;
         for (name, v) in [
             ("material.stretch_compliance", m.stretch_compliance),

@@ -272,6 +272,12 @@ fn creases_lie_straight_in_every_direction() {
     if let Some(c) = std::env::var_os("BEND_Y") {
         scene.params.material.bend_yield = c.to_string_lossy().parse().expect("f32");
     }
+    if std::env::var_os("NO_SC").is_some() {
+        scene.params.contact.self_collision = false;
+    }
+    if std::env::var_os("NO_CREEP").is_some() {
+        scene.params.material.bend_creep = 0.0;
+    }
     let rows = folds(&scene);
     print("grid bending (default)", &rows);
     let axis = &rows[0].1;

@@ -101,6 +101,8 @@ pub struct Solver {
     /// The last step ended with an edge over `material.strain_limit`: limit strain in
     /// the last substep of the next one.
     relax: bool,
+    /// Frame-level particle sleeping (`sleep_radius`, `sleep_frames`).
+    sleep: crate::sleep::Sleep,
 }
 
 /// Particles per chunk of the per-particle passes run in parallel (solvers with
@@ -222,6 +224,7 @@ impl Solver {
             contacts: Contacts::new(n),
             mean_edge: if mean_edge > 0.0 { mean_edge } else { 0.01 },
             relax: false,
+            sleep: Default::default(),
             has_capsule: scene
                 .colliders
                 .iter()
@@ -437,6 +440,10 @@ impl Solver {
             self.bend
                 .creep(&state.x, m.bend_yield, fraction, self.parallel_blocks);
         }
+        let awake = !state.holds.is_empty();
+        let (x, v) = (&mut state.x, &mut state.v);
+        self.sleep
+            .run(x, v, &self.base_w, awake, p.sleep_radius, p.sleep_frames);
         let step = state.steps;
         state.steps += 1;
         let report = finalize::report(self, state, step);

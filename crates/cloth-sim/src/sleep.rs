@@ -1,0 +1,87 @@
+//! Particle sleeping at the frame level: once no hand holds the cloth, a free particle
+//! that has stayed within `sleep_radius` of one point for `sleep_frames` frames is held
+//! there until a step moves it out of that radius.
+//!
+//! Macklin et al. 2014 ("Unified particle physics for real-time applications", §4.5)
+//! skip the position update of particles slower than a threshold, which is what
+//! `SimParams::sleep_threshold` does to velocities per substep. That does not stop a
+//! particle that jitters in place: a flap resting on a layer trades corrections with its
+//! contacts every substep and shows 5-20 mm/s at a standstill for seconds. Measuring the
+//! displacement over a window instead of the speed over a substep separates the two: a
+//! jittering particle stays within a fraction of a millimetre, a settling one leaves it.
+
+use crate::math::{V3, norm2, sub};
+
+/// Where each particle settled and for how many frames it has stayed there.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Sleep {
+    anchor: Vec<V3>,
+    still: Vec<u32>,
+}
+
+impl Sleep {
+    /// Updates the anchors after a step; particles asleep are put back on their anchor
+    /// with zero velocity. `free` is the inverse mass (0: kinematic, never touched);
+    /// `awake` (a hand holds particles) resets every count. Returns how many sleep.
+    pub fn run(
+        &mut self,
+        x: &mut [V3],
+        v: &mut [V3],
+        w: &[f32],
+        awake: bool,
+        radius: f32,
+        frames: u32,
+    ) -> usize {
+        if radius <= 0.0 || frames == 0 {
+            return 0;
+        }
+        if self.anchor.len() != x.len() {
+            self.anchor = x.to_vec();
+            self.still = vec![0; x.len()];
+        }
+        let r2 = radius * radius;
+        let mut asleep = 0;
+        for i in 0..x.len() {
+            if awake || w[i] == 0.0 || norm2(sub(x[i], self.anchor[i])) > r2 {
+                self.anchor[i] = x[i];
+                self.still[i] = 0;
+                continue;
+            }
+            self.still[i] = self.still[i].saturating_add(1);
+            if self.still[i] >= frames {
+                x[i] = self.anchor[i];
+                v[i] = [0.0; 3];
+                asleep += 1;
+            }
+        }
+        asleep
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jitter_sleeps_motion_does_not() {
+        let mut s = Sleep::default();
+        let mut x = vec![[0.0; 3], [0.0; 3]];
+        let mut v = vec![[0.0; 3]; 2];
+        let w = [1.0, 1.0];
+        for f in 0..30 {
+            // Particle 0 jitters by 0.2 mm, particle 1 moves 1 mm per frame.
+            x[0] = [if f % 2 == 0 { 2e-4 } else { -2e-4 }, 0.0, 0.0];
+            x[1] = [1e-3 * f as f32, 0.0, 0.0];
+            v = vec![[0.01, 0.0, 0.0]; 2];
+            s.run(&mut x, &mut v, &w, false, 5e-4, 15);
+        }
+        assert_eq!(v[0], [0.0; 3]);
+        assert_eq!(x[0], s.anchor[0]);
+        assert_eq!(v[1], [0.01, 0.0, 0.0]);
+        // A hand engaged wakes everything.
+        x[0] = [2e-4, 0.0, 0.0];
+        v[0] = [0.01, 0.0, 0.0];
+        assert_eq!(s.run(&mut x, &mut v, &w, true, 5e-4, 15), 0);
+        assert_eq!(v[0], [0.01, 0.0, 0.0]);
+    }
+}
