@@ -89,25 +89,23 @@ fn fl_to_fo_1c_pp_c() {
 }
 
 #[test]
-#[ignore = "issue 10: 10 crossings at rest (peak 16)"]
 fn fo_1c_to_fo_2c_pp_c() {
     assert_scenario("fo_1c_to_fo_2c_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: 11 crossings at rest (peak 19)"]
+#[ignore = "issue 10: 3 crossings at rest (peak 10)"]
 fn fo_2c_to_fo_3c_pp_c() {
     assert_scenario("fo_2c_to_fo_3c_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: 10 crossings at rest (peak 24), at rest 3.97 s after release"]
 fn fo_3c_to_fo_s_pp_c() {
     assert_scenario("fo_3c_to_fo_s_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: at rest 3.07 s after release (flap settles for 2.2 s, then a 7 mm/s blip)"]
+#[ignore = "issue 10: at rest 2.18 s after release"]
 fn fl_to_fo_h_pp_cc() {
     assert_scenario("fl_to_fo_h_pp_cc");
 }
@@ -161,13 +159,11 @@ fn fo_h_to_fo_h_a_pp_mm() {
 }
 
 #[test]
-#[ignore = "issue 10: 29 crossings at rest (peak 36), at rest 3.13 s after release"]
 fn diagonal_fold() {
     assert_scenario("diagonal_fold");
 }
 
 #[test]
-#[ignore = "issue 10: at rest 2.57 s after release"]
 fn fast_sloppy_half_fold() {
     assert_scenario("fast_sloppy_half_fold");
 }
@@ -179,7 +175,7 @@ fn lift_and_drop() {
 }
 
 #[test]
-#[ignore = "issue 10: c0 not flagged (a neighbour is pinched), 4 crossings at rest, 7 mm/s after 4 s"]
+#[ignore = "issue 10: at rest 2.18 s after release (c0 is flagged held)"]
 fn pinch_off_corner() {
     assert_scenario("pinch_off_corner");
 }

@@ -81,12 +81,6 @@ pub struct Material {
     pub shear_compliance: f32,
     /// Compliance of the isometric bending constraints (m/N).
     pub bend_compliance: f32,
-    /// On a [`crate::ClothMesh::grid`], bend with the grid's row, column and twist
-    /// stencils (the squared second fundamental form, the same in every direction)
-    /// instead of Bergou's cotangent stencil on each interior edge, which on the
-    /// alternating triangulation makes a diagonal crease 1.5 times as stiff as one
-    /// along the mesh lines. Other meshes always use the edge stencils.
-    pub grid_bending: bool,
     /// Bending plasticity (as Obi's plastic yield and creep): where the discrete
     /// curvature `|K x|` of a bending constraint exceeds its rest value by more than
     /// `bend_yield` times the edge length, the rest value creeps toward it at
@@ -128,7 +122,6 @@ impl Default for Material {
             stretch_compliance: 0.0,
             shear_compliance: 1e-4,
             bend_compliance: 100.0,
-            grid_bending: true,
             bend_yield: 0.3,
             bend_creep: 4.0,
             max_compression: 0.02,

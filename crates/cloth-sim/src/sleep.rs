@@ -1,6 +1,7 @@
 //! Particle sleeping at the frame level: once no hand holds the cloth, a free particle
 //! that has stayed within `sleep_radius` of one point for `sleep_frames` frames is held
-//! there until a step moves it out of that radius.
+//! there (its position follows a quarter of each step's move) until a step moves it out
+//! of that radius.
 //!
 //! Macklin et al. 2014 ("Unified particle physics for real-time applications", §4.5)
 //! skip the position update of particles slower than a threshold, which is what
@@ -11,6 +12,10 @@
 //! jittering particle stays within a fraction of a millimetre, a settling one leaves it.
 
 use crate::math::{V3, norm2, sub};
+
+/// Fraction of the way from its anchor to where the step put it that a sleeping
+/// particle moves per frame: at most `FOLLOW * sleep_radius` (0.05 mm, 3 mm/s at 60 Hz).
+const FOLLOW: f32 = 0.25;
 
 /// Where each particle settled and for how many frames it has stayed there.
 #[derive(Debug, Clone, Default)]
@@ -49,7 +54,14 @@ impl Sleep {
             }
             self.still[i] = self.still[i].saturating_add(1);
             if self.still[i] >= frames {
-                x[i] = self.anchor[i];
+                // The anchor follows the particle at a quarter of the way per frame:
+                // jitter is filtered out, a steady correction (a contact still pushing
+                // by a fraction of a millimetre) is still carried out over a few frames.
+                let a = &mut self.anchor[i];
+                for k in 0..3 {
+                    a[k] += FOLLOW * (x[i][k] - a[k]);
+                }
+                x[i] = *a;
                 v[i] = [0.0; 3];
                 asleep += 1;
             }
@@ -77,6 +89,7 @@ mod tests {
         }
         assert_eq!(v[0], [0.0; 3]);
         assert_eq!(x[0], s.anchor[0]);
+        assert!(x[0][0].abs() < 1e-4, "jitter filtered: {:?}", x[0]);
         assert_eq!(v[1], [0.01, 0.0, 0.0]);
         // A hand engaged wakes everything.
         x[0] = [2e-4, 0.0, 0.0];

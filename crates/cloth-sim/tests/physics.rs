@@ -858,7 +858,6 @@ fn napkin_lifted_by_two_corners_and_dropped_piles_without_crossings() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): 0 crossings, strain 2.6 %, nothing below the table, but still moving at 5.6 mm/s 2.3 s after the release"]
 fn sloppy_fast_half_fold_ends_layered_at_rest_and_above_the_table() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");

@@ -8,7 +8,6 @@
 use super::Constraint;
 use super::blocked::Local;
 use crate::math::{V3, axpy, cross, dot, norm, scale, sub};
-use crate::mesh::{ClothMesh, GridSpec};
 
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Bend {
@@ -62,28 +61,6 @@ impl Bend {
 }
 
 impl Bend {
-    /// A stencil with explicit weights `k` on particles `p` (weights summing to zero, so
-    /// a rigid motion leaves `K x` unchanged); `x` rest positions, `edge` the length
-    /// that scales the plastic yield. A particle may repeat with weight 0 (a three-point
-    /// stencil).
-    fn with_weights(p: [u32; 4], k: [f32; 4], x: &[V3], edge: f32, compliance: f32) -> Self {
-        let mut v = [0.0; 3];
-        for (ki, &i) in k.iter().zip(&p) {
-            axpy(&mut v, *ki, x[i as usize]);
-        }
-        let rest = norm(v);
-        let rest = if rest < 1e-6 * edge { 0.0 } else { rest };
-        let skip = if rest == 0.0 { 1e-6 * edge } else { 0.0 };
-        Self {
-            p,
-            k,
-            rest,
-            compliance,
-            skip2: skip * skip,
-            edge,
-        }
-    }
-
     /// The particle indices and `K0 x0 + K1 x1 + K2 x2 + K3 x3`, whose length is the
     /// bending measure (shared by the projection and the creep update).
     #[inline(always)]
@@ -115,81 +92,6 @@ impl Bend {
             self.rest = (self.rest + fraction * (excess - y.copysign(excess))).max(0.0);
         }
     }
-}
-
-/// Bending constraints for `mesh`: the grid stencils of [`grid`] when the mesh is a
-/// [`ClothMesh::grid`] and `on_grid` is set, else Bergou's stencil on every interior edge.
-pub(crate) fn for_mesh(mesh: &ClothMesh, compliance: f32, on_grid: bool) -> Vec<Bend> {
-    match mesh.grid_spec() {
-        Some(spec) if on_grid => grid(spec, mesh.positions(), compliance),
-        _ => mesh
-            .edges()
-            .iter()
-            .zip(mesh.edge_opposite())
-            .filter(|(_, o)| o[1] != u32::MAX)
-            .map(|(e, o)| Bend::new(e[0], e[1], o[0], o[1], mesh.positions(), compliance))
-            .collect(),
-    }
-}
-
-/// Quadratic bending on a grid, independent of its triangulation: at every interior
-/// particle the second differences along its row and its column, and on every quad the
-/// twist `x_a + x_c - x_b - x_d` (weight √2), all as `|K x| - |K x̄|` constraints.
-///
-/// For a nearly isometric deformation of a flat sheet, with rest coordinates `(u, v)`,
-/// `|x_uu|² + 2 |x_uv|² + |x_vv|²` is the squared second fundamental form, `4 H²`
-/// (Gaussian curvature stays 0), so the sum of squared constraints is the same Willmore
-/// energy that Bergou et al. 2006 discretise with cotangent weights, and it is rotation
-/// invariant: a crease costs the same in every direction. Bergou's per-edge stencils on
-/// the napkin's right triangles are the row/column second differences of only the
-/// particles with four neighbours (twice each) plus the quad twist with weight 2, that
-/// is `|x_uu|² + |x_vv|² + 4 |x_uv|²`: a diagonal crease costs 1.5 times an axis crease
-/// and creases prefer the mesh lines (see docs/physics.md, "Creases in any direction").
-/// Every stencil is symmetric under the grid's mirrors, so every corner bends alike.
-fn grid(spec: GridSpec, x: &[V3], compliance: f32) -> Vec<Bend> {
-    let (rows, cols) = (spec.rows as usize, spec.cols as usize);
-    let hx = spec.width_m / (cols - 1) as f32;
-    let hy = spec.height_m / (rows - 1) as f32;
-    let id = |r: usize, c: usize| (r * cols + c) as u32;
-    // Weights scaled so every |K x| is (curvature) x (cell area), as Bergou's are.
-    let (sx, sy, st) = (hy / hx, hx / hy, std::f32::consts::SQRT_2);
-    let mut out = Vec::with_capacity(2 * rows * cols + (rows - 1) * (cols - 1));
-    for r in 0..rows {
-        for c in 0..cols {
-            let p = id(r, c);
-            if c > 0 && c + 1 < cols {
-                let k = [2.0 * sx, 0.0, -sx, -sx];
-                out.push(Bend::with_weights(
-                    [p, p, id(r, c - 1), id(r, c + 1)],
-                    k,
-                    x,
-                    hx,
-                    compliance,
-                ));
-            }
-            if r > 0 && r + 1 < rows {
-                let k = [2.0 * sy, 0.0, -sy, -sy];
-                out.push(Bend::with_weights(
-                    [p, p, id(r - 1, c), id(r + 1, c)],
-                    k,
-                    x,
-                    hy,
-                    compliance,
-                ));
-            }
-            if r + 1 < rows && c + 1 < cols {
-                let k = [st, st, -st, -st];
-                out.push(Bend::with_weights(
-                    [p, id(r + 1, c + 1), id(r, c + 1), id(r + 1, c)],
-                    k,
-                    x,
-                    (hx * hy).sqrt(),
-                    compliance,
-                ));
-            }
-        }
-    }
-    out
 }
 
 impl Local for Bend {

@@ -7,7 +7,7 @@ mod project;
 use crate::collide::self_collision::SelfCollision;
 use crate::collide::{Collider, Contacts};
 use crate::constraints::Colored;
-use crate::constraints::bend::{self, Bend};
+use crate::constraints::bend::Bend;
 use crate::constraints::blocked::Blocked;
 use crate::constraints::pin::Attach;
 use crate::constraints::stretch::Distance;
@@ -172,6 +172,7 @@ impl Solver {
             };
             distance.push(Distance::new(e[0], e[1], l, min, m.stretch_compliance));
         }
+        let mut bend = Vec::new();
         for (e, o) in mesh.edges().iter().zip(mesh.edge_opposite()) {
             if o[1] == u32::MAX {
                 continue;
@@ -183,8 +184,8 @@ impl Solver {
                 let min = bias_min(cross);
                 distance.push(Distance::new(o[0], o[1], cross, min, m.shear_compliance));
             }
+            bend.push(Bend::new(e[0], e[1], o[0], o[1], rest, m.bend_compliance));
         }
-        let bend = bend::for_mesh(&mesh, m.bend_compliance, m.grid_bending);
 
         let placed = scene.pose.place(rest);
         let pins: Vec<Attach> = scene
