@@ -1,5 +1,5 @@
 //! Quick frames/s of the drop scene without criterion, for profiling:
-//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles]`.
+//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles] [sleep_radius_m]`.
 
 use std::time::Instant;
 
@@ -30,6 +30,9 @@ fn main() {
     s.params.contact.self_collision = sc;
     if let Some(b) = args.get(4).and_then(|s| s.parse().ok()) {
         s.params.block_particles = b;
+    }
+    if let Some(r) = args.get(5).and_then(|s| s.parse().ok()) {
+        s.params.sleep_radius = r;
     }
     let mut best = f64::INFINITY;
     let mut last = None;
