@@ -141,7 +141,7 @@ fn fo_h_to_fo_h2_pp_c() {
 }
 
 #[test]
-#[ignore = "issue 10: only the top layer is pinched: footprint 0.57, 3 layers, aspect 1.71, at rest 3.87 s after release"]
+#[ignore = "issue 10: 26 crossings at rest, 5 layers, strain 10.4 %, at rest 2.93 s after release (every layer is pinched: footprint 0.28, aspect 3.1)"]
 fn fo_h_to_fo_h_a_pp_cc() {
     assert_scenario("fo_h_to_fo_h_a_pp_cc");
 }
