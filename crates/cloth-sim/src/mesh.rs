@@ -174,12 +174,12 @@ impl ClothMesh {
         // flipped (all but the centre one, which both diagonals cross): both diagonal
         // folds then crease along mesh edges (docs/physics.md, "Creases in any
         // direction").
-        let anti_flip = r_n == c_n && r_n % 2 == 0;
+        let anti_flip = r_n == c_n && r_n.is_multiple_of(2);
         let slash = |r: usize, c: usize| {
             if anti_flip && r + c == c_n - 2 && r != c {
                 false
             } else {
-                (r + c) % 2 == 0
+                (r + c).is_multiple_of(2)
             }
         };
         let mut triangles = Vec::with_capacity(2 * (r_n - 1) * (c_n - 1));

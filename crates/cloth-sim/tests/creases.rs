@@ -146,17 +146,21 @@ fn quadratic_fit(y: &[f32]) -> (Vec<f32>, f32) {
         }
     }
     for col in 0..3 {
-        let piv = m[col][col];
-        for r in 0..3 {
+        let pivot = m[col];
+        for (r, row) in m.iter_mut().enumerate() {
             if r != col {
-                let f = m[r][col] / piv;
-                for c in 0..4 {
-                    m[r][c] -= f * m[col][c];
+                let f = row[col] / pivot[col];
+                for (v, p) in row.iter_mut().zip(pivot) {
+                    *v -= f * p;
                 }
             }
         }
     }
-    let coef: Vec<f64> = (0..3).map(|r| m[r][3] / m[r][r]).collect();
+    let coef: Vec<f64> = m
+        .iter()
+        .enumerate()
+        .map(|(r, row)| row[3] / row[r])
+        .collect();
     let fit: Vec<f32> = (0..n)
         .map(|i| (coef[0] + coef[1] * t(i) + coef[2] * t(i) * t(i)) as f32)
         .collect();
