@@ -113,13 +113,36 @@ impl CrossingCounter {
     /// # Panics
     /// If `x` has fewer entries than the mesh has particles.
     pub fn count(&mut self, mesh: &ClothMesh, x: &[V3]) -> Crossings {
+        let mut out = Crossings::default();
+        let mut first_edge = usize::MAX;
+        self.for_each(mesh, x, |ei, e, ti| {
+            out.count += 1;
+            if first_edge == usize::MAX || first_edge == ei {
+                first_edge = ei;
+                let lowest = out.first.map_or(ti, |f| f.triangle.min(ti));
+                out.first = Some(Crossing {
+                    edge: e,
+                    triangle: lowest,
+                });
+            }
+        });
+        out
+    }
+
+    /// Calls `f(edge index, edge, triangle index)` for every crossing of
+    /// [`CrossingCounter::count`], edge by edge in index order.
+    pub(crate) fn for_each(
+        &mut self,
+        mesh: &ClothMesh,
+        x: &[V3],
+        mut f: impl FnMut(usize, [u32; 2], u32),
+    ) {
         assert!(
             x.len() >= mesh.particle_count(),
             "positions do not match the mesh"
         );
         let tris = mesh.triangles();
         let edges = mesh.edges();
-        let mut out = Crossings::default();
         let mut lo = [f32::INFINITY; 3];
         let mut hi = [f32::NEG_INFINITY; 3];
         for p in x.iter().take(mesh.particle_count()).filter(|p| finite(**p)) {
@@ -140,7 +163,7 @@ impl CrossingCounter {
         }
         let mut cell = (sum / f64::from(n_ok.max(1))) as f32;
         if tris.is_empty() || !(cell > 0.0 && lo[0].is_finite()) {
-            return out;
+            return;
         }
         let max_cells = tris.len() * CELLS_PER_TRIANGLE + 1;
         let dims = loop {
@@ -211,7 +234,6 @@ impl CrossingCounter {
             let r = cell_range(&[p, q]);
             let elo: V3 = std::array::from_fn(|k| p[k].min(q[k]));
             let ehi: V3 = std::array::from_fn(|k| p[k].max(q[k]));
-            let (mut hits, mut lowest) = (0u32, u32::MAX);
             for_cells(r, &mut |c| {
                 for &ti in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
                     if self.stamp[ti as usize] == mark {
@@ -228,20 +250,11 @@ impl CrossingCounter {
                     }
                     let [a, b, c] = t.map(|v| x[v as usize]);
                     if segment_crosses_triangle(p, q, a, b, c) {
-                        hits += 1;
-                        lowest = lowest.min(ti);
+                        f(ei, *e, ti);
                     }
                 }
             });
-            out.count += hits;
-            if hits > 0 && out.first.is_none() {
-                out.first = Some(Crossing {
-                    edge: *e,
-                    triangle: lowest,
-                });
-            }
         }
-        out
     }
 }
 

@@ -163,6 +163,18 @@ pub struct ContactParams {
     pub self_collision: bool,
     /// Friction coefficient between cloth layers.
     pub self_friction: f32,
+    /// Untangling by global intersection analysis (Baraff, Witkin and Kass 2003): the
+    /// mesh edges through non-adjacent triangles are cut out of the mesh graph, every
+    /// part but the largest that they enclose is the part that went through, and its
+    /// self-contacts with the layer it went through get their side memory reversed, so
+    /// the contacts push it back instead of holding the tangle. Needs `self_collision`.
+    pub untangle: bool,
+    /// Frames between two intersection checks while the cloth is intersection free
+    /// (at least 1); while it is not, every frame is checked.
+    pub untangle_every: u32,
+    /// Largest push (m) of one reversed contact in one projection: a tangle comes
+    /// undone over a few frames instead of in one jerk that overstretches the cloth.
+    pub untangle_step: f32,
 }
 
 impl Default for ContactParams {
@@ -172,6 +184,9 @@ impl Default for ContactParams {
             margin: 0.005,
             self_collision: true,
             self_friction: 0.3,
+            untangle: true,
+            untangle_every: 4,
+            untangle_step: 0.001,
         }
     }
 }
@@ -325,6 +340,13 @@ impl SimParams {
         )?;
         let sf = c.self_friction;
         check(fin(sf) && sf >= 0.0, "contact.self_friction", sf as f64)?;
+        check(
+            c.untangle_every >= 1,
+            "contact.untangle_every",
+            c.untangle_every as f64,
+        )?;
+        let us = c.untangle_step;
+        check(fin(us) && us > 0.0, "contact.untangle_step", us as f64)?;
         let g = &self.grasp;
         let gt = g.grasp_threshold;
         check(

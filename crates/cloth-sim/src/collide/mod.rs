@@ -3,6 +3,7 @@
 mod collider;
 pub(crate) mod grid;
 pub(crate) mod self_collision;
+pub(crate) mod untangle;
 
 pub use collider::{Collider, Friction, Shape};
 pub(crate) use collider::{

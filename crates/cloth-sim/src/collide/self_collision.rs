@@ -12,6 +12,7 @@
 //! otherwise pass edges through each other's triangles with every vertex clear.
 
 use super::grid::Grid;
+use super::untangle::Untangle;
 use crate::math::{V3, add, axpy, cross, dot, norm, norm2, scale, sub};
 
 #[derive(Debug, Clone, Copy)]
@@ -19,6 +20,9 @@ pub(crate) struct Candidate {
     p: u32,
     t: [u32; 3],
     side: f32,
+    /// The side was reversed by the intersection analysis: the particle went through
+    /// the triangle's layer and is pushed back (at most `untangle_step` per pass).
+    reverse: bool,
 }
 
 #[derive(Debug, Default)]
@@ -42,6 +46,8 @@ pub(crate) struct SelfCollision {
     edge_stamp: Vec<u32>,
     /// Edge-edge candidates of the current list.
     pub edge_candidates: Vec<EdgeCandidate>,
+    /// The last intersection analysis; gathering reverses the sides it says to.
+    pub untangle: Untangle,
 }
 
 /// Two mesh edges near each other, with the gathering-time unit normal `n0` of both
@@ -52,6 +58,8 @@ pub(crate) struct EdgeCandidate {
     f: [u32; 2],
     n0: V3,
     side: f32,
+    /// Reversed by the intersection analysis (see [`Candidate`]).
+    reverse: bool,
 }
 
 /// An active particle-triangle contact: barycentric weights of the contact point, the
@@ -64,6 +72,14 @@ struct SelfContact {
     n: V3,
     pen: f32,
     denom: f32,
+}
+
+/// How reversed contacts (see [`Candidate::reverse`]) are projected: from up to `depth`
+/// (m) on the wrong side, by at most `step` (m) per pass.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Reverse {
+    pub depth: f32,
+    pub step: f32,
 }
 
 /// Barycentric coordinates of tolerance: projections this far outside a triangle still
@@ -108,6 +124,12 @@ impl SelfCollision {
         self.inc_start = start;
         self.inc = inc;
         self.edge_stamp = vec![u32::MAX; edges.len()];
+    }
+
+    /// Makes the next [`SelfCollision::refresh`] gather again (the intersection analysis
+    /// changed which sides to keep).
+    pub fn invalidate(&mut self) {
+        self.valid = false;
     }
 
     /// Keeps the candidate list valid for the coming frame, gathering again only when it
@@ -209,6 +231,7 @@ impl SelfCollision {
             // |n| * reach: the plane-distance prefilter compares unnormalised distances.
             let plane_reach = norm(n) * reach;
             let cands = &mut self.candidates;
+            let untangle = &self.untangle;
             self.grid.for_each_in_box(lo, hi, |p| {
                 let xp = x[p as usize];
                 if xp[0] < lo[0]
@@ -224,7 +247,14 @@ impl SelfCollision {
                 if d.abs() > plane_reach || p == t[0] || p == t[1] || p == t[2] {
                     return;
                 }
-                if are_neighbours(p, t[0]) || are_neighbours(p, t[1]) || are_neighbours(p, t[2]) {
+                // A pair the analysis reverses is pushed apart even between near
+                // neighbours: that is where a tight fold passed through itself.
+                let reverse = untangle.reverses(&[p], t);
+                if !reverse
+                    && (are_neighbours(p, t[0])
+                        || are_neighbours(p, t[1])
+                        || are_neighbours(p, t[2]))
+                {
                     return;
                 }
                 let q = closest_on_triangle(xp, a, b, c);
@@ -240,7 +270,13 @@ impl SelfCollision {
                     let rel = dot(sub(v[p as usize], vt), n);
                     if rel > 0.0 { -1.0 } else { 1.0 }
                 };
-                cands.push(Candidate { p, t: *t, side });
+                let side = if reverse { -side } else { side };
+                cands.push(Candidate {
+                    p,
+                    t: *t,
+                    side,
+                    reverse,
+                });
             });
         }
         self.gather_edges(x, reach, &are_neighbours);
@@ -261,6 +297,7 @@ impl SelfCollision {
             inc,
             edge_stamp,
             edge_candidates,
+            untangle,
             ..
         } = self;
         for (i, e) in edges.iter().enumerate() {
@@ -278,7 +315,11 @@ impl SelfCollision {
                     }
                     edge_stamp[k as usize] = i as u32;
                     let f = edges[k as usize];
-                    if e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
+                    if e.iter().any(|p| f.contains(p)) {
+                        continue;
+                    }
+                    let reverse = untangle.reverses(e, &f);
+                    if !reverse && e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
                         continue;
                     }
                     let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
@@ -302,7 +343,8 @@ impl SelfCollision {
                         e: *e,
                         f,
                         n0,
-                        side: dd.signum(),
+                        side: if reverse { -dd.signum() } else { dd.signum() },
+                        reverse,
                     });
                 }
             });
@@ -311,8 +353,16 @@ impl SelfCollision {
 
     /// One pass over the edge-edge candidates: the closest points of the two edges are
     /// kept `thickness` apart along their common normal, on the side they were gathered
-    /// on (a pair found more than `max_depth` on the wrong side is left alone).
-    pub fn project_edges(&mut self, x: &mut [V3], w: &[f32], thickness: f32, max_depth: f32) {
+    /// on (a pair found more than `max_depth` on the wrong side is left alone). A
+    /// reversed pair (see [`SelfCollision::project`]) is pushed at most `step`.
+    pub fn project_edges(
+        &mut self,
+        x: &mut [V3],
+        w: &[f32],
+        thickness: f32,
+        max_depth: f32,
+        untangle: Reverse,
+    ) {
         for c in &self.edge_candidates {
             let [ia, ib] = c.e.map(|i| i as usize);
             let [ic, id] = c.f.map(|i| i as usize);
@@ -332,7 +382,8 @@ impl SelfCollision {
             }
             let n = scale(n, c.side);
             let dist = dot(diff, n);
-            if dist >= thickness || dist < -max_depth {
+            let depth = if c.reverse { untangle.depth } else { max_depth };
+            if dist >= thickness || dist < -depth {
                 continue;
             }
             let (wa, wb, wc, wd) = (w[ia] * (1.0 - s), w[ib] * s, w[ic] * (1.0 - t), w[id] * t);
@@ -340,7 +391,11 @@ impl SelfCollision {
             if denom <= 0.0 {
                 continue;
             }
-            let k = (thickness - dist) / denom;
+            let mut pen = thickness - dist;
+            if c.reverse {
+                pen = pen.min(untangle.step);
+            }
+            let k = pen / denom;
             axpy(&mut x[ia], wa * k, n);
             axpy(&mut x[ib], wb * k, n);
             axpy(&mut x[ic], -wc * k, n);
@@ -352,8 +407,17 @@ impl SelfCollision {
     ///
     /// A particle found more than `max_depth` on the wrong side is left alone: it either
     /// passed through during a violent frame or was classified on the wrong side, and
-    /// dragging it back through the sheet would fight the stretch constraints.
-    pub fn project(&mut self, x: &mut [V3], w: &[f32], thickness: f32, max_depth: f32) {
+    /// dragging it back through the sheet would fight the stretch constraints. A pair
+    /// the intersection analysis reversed is pushed back from up to `untangle.depth` on
+    /// the wrong side, by at most `untangle.step` per pass, and takes no friction.
+    pub fn project(
+        &mut self,
+        x: &mut [V3],
+        w: &[f32],
+        thickness: f32,
+        max_depth: f32,
+        untangle: Reverse,
+    ) {
         let mut active = 0;
         self.contacts.clear();
         for c in &self.candidates {
@@ -369,7 +433,8 @@ impl SelfCollision {
             let n = scale(nn, c.side / len);
             let ap = sub(p, a);
             let d = dot(ap, n);
-            if d >= thickness || d < -max_depth {
+            let depth = if c.reverse { untangle.depth } else { max_depth };
+            if d >= thickness || d < -depth {
                 continue;
             }
             // Barycentric coordinates of the projection onto the plane.
@@ -393,11 +458,19 @@ impl SelfCollision {
             }
             active += 1;
             let pen = thickness - d;
+            let pen = if c.reverse {
+                pen.min(untangle.step)
+            } else {
+                pen
+            };
             let k = pen / denom;
             axpy(&mut x[ip], wp * k, n);
             axpy(&mut x[ia], -wa * bu * k, n);
             axpy(&mut x[ib], -wb * bv * k, n);
             axpy(&mut x[ic], -wc * bw * k, n);
+            if c.reverse {
+                continue;
+            }
             self.contacts.push(SelfContact {
                 p: c.p,
                 t: c.t,
@@ -548,6 +621,11 @@ pub(crate) fn min_gap(
 mod tests {
     use super::*;
 
+    const NO_REVERSE: Reverse = Reverse {
+        depth: 0.0,
+        step: 0.0,
+    };
+
     #[test]
     fn closest_point_regions() {
         let (a, b, c) = ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
@@ -577,7 +655,7 @@ mod tests {
         assert_eq!(sc.edge_candidates.len(), 1);
         x[0][2] = -0.002;
         x[1][2] = -0.002;
-        sc.project_edges(&mut x, &[1.0; 4], 0.003, 0.01);
+        sc.project_edges(&mut x, &[1.0; 4], 0.003, 0.01, NO_REVERSE);
         // Closest points: the middle of 0-1, and where 2-3 crosses y = 0.
         let t = (0.0 - x[2][1]) / (x[3][1] - x[2][1]);
         let gap = 0.5 * (x[0][2] + x[1][2]) - (x[2][2] + t * (x[3][2] - x[2][2]));
@@ -600,7 +678,7 @@ mod tests {
         assert_eq!(sc.candidates.len(), 1);
         x[3][2] = -0.004;
         let w = [1.0, 1.0, 1.0, 1.0];
-        sc.project(&mut x, &w, 0.003, 0.01);
+        sc.project(&mut x, &w, 0.003, 0.01, NO_REVERSE);
         let plane = 0.6 * x[0][2] + 0.2 * x[1][2] + 0.2 * x[2][2];
         assert!(x[3][2] - plane > 0.0029, "particle ended at {:?}", x[3]);
     }

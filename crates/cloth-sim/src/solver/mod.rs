@@ -355,6 +355,19 @@ impl Solver {
         if p.contact.self_collision {
             let c = &p.contact;
             let mesh = &self.mesh;
+            if c.untangle {
+                // Every `untangle_every` frames while intersection free, every frame
+                // while not; a change of verdict re-gathers the contacts with the new
+                // sides.
+                let u = &mut self.self_collision.untangle;
+                u.frames_since += 1;
+                if u.tangled || u.frames_since >= c.untangle_every {
+                    let was = u.tangled;
+                    if u.analyse(mesh, &state.x) || was {
+                        self.self_collision.invalidate();
+                    }
+                }
+            }
             self.self_collision.refresh(
                 &state.x,
                 &state.v,
@@ -401,6 +414,7 @@ impl Solver {
                             .has_capsule
                             .then_some((self.mesh.edges(), self.max_edge)),
                         par: self.parallel_blocks,
+                        reverse_depth: self.mean_edge,
                     },
                     &self.colliders,
                     &mut state.x,

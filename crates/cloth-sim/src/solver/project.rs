@@ -1,6 +1,6 @@
 //! Constraint projection for one iteration of one substep.
 
-use crate::collide::self_collision::SelfCollision;
+use crate::collide::self_collision::{Reverse, SelfCollision};
 use crate::collide::{Collider, Contacts, project_capsule_edges, project_colliders};
 use crate::constraints::Colored;
 use crate::constraints::bend::Bend;
@@ -22,6 +22,8 @@ pub(super) struct Batches<'a> {
     pub capsule_edges: CapsuleEdges<'a>,
     /// Run per-particle passes in parallel chunks (`PARTICLE_CHUNK` particles each).
     pub par: bool,
+    /// How far (m) on the wrong side a reversed self-contact is still pushed back.
+    pub reverse_depth: f32,
 }
 
 /// Strain-limiting sweeps per frame at most (they stop as soon as no edge is over).
@@ -57,10 +59,14 @@ pub(super) fn run(
         && !(b.self_collision.candidates.is_empty() && b.self_collision.edge_candidates.is_empty())
     {
         let c = &p.contact;
+        let reverse = Reverse {
+            depth: b.reverse_depth,
+            step: c.untangle_step,
+        };
         b.self_collision
-            .project(x, w, c.thickness, c.thickness + c.margin);
+            .project(x, w, c.thickness, c.thickness + c.margin, reverse);
         b.self_collision
-            .project_edges(x, w, c.thickness, c.thickness + c.margin);
+            .project_edges(x, w, c.thickness, c.thickness + c.margin, reverse);
         project_colliders(colliders, x, w, radius, b.contacts, b.par);
     } else {
         b.self_collision.active = 0;
