@@ -171,6 +171,24 @@ fn real_time_factors() {
             fps / FPS
         );
     }
+    // What untangling (issue 10) costs the headline row: the same scene with it off,
+    // measured alternately in this run so machine load hits both alike.
+    let on = scene(20, 4, 1, true);
+    let mut off = on.clone();
+    off.params.contact.untangle = false;
+    let (mut best_on, mut best_off) = (0.0f64, 0.0f64);
+    for _ in 0..3 {
+        best_on = best_on.max(episode_fps(&on, 1, 3));
+        best_off = best_off.max(episode_fps(&off, 1, 3));
+    }
+    println!(
+        "sim/untangle_cost: drop {} untangle on {best_on:.0} frames/s ({:.1}x real time), \
+         off {best_off:.0} frames/s ({:.1}x): on/off = {:.3}",
+        id(20, 4, 1, true, 1),
+        best_on / FPS,
+        best_off / FPS,
+        best_on / best_off
+    );
 }
 
 /// Frames/s of the MuJoCo flex drop, or why it could not run.

@@ -168,6 +168,8 @@ pub struct ContactParams {
     /// part but the largest that they enclose is the part that went through, and its
     /// self-contacts with the layer it went through get their side memory reversed, so
     /// the contacts push it back instead of holding the tangle. Needs `self_collision`.
+    /// Off by default: on the scenario suite it does not yet lower the crossings at
+    /// rest (docs/physics.md, "Untangling").
     pub untangle: bool,
     /// Frames between two intersection checks while the cloth is intersection free
     /// (at least 1); while it is not, every frame is checked.
@@ -184,7 +186,7 @@ impl Default for ContactParams {
             margin: 0.005,
             self_collision: true,
             self_friction: 0.3,
-            untangle: true,
+            untangle: false,
             untangle_every: 4,
             untangle_step: 0.001,
         }

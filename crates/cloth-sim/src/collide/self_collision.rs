@@ -58,8 +58,6 @@ pub(crate) struct EdgeCandidate {
     f: [u32; 2],
     n0: V3,
     side: f32,
-    /// Reversed by the intersection analysis (see [`Candidate`]).
-    reverse: bool,
 }
 
 /// An active particle-triangle contact: barycentric weights of the contact point, the
@@ -247,6 +245,10 @@ impl SelfCollision {
                 if d.abs() > plane_reach || p == t[0] || p == t[1] || p == t[2] {
                     return;
                 }
+                let q = closest_on_triangle(xp, a, b, c);
+                if norm2(sub(xp, q)) >= reach2 {
+                    return;
+                }
                 // A pair the analysis reverses is pushed apart even between near
                 // neighbours: that is where a tight fold passed through itself.
                 let reverse = untangle.reverses(&[p], t);
@@ -255,10 +257,6 @@ impl SelfCollision {
                         || are_neighbours(p, t[1])
                         || are_neighbours(p, t[2]))
                 {
-                    return;
-                }
-                let q = closest_on_triangle(xp, a, b, c);
-                if norm2(sub(xp, q)) >= reach2 {
                     return;
                 }
                 let side = if d.abs() > 1e-12 {
@@ -297,7 +295,6 @@ impl SelfCollision {
             inc,
             edge_stamp,
             edge_candidates,
-            untangle,
             ..
         } = self;
         for (i, e) in edges.iter().enumerate() {
@@ -315,18 +312,17 @@ impl SelfCollision {
                     }
                     edge_stamp[k as usize] = i as u32;
                     let f = edges[k as usize];
-                    if e.iter().any(|p| f.contains(p)) {
-                        continue;
-                    }
-                    let reverse = untangle.reverses(e, &f);
-                    if !reverse && e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
-                        continue;
-                    }
                     let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
                     let Some((_, _, diff)) = closest_interior(a, b, c, d) else {
                         continue;
                     };
                     if norm2(diff) >= reach2 {
+                        continue;
+                    }
+                    // Edge pairs are never reversed: at a crossing the crossing edge
+                    // passes through the layer, so it has no side to restore (reversing
+                    // them too made the drop worse, docs/physics.md).
+                    if e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
                         continue;
                     }
                     let nn = cross(sub(b, a), sub(d, c));
@@ -343,8 +339,7 @@ impl SelfCollision {
                         e: *e,
                         f,
                         n0,
-                        side: if reverse { -dd.signum() } else { dd.signum() },
-                        reverse,
+                        side: dd.signum(),
                     });
                 }
             });
@@ -353,16 +348,8 @@ impl SelfCollision {
 
     /// One pass over the edge-edge candidates: the closest points of the two edges are
     /// kept `thickness` apart along their common normal, on the side they were gathered
-    /// on (a pair found more than `max_depth` on the wrong side is left alone). A
-    /// reversed pair (see [`SelfCollision::project`]) is pushed at most `step`.
-    pub fn project_edges(
-        &mut self,
-        x: &mut [V3],
-        w: &[f32],
-        thickness: f32,
-        max_depth: f32,
-        untangle: Reverse,
-    ) {
+    /// on (a pair found more than `max_depth` on the wrong side is left alone).
+    pub fn project_edges(&mut self, x: &mut [V3], w: &[f32], thickness: f32, max_depth: f32) {
         for c in &self.edge_candidates {
             let [ia, ib] = c.e.map(|i| i as usize);
             let [ic, id] = c.f.map(|i| i as usize);
@@ -382,8 +369,7 @@ impl SelfCollision {
             }
             let n = scale(n, c.side);
             let dist = dot(diff, n);
-            let depth = if c.reverse { untangle.depth } else { max_depth };
-            if dist >= thickness || dist < -depth {
+            if dist >= thickness || dist < -max_depth {
                 continue;
             }
             let (wa, wb, wc, wd) = (w[ia] * (1.0 - s), w[ib] * s, w[ic] * (1.0 - t), w[id] * t);
@@ -391,11 +377,7 @@ impl SelfCollision {
             if denom <= 0.0 {
                 continue;
             }
-            let mut pen = thickness - dist;
-            if c.reverse {
-                pen = pen.min(untangle.step);
-            }
-            let k = pen / denom;
+            let k = (thickness - dist) / denom;
             axpy(&mut x[ia], wa * k, n);
             axpy(&mut x[ib], wb * k, n);
             axpy(&mut x[ic], -wc * k, n);
@@ -655,7 +637,7 @@ mod tests {
         assert_eq!(sc.edge_candidates.len(), 1);
         x[0][2] = -0.002;
         x[1][2] = -0.002;
-        sc.project_edges(&mut x, &[1.0; 4], 0.003, 0.01, NO_REVERSE);
+        sc.project_edges(&mut x, &[1.0; 4], 0.003, 0.01);
         // Closest points: the middle of 0-1, and where 2-3 crosses y = 0.
         let t = (0.0 - x[2][1]) / (x[3][1] - x[2][1]);
         let gap = 0.5 * (x[0][2] + x[1][2]) - (x[2][2] + t * (x[3][2] - x[2][2]));

@@ -5,8 +5,7 @@
 //! that pierce triangles. Cutting those edges out of the mesh graph splits off the part
 //! the curve encloses (a corner poked through a layer, a pleat pushed through a fold);
 //! every part but the largest is taken as the part that went through. Each such part
-//! remembers the particles near the triangles it pierced (the layer it went through,
-//! a few rings wide). Self-contacts between the part and that layer then get their side
+//! remembers the particles of the triangles it pierced (the layer it went through). Self-contacts between the part and that layer then get their side
 //! memory reversed at gathering time, so instead of holding the tangle they push the part
 //! back through; contacts with any other layer keep the side they are found on.
 
@@ -15,9 +14,14 @@ use crate::math::V3;
 use crate::mesh::ClothMesh;
 
 /// Rings of mesh neighbours around a pierced triangle counted as the layer it belongs
-/// to: the contacts of a part that went through reach about `thickness + margin` plus
-/// the frame's motion, well inside two rings of the napkin's 2.6 cm spacing.
-const LAYER_RINGS: u32 = 2;
+/// to. 0 takes only the vertices of the pierced triangles (a contact with any triangle
+/// sharing one of them is reversed); 2 also reversed contacts with layers the part had
+/// not gone through and made the drop worse (docs/physics.md).
+const LAYER_RINGS: u32 = 0;
+
+/// Largest part of a piece of cloth (fraction of its particles) taken as having gone
+/// through: a corner or a pleat, not half the cloth.
+const MAX_THROUGH_FRACTION: f32 = 0.1;
 
 /// No region / no layer.
 const NONE: u32 = u32::MAX;
@@ -72,7 +76,8 @@ impl Untangle {
         }
         // Pieces, then regions: components by depth-first search over all mesh edges,
         // then over the uncut ones.
-        let pieces = components(mesh, &mut self.piece, &mut self.queue, |_| false).len();
+        let piece_sizes = components(mesh, &mut self.piece, &mut self.queue, |_| false);
+        let pieces = piece_sizes.len();
         let cut = &self.cut;
         let sizes = components(mesh, &mut self.region, &mut self.queue, |k| cut[k]);
         if sizes.len() <= pieces {
@@ -94,6 +99,20 @@ impl Untangle {
         self.main.resize(sizes.len(), false);
         for b in best {
             self.main[b as usize] = true;
+        }
+        // A large region is more likely a piece the intersection curve cuts in two
+        // (a sheet across a fold) than a part that went through: pushing it back would
+        // drag much of the cloth through itself. Leave it as it is.
+        let mut any = false;
+        for (r, &size) in sizes.iter().enumerate() {
+            let piece = piece_sizes[region_piece[r] as usize];
+            if size as f32 > MAX_THROUGH_FRACTION * piece as f32 {
+                self.main[r] = true;
+            }
+            any |= !self.main[r];
+        }
+        if !any {
+            return false;
         }
         // The layer each enclosed region went through: the vertices of the triangles
         // its boundary edges pierce, grown by LAYER_RINGS rings outside the region.

@@ -66,7 +66,7 @@ pub(super) fn run(
         b.self_collision
             .project(x, w, c.thickness, c.thickness + c.margin, reverse);
         b.self_collision
-            .project_edges(x, w, c.thickness, c.thickness + c.margin, reverse);
+            .project_edges(x, w, c.thickness, c.thickness + c.margin);
         project_colliders(colliders, x, w, radius, b.contacts, b.par);
     } else {
         b.self_collision.active = 0;
