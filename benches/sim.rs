@@ -171,11 +171,15 @@ fn real_time_factors() {
             fps / FPS
         );
     }
-    // What untangling (issue 10) costs the headline row: the same scene with it off,
-    // measured alternately in this run so machine load hits both alike.
-    let on = scene(20, 4, 1, true);
-    let mut off = on.clone();
-    off.params.contact.untangle = false;
+}
+
+/// What untangling (issue 10, `contact.untangle`) costs the headline row: the same
+/// scene with it on and off, measured alternately in this run so machine load hits both
+/// alike.
+fn untangle_cost() {
+    let off = scene(20, 4, 1, true);
+    let mut on = off.clone();
+    on.params.contact.untangle = true;
     let (mut best_on, mut best_off) = (0.0f64, 0.0f64);
     for _ in 0..3 {
         best_on = best_on.max(episode_fps(&on, 1, 3));
@@ -259,6 +263,7 @@ criterion_group!(sim, bench);
 
 fn main() {
     sim();
+    untangle_cost();
     real_time_factors();
     mujoco_comparison();
     Criterion::default().configure_from_args().final_summary();
