@@ -89,103 +89,102 @@ fn fl_to_fo_1c_pp_c() {
 }
 
 #[test]
-#[ignore = "issue 10: 10 crossings at rest (peak 16)"]
 fn fo_1c_to_fo_2c_pp_c() {
     assert_scenario("fo_1c_to_fo_2c_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: 11 crossings at rest (peak 19)"]
+#[ignore = "issue 10: 0 crossings at rest (peak 12), still moving at 8.8 mm/s 4 s after release"]
 fn fo_2c_to_fo_3c_pp_c() {
     assert_scenario("fo_2c_to_fo_3c_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: 10 crossings at rest (peak 24), at rest 3.97 s after release"]
+#[ignore = "issue 10: 0 crossings at rest (peak 12), still moving at 8.9 mm/s 4 s after release"]
 fn fo_3c_to_fo_s_pp_c() {
     assert_scenario("fo_3c_to_fo_s_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: at rest 3.07 s after release (flap settles for 2.2 s, then a 7 mm/s blip)"]
+#[ignore = "issue 10: still moving at 8.9 mm/s 4 s after release"]
 fn fl_to_fo_h_pp_cc() {
     assert_scenario("fl_to_fo_h_pp_cc");
 }
 
 #[test]
-#[ignore = "issue 10: 110 crossings at rest, 20.8 mm/s after 4 s, 3 layers"]
+#[ignore = "issue 10: 24 crossings at rest (peak 44), at rest 3.98 s after release, 3 layers"]
 fn fl_to_fo_h_ll_m() {
     assert_scenario("fl_to_fo_h_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 239 crossings at rest, 184 mm/s after 4 s, footprint 0.31, 6 layers"]
+#[ignore = "issue 10: 154 crossings at rest, 379 mm/s after 4 s, footprint 0.26, 6 layers"]
 fn fl_to_fo_h_pp_mm() {
     assert_scenario("fl_to_fo_h_pp_mm");
 }
 
 #[test]
-#[ignore = "issue 10: 200 crossings at rest, 82 mm/s after 4 s, m30 not flagged, footprint 0.34, 5 layers"]
+#[ignore = "issue 10: 103 crossings at rest, 23.2 mm/s after 4 s, strain 327 %"]
 fn fo_h_to_fo_h2_pp_cm() {
     assert_scenario("fo_h_to_fo_h2_pp_cm");
 }
 
 #[test]
-#[ignore = "issue 10: 1961 crossings at rest, strain 41.9 %, footprint 0.11, 12 layers"]
+#[ignore = "issue 10: 203 crossings at rest, 52.5 mm/s after 4 s, strain 70.4 %, 6 layers"]
 fn fo_h_to_fo_h2_ll_m() {
     assert_scenario("fo_h_to_fo_h2_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 134 crossings at rest, 12.7 mm/s after 4 s, footprint 0.43, aspect 1.63"]
+#[ignore = "issue 10: 53 crossings at rest, 49.3 mm/s after 4 s, 6 layers"]
 fn fo_h_to_fo_h2_pp_c() {
     assert_scenario("fo_h_to_fo_h2_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: only the top layer is pinched: footprint 0.57, 3 layers, aspect 1.71, at rest 3.87 s after release"]
+#[ignore = "issue 10: 30 crossings at rest, 28.3 mm/s after 4 s, strain 16.2 %, footprint 0.45, 5 layers, aspect 1.73"]
 fn fo_h_to_fo_h_a_pp_cc() {
     assert_scenario("fo_h_to_fo_h_a_pp_cc");
 }
 
 #[test]
-#[ignore = "issue 10: 178 crossings at rest, strain 20.3 %, 43.9 mm/s after 4 s, footprint 0.37"]
+#[ignore = "issue 10: 151 crossings at rest, 155 mm/s after 4 s, strain 11.1 %, footprint 0.35, aspect 2.01"]
 fn fo_h_to_fo_h_a_ll_m() {
     assert_scenario("fo_h_to_fo_h_a_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 126 crossings at rest, 8.9 mm/s after 4 s, footprint 0.49, 6 layers"]
+#[ignore = "issue 10: 168 crossings at rest, 471 mm/s after 4 s, strain 18.7 %, 6 layers"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }
 
 #[test]
-#[ignore = "issue 10: 29 crossings at rest (peak 36), at rest 3.13 s after release"]
+#[ignore = "issue 10: 17 crossings at rest (peak 18), 9.3 mm/s after 4 s, strain 10.5 %"]
 fn diagonal_fold() {
     assert_scenario("diagonal_fold");
 }
 
 #[test]
-#[ignore = "issue 10: at rest 2.57 s after release"]
+#[ignore = "issue 10: at rest 2.58 s after release"]
 fn fast_sloppy_half_fold() {
     assert_scenario("fast_sloppy_half_fold");
 }
 
 #[test]
-#[ignore = "issue 10: 796 crossings in the pile, 184 mm/s after 4 s"]
+#[ignore = "issue 10: 458 crossings in the pile, 229 mm/s after 4 s, strain 17.9 %"]
 fn lift_and_drop() {
     assert_scenario("lift_and_drop");
 }
 
 #[test]
-#[ignore = "issue 10: c0 not flagged (a neighbour is pinched), 4 crossings at rest, 7 mm/s after 4 s"]
+#[ignore = "issue 10: still moving at 8.6 mm/s 4 s after release"]
 fn pinch_off_corner() {
     assert_scenario("pinch_off_corner");
 }
 
 #[test]
-#[ignore = "issue 10: 363 crossings at rest, strain 14.0 %, 243 mm/s after 4.5 s, footprint 0.75"]
+#[ignore = "issue 10: 130 crossings at rest, strain 21.9 %, 169 mm/s after 4.5 s, footprint 0.76"]
 fn tablecloth_off_the_bar() {
     assert_scenario("tablecloth_off_the_bar");
 }
