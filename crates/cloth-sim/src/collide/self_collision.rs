@@ -245,6 +245,13 @@ impl SelfCollision {
                 if d.abs() > plane_reach || p == t[0] || p == t[1] || p == t[2] {
                     return;
                 }
+                let near = || {
+                    are_neighbours(p, t[0]) || are_neighbours(p, t[1]) || are_neighbours(p, t[2])
+                };
+                // Cheap exclusion first unless the analysis may reverse the pair.
+                if !untangle.tangled && near() {
+                    return;
+                }
                 let q = closest_on_triangle(xp, a, b, c);
                 if norm2(sub(xp, q)) >= reach2 {
                     return;
@@ -252,11 +259,7 @@ impl SelfCollision {
                 // A pair the analysis reverses is pushed apart even between near
                 // neighbours: that is where a tight fold passed through itself.
                 let reverse = untangle.reverses(&[p], t);
-                if !reverse
-                    && (are_neighbours(p, t[0])
-                        || are_neighbours(p, t[1])
-                        || are_neighbours(p, t[2]))
-                {
+                if untangle.tangled && !reverse && near() {
                     return;
                 }
                 let side = if d.abs() > 1e-12 {
@@ -312,17 +315,17 @@ impl SelfCollision {
                     }
                     edge_stamp[k as usize] = i as u32;
                     let f = edges[k as usize];
+                    // Edge pairs are never reversed by untangling: at a crossing the
+                    // crossing edge passes through the layer, so it has no side to
+                    // restore (reversing them too made the drop worse, docs/physics.md).
+                    if e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
+                        continue;
+                    }
                     let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
                     let Some((_, _, diff)) = closest_interior(a, b, c, d) else {
                         continue;
                     };
                     if norm2(diff) >= reach2 {
-                        continue;
-                    }
-                    // Edge pairs are never reversed: at a crossing the crossing edge
-                    // passes through the layer, so it has no side to restore (reversing
-                    // them too made the drop worse, docs/physics.md).
-                    if e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
                         continue;
                     }
                     let nn = cross(sub(b, a), sub(d, c));
