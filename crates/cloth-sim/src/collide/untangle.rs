@@ -13,12 +13,6 @@ use crate::diagnostics::CrossingCounter;
 use crate::math::V3;
 use crate::mesh::ClothMesh;
 
-/// Rings of mesh neighbours around a pierced triangle counted as the layer it belongs
-/// to. 0 takes only the vertices of the pierced triangles (a contact with any triangle
-/// sharing one of them is reversed); 2 also reversed contacts with layers the part had
-/// not gone through and made the drop worse (docs/physics.md).
-const LAYER_RINGS: u32 = 0;
-
 /// Largest part of a piece of cloth (fraction of its particles) taken as having gone
 /// through: a corner or a pleat, not half the cloth.
 const MAX_THROUGH_FRACTION: f32 = 0.1;
@@ -43,7 +37,6 @@ pub(crate) struct Untangle {
     piece: Vec<u32>,
     /// Per particle: a region that went through the layer this particle is in.
     layer_of: Vec<u32>,
-    depth: Vec<u32>,
     queue: Vec<u32>,
     /// Some region went through: the gathering must consult [`Untangle::reverses`].
     pub tangled: bool,
@@ -115,12 +108,11 @@ impl Untangle {
             return false;
         }
         // The layer each enclosed region went through: the vertices of the triangles
-        // its boundary edges pierce, grown by LAYER_RINGS rings outside the region.
+        // its boundary edges pierce. Growing it by two rings of neighbours also
+        // reversed contacts with layers the region never went through (under it in a
+        // stack) and made the drop worse (docs/physics.md).
         self.layer_of.clear();
         self.layer_of.resize(n, NONE);
-        self.depth.clear();
-        self.depth.resize(n, 0);
-        self.queue.clear();
         let tris = mesh.triangles();
         for &(e, t) in &self.crossings {
             let e = edges[e as usize];
@@ -132,25 +124,7 @@ impl Untangle {
                     let v = v as usize;
                     if self.region[v] != r && self.layer_of[v] == NONE {
                         self.layer_of[v] = r;
-                        self.queue.push(v as u32);
                     }
-                }
-            }
-        }
-        let mut head = 0;
-        while head < self.queue.len() {
-            let p = self.queue[head] as usize;
-            head += 1;
-            if self.depth[p] >= LAYER_RINGS {
-                continue;
-            }
-            let r = self.layer_of[p];
-            for &q in mesh.neighbours(p as u32) {
-                let q = q as usize;
-                if self.layer_of[q] == NONE && self.region[q] != r {
-                    self.layer_of[q] = r;
-                    self.depth[q] = self.depth[p] + 1;
-                    self.queue.push(q as u32);
                 }
             }
         }
