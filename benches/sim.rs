@@ -173,6 +173,28 @@ fn real_time_factors() {
     }
 }
 
+/// What untangling (issue 10, `contact.untangle`) costs the headline row: the same
+/// scene with it on and off, measured alternately in this run so machine load hits both
+/// alike.
+fn untangle_cost() {
+    let off = scene(20, 4, 1, true);
+    let mut on = off.clone();
+    on.params.contact.untangle = true;
+    let (mut best_on, mut best_off) = (0.0f64, 0.0f64);
+    for _ in 0..3 {
+        best_on = best_on.max(episode_fps(&on, 1, 3));
+        best_off = best_off.max(episode_fps(&off, 1, 3));
+    }
+    println!(
+        "sim/untangle_cost: drop {} untangle on {best_on:.0} frames/s ({:.1}x real time), \
+         off {best_off:.0} frames/s ({:.1}x): on/off = {:.3}",
+        id(20, 4, 1, true, 1),
+        best_on / FPS,
+        best_off / FPS,
+        best_on / best_off
+    );
+}
+
 /// Frames/s of the MuJoCo flex drop, or why it could not run.
 fn mujoco_fps(python: &str, selfcollide: bool) -> Result<f64, String> {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/python/mujoco_drop.py");
@@ -241,6 +263,7 @@ criterion_group!(sim, bench);
 
 fn main() {
     sim();
+    untangle_cost();
     real_time_factors();
     mujoco_comparison();
     Criterion::default().configure_from_args().final_summary();

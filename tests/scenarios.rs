@@ -111,31 +111,31 @@ fn fl_to_fo_h_pp_cc() {
 }
 
 #[test]
-#[ignore = "issue 10: 110 crossings at rest, 20.8 mm/s after 4 s, 3 layers"]
+#[ignore = "issue 10: 24 crossings at rest (peak 44), at rest 3.98 s after release, 3 layers"]
 fn fl_to_fo_h_ll_m() {
     assert_scenario("fl_to_fo_h_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 239 crossings at rest, 184 mm/s after 4 s, footprint 0.31, 6 layers"]
+#[ignore = "issue 10: 154 crossings at rest, 379 mm/s after 4 s, footprint 0.26, 6 layers"]
 fn fl_to_fo_h_pp_mm() {
     assert_scenario("fl_to_fo_h_pp_mm");
 }
 
 #[test]
-#[ignore = "issue 10: 200 crossings at rest, 82 mm/s after 4 s, m30 not flagged, footprint 0.34, 5 layers"]
+#[ignore = "issue 10: 103 crossings at rest, 23.2 mm/s after 4 s, strain 327 %"]
 fn fo_h_to_fo_h2_pp_cm() {
     assert_scenario("fo_h_to_fo_h2_pp_cm");
 }
 
 #[test]
-#[ignore = "issue 10: 1961 crossings at rest, strain 41.9 %, footprint 0.11, 12 layers"]
+#[ignore = "issue 10: 203 crossings at rest, 52.5 mm/s after 4 s, strain 70.4 %, 6 layers"]
 fn fo_h_to_fo_h2_ll_m() {
     assert_scenario("fo_h_to_fo_h2_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 134 crossings at rest, 12.7 mm/s after 4 s, footprint 0.43, aspect 1.63"]
+#[ignore = "issue 10: 53 crossings at rest, 49.3 mm/s after 4 s, 6 layers"]
 fn fo_h_to_fo_h2_pp_c() {
     assert_scenario("fo_h_to_fo_h2_pp_c");
 }
@@ -147,13 +147,13 @@ fn fo_h_to_fo_h_a_pp_cc() {
 }
 
 #[test]
-#[ignore = "issue 10: 178 crossings at rest, strain 20.3 %, 43.9 mm/s after 4 s, footprint 0.37"]
+#[ignore = "issue 10: 151 crossings at rest, 155 mm/s after 4 s, strain 11.1 %, footprint 0.35, aspect 2.01"]
 fn fo_h_to_fo_h_a_ll_m() {
     assert_scenario("fo_h_to_fo_h_a_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 126 crossings at rest, 8.9 mm/s after 4 s, footprint 0.49, 6 layers"]
+#[ignore = "issue 10: 168 crossings at rest, 471 mm/s after 4 s, strain 18.7 %, 6 layers"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }
@@ -169,7 +169,7 @@ fn fast_sloppy_half_fold() {
 }
 
 #[test]
-#[ignore = "issue 10: 796 crossings in the pile, 184 mm/s after 4 s"]
+#[ignore = "issue 10: 458 crossings in the pile, 229 mm/s after 4 s, strain 17.9 %"]
 fn lift_and_drop() {
     assert_scenario("lift_and_drop");
 }
@@ -181,7 +181,7 @@ fn pinch_off_corner() {
 }
 
 #[test]
-#[ignore = "issue 10: 363 crossings at rest, strain 14.0 %, 243 mm/s after 4.5 s, footprint 0.75"]
+#[ignore = "issue 10: 130 crossings at rest, strain 21.9 %, 169 mm/s after 4.5 s, footprint 0.76"]
 fn tablecloth_off_the_bar() {
     assert_scenario("tablecloth_off_the_bar");
 }

@@ -12,6 +12,7 @@
 //! otherwise pass edges through each other's triangles with every vertex clear.
 
 use super::grid::Grid;
+use super::untangle::Untangle;
 use crate::math::{V3, add, axpy, cross, dot, norm, norm2, scale, sub};
 
 #[derive(Debug, Clone, Copy)]
@@ -19,6 +20,9 @@ pub(crate) struct Candidate {
     p: u32,
     t: [u32; 3],
     side: f32,
+    /// The side was reversed by the intersection analysis: the particle went through
+    /// the triangle's layer and is pushed back (at most `untangle_step` per pass).
+    reverse: bool,
 }
 
 #[derive(Debug, Default)]
@@ -42,6 +46,8 @@ pub(crate) struct SelfCollision {
     edge_stamp: Vec<u32>,
     /// Edge-edge candidates of the current list.
     pub edge_candidates: Vec<EdgeCandidate>,
+    /// The last intersection analysis; gathering reverses the sides it says to.
+    pub untangle: Untangle,
 }
 
 /// Two mesh edges near each other, with the gathering-time unit normal `n0` of both
@@ -64,6 +70,14 @@ struct SelfContact {
     n: V3,
     pen: f32,
     denom: f32,
+}
+
+/// How reversed contacts (see [`Candidate::reverse`]) are projected: from up to `depth`
+/// (m) on the wrong side, by at most `step` (m) per pass.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Reverse {
+    pub depth: f32,
+    pub step: f32,
 }
 
 /// Barycentric coordinates of tolerance: projections this far outside a triangle still
@@ -108,6 +122,12 @@ impl SelfCollision {
         self.inc_start = start;
         self.inc = inc;
         self.edge_stamp = vec![u32::MAX; edges.len()];
+    }
+
+    /// Makes the next [`SelfCollision::refresh`] gather again (the intersection analysis
+    /// changed which sides to keep).
+    pub fn invalidate(&mut self) {
+        self.valid = false;
     }
 
     /// Keeps the candidate list valid for the coming frame, gathering again only when it
@@ -209,6 +229,7 @@ impl SelfCollision {
             // |n| * reach: the plane-distance prefilter compares unnormalised distances.
             let plane_reach = norm(n) * reach;
             let cands = &mut self.candidates;
+            let untangle = &self.untangle;
             self.grid.for_each_in_box(lo, hi, |p| {
                 let xp = x[p as usize];
                 if xp[0] < lo[0]
@@ -224,11 +245,21 @@ impl SelfCollision {
                 if d.abs() > plane_reach || p == t[0] || p == t[1] || p == t[2] {
                     return;
                 }
-                if are_neighbours(p, t[0]) || are_neighbours(p, t[1]) || are_neighbours(p, t[2]) {
+                let near = || {
+                    are_neighbours(p, t[0]) || are_neighbours(p, t[1]) || are_neighbours(p, t[2])
+                };
+                // Cheap exclusion first unless the analysis may reverse the pair.
+                if !untangle.tangled && near() {
                     return;
                 }
                 let q = closest_on_triangle(xp, a, b, c);
                 if norm2(sub(xp, q)) >= reach2 {
+                    return;
+                }
+                // A pair the analysis reverses is pushed apart even between near
+                // neighbours: that is where a tight fold passed through itself.
+                let reverse = untangle.reverses(&[p], t);
+                if untangle.tangled && !reverse && near() {
                     return;
                 }
                 let side = if d.abs() > 1e-12 {
@@ -240,7 +271,13 @@ impl SelfCollision {
                     let rel = dot(sub(v[p as usize], vt), n);
                     if rel > 0.0 { -1.0 } else { 1.0 }
                 };
-                cands.push(Candidate { p, t: *t, side });
+                let side = if reverse { -side } else { side };
+                cands.push(Candidate {
+                    p,
+                    t: *t,
+                    side,
+                    reverse,
+                });
             });
         }
         self.gather_edges(x, reach, &are_neighbours);
@@ -278,6 +315,9 @@ impl SelfCollision {
                     }
                     edge_stamp[k as usize] = i as u32;
                     let f = edges[k as usize];
+                    // Edge pairs are never reversed by untangling: at a crossing the
+                    // crossing edge passes through the layer, so it has no side to
+                    // restore (reversing them too made the drop worse, docs/physics.md).
                     if e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
                         continue;
                     }
@@ -352,8 +392,17 @@ impl SelfCollision {
     ///
     /// A particle found more than `max_depth` on the wrong side is left alone: it either
     /// passed through during a violent frame or was classified on the wrong side, and
-    /// dragging it back through the sheet would fight the stretch constraints.
-    pub fn project(&mut self, x: &mut [V3], w: &[f32], thickness: f32, max_depth: f32) {
+    /// dragging it back through the sheet would fight the stretch constraints. A pair
+    /// the intersection analysis reversed is pushed back from up to `untangle.depth` on
+    /// the wrong side, by at most `untangle.step` per pass, and takes no friction.
+    pub fn project(
+        &mut self,
+        x: &mut [V3],
+        w: &[f32],
+        thickness: f32,
+        max_depth: f32,
+        untangle: Reverse,
+    ) {
         let mut active = 0;
         self.contacts.clear();
         for c in &self.candidates {
@@ -369,7 +418,8 @@ impl SelfCollision {
             let n = scale(nn, c.side / len);
             let ap = sub(p, a);
             let d = dot(ap, n);
-            if d >= thickness || d < -max_depth {
+            let depth = if c.reverse { untangle.depth } else { max_depth };
+            if d >= thickness || d < -depth {
                 continue;
             }
             // Barycentric coordinates of the projection onto the plane.
@@ -393,11 +443,19 @@ impl SelfCollision {
             }
             active += 1;
             let pen = thickness - d;
+            let pen = if c.reverse {
+                pen.min(untangle.step)
+            } else {
+                pen
+            };
             let k = pen / denom;
             axpy(&mut x[ip], wp * k, n);
             axpy(&mut x[ia], -wa * bu * k, n);
             axpy(&mut x[ib], -wb * bv * k, n);
             axpy(&mut x[ic], -wc * bw * k, n);
+            if c.reverse {
+                continue;
+            }
             self.contacts.push(SelfContact {
                 p: c.p,
                 t: c.t,
@@ -548,6 +606,11 @@ pub(crate) fn min_gap(
 mod tests {
     use super::*;
 
+    const NO_REVERSE: Reverse = Reverse {
+        depth: 0.0,
+        step: 0.0,
+    };
+
     #[test]
     fn closest_point_regions() {
         let (a, b, c) = ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
@@ -600,7 +663,7 @@ mod tests {
         assert_eq!(sc.candidates.len(), 1);
         x[3][2] = -0.004;
         let w = [1.0, 1.0, 1.0, 1.0];
-        sc.project(&mut x, &w, 0.003, 0.01);
+        sc.project(&mut x, &w, 0.003, 0.01, NO_REVERSE);
         let plane = 0.6 * x[0][2] + 0.2 * x[1][2] + 0.2 * x[2][2];
         assert!(x[3][2] - plane > 0.0029, "particle ended at {:?}", x[3]);
     }
