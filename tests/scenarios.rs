@@ -105,55 +105,55 @@ fn fo_3c_to_fo_s_pp_c() {
 }
 
 #[test]
-#[ignore = "issue 10: at rest 2.18 s after release"]
+#[ignore = "issue 10: at rest 2.18 s after the last release (limit 2 s)"]
 fn fl_to_fo_h_pp_cc() {
     assert_scenario("fl_to_fo_h_pp_cc");
 }
 
 #[test]
-#[ignore = "issue 10: 24 crossings at rest (peak 44), at rest 3.98 s after release, 3 layers"]
+#[ignore = "issue 10: 38 crossings at rest (peak 64); 3 layers, FO_H has 2"]
 fn fl_to_fo_h_ll_m() {
     assert_scenario("fl_to_fo_h_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 154 crossings at rest, 379 mm/s after 4 s, footprint 0.26, 6 layers"]
+#[ignore = "issue 10: 147 crossings at rest (peak 160); still moving at 47.3 mm/s 4.00 s after the last release; footprint 0.285 of flat, FO_H is 0.5 (±0.08)"]
 fn fl_to_fo_h_pp_mm() {
     assert_scenario("fl_to_fo_h_pp_mm");
 }
 
 #[test]
-#[ignore = "issue 10: 103 crossings at rest, 23.2 mm/s after 4 s, strain 327 %"]
+#[ignore = "issue 10: 154 crossings at rest (peak 190); still moving at 184.0 mm/s 4.00 s after the last release; peak strain 174.9 % (limit 10 %); 6 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_pp_cm() {
     assert_scenario("fo_h_to_fo_h2_pp_cm");
 }
 
 #[test]
-#[ignore = "issue 10: 203 crossings at rest, 52.5 mm/s after 4 s, strain 70.4 %, 6 layers"]
+#[ignore = "issue 10: 166 crossings at rest (peak 245); peak strain 10.1 % (limit 10 %); 6 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_ll_m() {
     assert_scenario("fo_h_to_fo_h2_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 53 crossings at rest, 49.3 mm/s after 4 s, 6 layers"]
+#[ignore = "issue 10: 81 crossings at rest (peak 117); still moving at 296.0 mm/s 4.00 s after the last release; 6 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_pp_c() {
     assert_scenario("fo_h_to_fo_h2_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: 26 crossings at rest, 5 layers, strain 10.4 %, at rest 2.93 s after release (every layer is pinched: footprint 0.28, aspect 3.1)"]
+#[ignore = "issue 10: 26 crossings at rest (peak 28); at rest 2.93 s after the last release (limit 2 s); peak strain 10.4 % (limit 10 %); 5 layers, FO_H_A has 4"]
 fn fo_h_to_fo_h_a_pp_cc() {
     assert_scenario("fo_h_to_fo_h_a_pp_cc");
 }
 
 #[test]
-#[ignore = "issue 10: 151 crossings at rest, 155 mm/s after 4 s, strain 11.1 %, footprint 0.35, aspect 2.01"]
+#[ignore = "issue 10: 241 crossings at rest (peak 303); still moving at 66.4 mm/s 4.00 s after the last release; peak strain 16.4 % (limit 10 %); 6 layers, FO_H_A has 4"]
 fn fo_h_to_fo_h_a_ll_m() {
     assert_scenario("fo_h_to_fo_h_a_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 168 crossings at rest, 471 mm/s after 4 s, strain 18.7 %, 6 layers"]
+#[ignore = "issue 10: 85 crossings at rest (peak 108); still moving at 211.9 mm/s 3.98 s after the last release; 6 layers, FO_H_A has 4"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }
@@ -169,19 +169,19 @@ fn fast_sloppy_half_fold() {
 }
 
 #[test]
-#[ignore = "issue 10: 458 crossings in the pile, 229 mm/s after 4 s, strain 17.9 %"]
+#[ignore = "issue 10: 419 crossings at rest (peak 427); still moving at 296.9 mm/s 3.98 s after the last release; peak strain 20.2 % (limit 10 %)"]
 fn lift_and_drop() {
     assert_scenario("lift_and_drop");
 }
 
 #[test]
-#[ignore = "issue 10: at rest 2.18 s after release (c0 is flagged held)"]
+#[ignore = "issue 10: at rest 2.18 s after the last release (limit 2 s)"]
 fn pinch_off_corner() {
     assert_scenario("pinch_off_corner");
 }
 
 #[test]
-#[ignore = "issue 10: 130 crossings at rest, strain 21.9 %, 169 mm/s after 4.5 s, footprint 0.76"]
+#[ignore = "issue 10: 84 crossings at rest (peak 128); peak strain 23.4 % (limit 10 %); footprint 0.776 of flat, spread needs at least 0.8"]
 fn tablecloth_off_the_bar() {
     assert_scenario("tablecloth_off_the_bar");
 }
