@@ -13,6 +13,8 @@
 //!   summarises it (frames, duration, grasp intervals).
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
+//! - [`scenarios`]: scripted physics scenarios (every grasp type and edge of the state
+//!   graph, plus the hard cases of issue 10) with measured diagnostics.
 //!
 //! ```
 //! let rec = clothtool::procedural::corner_fold(&clothtool::procedural::CornerFoldParams::default());
@@ -29,3 +31,4 @@ pub mod guard;
 pub mod inspect;
 pub mod procedural;
 pub mod render;
+pub mod scenarios;

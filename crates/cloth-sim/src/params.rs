@@ -21,6 +21,14 @@ pub struct SimParams {
     /// Free particles slower than this (m/s) at the end of a substep have their velocity
     /// zeroed (sleeping), which stops resting cloth from creeping; 0 disables.
     pub sleep_threshold: f32,
+    /// Frame-level sleeping: while no hand holds the cloth, a free particle that has
+    /// stayed within this distance (m) of one point for `sleep_frames` frames is held
+    /// there (position kept, velocity zeroed) until a step moves it farther; this stops
+    /// resting layers that jitter in place. 0 disables.
+    pub sleep_radius: f32,
+    /// Frames a particle must stay within `sleep_radius` before it sleeps (at 60 Hz,
+    /// 15 frames is 0.25 s, a mean speed under 2 mm/s).
+    pub sleep_frames: u32,
     /// Cloth material.
     pub material: Material,
     /// Air drag and lift.
@@ -50,6 +58,8 @@ impl Default for SimParams {
             gravity: [0.0, 0.0, -9.81],
             damping: 0.2,
             sleep_threshold: 0.002,
+            sleep_radius: 0.0005,
+            sleep_frames: 15,
             material: Material::default(),
             aero: Aero::default(),
             contact: ContactParams::default(),
@@ -163,6 +173,20 @@ pub struct ContactParams {
     pub self_collision: bool,
     /// Friction coefficient between cloth layers.
     pub self_friction: f32,
+    /// Untangling by global intersection analysis (Baraff, Witkin and Kass 2003): the
+    /// mesh edges through non-adjacent triangles are cut out of the mesh graph, every
+    /// part but the largest that they enclose is the part that went through, and its
+    /// self-contacts with the layer it went through get their side memory reversed, so
+    /// the contacts push it back instead of holding the tangle. Needs `self_collision`.
+    /// Off by default: on the scenario suite it does not yet lower the crossings at
+    /// rest (docs/physics.md, "Untangling").
+    pub untangle: bool,
+    /// Frames between two intersection checks while the cloth is intersection free
+    /// (at least 1); while it is not, every frame is checked.
+    pub untangle_every: u32,
+    /// Largest push (m) of one reversed contact in one projection: a tangle comes
+    /// undone over a few frames instead of in one jerk that overstretches the cloth.
+    pub untangle_step: f32,
 }
 
 impl Default for ContactParams {
@@ -172,6 +196,9 @@ impl Default for ContactParams {
             margin: 0.005,
             self_collision: true,
             self_friction: 0.3,
+            untangle: false,
+            untangle_every: 4,
+            untangle_step: 0.001,
         }
     }
 }
@@ -185,11 +212,21 @@ pub struct GraspParams {
     pub grasp_threshold: f32,
     /// Trigger value below which a grasping controller releases (< `grasp_threshold`).
     pub release_threshold: f32,
-    /// P grasp: the nearest particle within this distance (m) of the tool point.
+    /// P grasp: if no particle is within `pinch_radius` of the tool point, the pinch
+    /// centres on the nearest particle within this distance (m) of it instead.
     pub point_radius: f32,
-    /// P grasp: also take every particle within this distance (m) of the nearest one
-    /// (0 takes just the nearest).
-    pub point_cluster_radius: f32,
+    /// P grasp: every particle within this distance (m) of the pinch point (the tool
+    /// point, or the nearest particle if none is that close) is taken, through every
+    /// layer stacked there, as fingers close on a fold; 0 takes just the nearest
+    /// particle. The default 2 cm is under the napkin's 2.6 cm spacing, so a pinch on
+    /// a particle takes it and what lies on or under it, and a pinch between particles
+    /// takes those around it.
+    pub pinch_radius: f32,
+    /// A grasp point counts as held (the [`crate::GraspRegistry`] flag) when its
+    /// controller holds one of its particles or any particle whose rest position is
+    /// within this distance (m) of one of them: a pinch 1-2 cm off a corner is recorded
+    /// as that corner held. 0 flags only the point's own particles.
+    pub held_radius: f32,
     /// L grasp: half length (m) of the segment along the controller x-axis.
     pub line_half_length: f32,
     /// L grasp: particles within this distance (m) of the segment are taken.
@@ -204,7 +241,8 @@ impl Default for GraspParams {
             grasp_threshold: 0.5,
             release_threshold: 0.3,
             point_radius: 0.04,
-            point_cluster_radius: 0.0,
+            pinch_radius: 0.02,
+            held_radius: 0.03,
             line_half_length: 0.05,
             line_radius: 0.02,
             tool_offset: [0.0; 3],
@@ -254,6 +292,8 @@ impl SimParams {
         )?;
         let st = self.sleep_threshold;
         check(fin(st) && st >= 0.0, "sleep_threshold", st as f64)?;
+        let sr = self.sleep_radius;
+        check(fin(sr) && sr >= 0.0, "sleep_radius", sr as f64)?;
         let m = &self.material;
         for (name, v) in [
             ("material.stretch_compliance", m.stretch_compliance),
@@ -314,6 +354,13 @@ impl SimParams {
         )?;
         let sf = c.self_friction;
         check(fin(sf) && sf >= 0.0, "contact.self_friction", sf as f64)?;
+        check(
+            c.untangle_every >= 1,
+            "contact.untangle_every",
+            c.untangle_every as f64,
+        )?;
+        let us = c.untangle_step;
+        check(fin(us) && us > 0.0, "contact.untangle_step", us as f64)?;
         let g = &self.grasp;
         let gt = g.grasp_threshold;
         check(
@@ -329,7 +376,8 @@ impl SimParams {
         )?;
         for (name, v) in [
             ("grasp.point_radius", g.point_radius),
-            ("grasp.point_cluster_radius", g.point_cluster_radius),
+            ("grasp.pinch_radius", g.pinch_radius),
+            ("grasp.held_radius", g.held_radius),
             ("grasp.line_half_length", g.line_half_length),
             ("grasp.line_radius", g.line_radius),
         ] {

@@ -7,9 +7,10 @@ use cloth_sim::{ClothState, Collider, Drive, GraspMode, Hand, Pin, Scene, Shape,
 use common::{HandPath, Seg, dist, flap_clearance, fold_path, min_non_neighbour_gap, run_paths};
 
 /// Tolerance on the thickness checks: one XPBD sweep per substep leaves part of a 3 mm
-/// contact unresolved next to a crease, where the hinge pulls the flap down (0.45 mm
-/// measured for the stiff 30 m/N cloth folded onto the centre, about 0.2 mm elsewhere).
-const GAP_TOLERANCE: f32 = 0.5e-3;
+/// contact unresolved next to a crease, where the hinge pulls the flap down (0.57 mm
+/// measured for the stiff 30 m/N cloth folded onto the centre since static table
+/// friction holds the base under the hinge, 0.45 mm before; about 0.2 mm elsewhere).
+const GAP_TOLERANCE: f32 = 0.6e-3;
 
 #[test]
 fn napkin_hanging_from_two_corners_stretches_under_two_percent() {
@@ -448,11 +449,19 @@ fn tablecloth_hangs_from_the_bar_without_falling_through() {
     // 1 cm above it).
     let top = x.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
     assert!(top > 1.3 && top < 1.34, "highest particle at {top} m");
-    let (front, back) = (x[0], x[x.len() - 1]);
+    // Both halves hang: particles halfway down on either side of the bar (with static
+    // table friction the edges stay where they land, right under the bar).
+    let hanging = |side: f32| {
+        x.iter()
+            .filter(|p| p[1] * side > 0.01 && p[2] > 0.4 && p[2] < 1.0)
+            .count()
+    };
+    let (front, back) = (hanging(-1.0), hanging(1.0));
     assert!(
-        front[1] < -0.01 && back[1] > 0.01 && front[2] < 0.5 && back[2] < 0.5,
-        "not hanging on both sides: {front:?} {back:?}"
+        front > 100 && back > 100,
+        "not hanging on both sides: {front} in front, {back} behind"
     );
+    assert!(x[0][2] < 0.5 && x[x.len() - 1][2] < 0.5, "edges not down");
     // 25 rows hanging on each side with no kinematic particle to tether to: at the
     // default 4 x 1 one sweep per substep left 12 % (strain limiting included); the
     // scene's 8 x 1 leaves about 3 % (measured) once hanging (from frame 30).
@@ -508,4 +517,381 @@ fn tablecloth_lifted_by_two_corners_comes_off_the_bar() {
         })
         .fold(f32::INFINITY, f32::min);
     assert!(clear > 0.05, "a particle is still {clear} m from the bar");
+}
+
+/// Centroid of the positions.
+fn centroid(x: &[[f32; 3]]) -> [f32; 3] {
+    let mut c = [0.0f32; 3];
+    for p in x {
+        for k in 0..3 {
+            c[k] += p[k];
+        }
+    }
+    c.map(|v| v / x.len() as f32)
+}
+
+/// Creep speed (m/s) of the napkin lying on a table tilted by `deg` (gravity tilted in
+/// the x-z plane, which is the same thing for a plane): the centroid's travel between
+/// 1 s and 3 s after it is laid down, over those 2 s.
+fn creep_on_tilted_table(deg: f32) -> f32 {
+    let mut scene = Scene {
+        colliders: vec![Collider::floor(0.0)],
+        ..Scene::napkin()
+    };
+    let (s, c) = deg.to_radians().sin_cos();
+    scene.params.gravity = [9.81 * s, 0.0, -9.81 * c];
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let mut at_1s = [0.0; 3];
+    for f in 0..180 {
+        let r = solver.step(&mut st, &Drive::idle());
+        assert_eq!(r.first_non_finite, None);
+        if f == 59 {
+            at_1s = centroid(st.positions());
+        }
+    }
+    dist(centroid(st.positions()), at_1s) / 2.0
+}
+
+#[test]
+fn napkin_on_a_table_tilted_below_the_friction_angle_does_not_creep() {
+    // Shipped table friction: static 0.6, the friction angle atan(0.6) = 31 degrees.
+    for deg in [10.0, 20.0, 28.0] {
+        let v = creep_on_tilted_table(deg);
+        assert!(v < 1e-4, "tilted {deg} degrees: creeps at {} mm/s", v * 1e3);
+    }
+}
+
+#[test]
+fn napkin_on_a_table_tilted_above_the_friction_angle_slides() {
+    // Dynamic friction 0.4: at 40 degrees it accelerates at g (sin - 0.4 cos) = 3.3 m/s²;
+    // at 35 degrees (just over the static angle) at 2.4 m/s².
+    for deg in [35.0, 40.0] {
+        let v = creep_on_tilted_table(deg);
+        assert!(v > 1.0, "tilted {deg} degrees: slides at only {v} m/s");
+    }
+}
+
+#[test]
+#[ignore = "known failure (issue 10): the base still slides 4.5 cm (5.0 cm with velocity friction), also without self-collision"]
+fn two_hand_half_fold_does_not_drag_the_bottom_layer() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    let t = scene.params.contact.thickness;
+    let to = |_: [f32; 3], q: [f32; 3]| [q[0], q[1], q[2] + t];
+    let left = fold_path(x0[0], to(x0[0], x0[380]), 0.15, 0.015);
+    let right = fold_path(x0[19], to(x0[19], x0[399]), 0.15, 0.015);
+    run_paths(&mut solver, &mut st, [Some(&left), Some(&right)], 2.0);
+    let x = st.positions();
+    // The far edge (row 19) is the bottom layer's: it stays where it lay.
+    let slide = (380..400)
+        .map(|p| dist([x[p][0], x[p][1], 0.0], [x0[p][0], x0[p][1], 0.0]))
+        .fold(0.0, f32::max);
+    assert!(slide < 0.01, "bottom layer dragged {slide} m");
+    // The open edges (rows 0 and 19) end together.
+    let apart = (0..20)
+        .map(|c| dist([x[c][0], x[c][1], 0.0], [x[380 + c][0], x[380 + c][1], 0.0]))
+        .fold(0.0, f32::max);
+    assert!(apart < 0.02, "open edges {apart} m apart");
+}
+
+/// One step of `drive` with the left hand at `pos` (trigger pulled, point mode).
+fn pinch_at(
+    solver: &mut Solver,
+    st: &mut ClothState,
+    drive: &mut Drive,
+    pos: [f32; 3],
+) -> cloth_sim::StepReport {
+    let c = drive.hand_mut(Hand::Left);
+    c.position = pos;
+    c.trigger = 1.0;
+    c.mode = GraspMode::Point;
+    solver.step(st, drive)
+}
+
+#[test]
+fn pinch_off_the_corner_is_recorded_as_the_corner_held() {
+    let scene = Scene::napkin();
+    let c0 = scene.initial_state().positions()[0];
+    // 1 and 2 cm off the corner: along each edge, along the diagonal, and outside.
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    for d in [0.01, 0.015, 0.02] {
+        for dir in [[1.0, 0.0], [0.0, 1.0], [s, s], [-s, -s], [-1.0, 0.0]] {
+            let mut solver = Solver::new(&scene).expect("valid scene");
+            let mut st = scene.initial_state();
+            let mut drive = Drive::idle();
+            let at = [c0[0] + d * dir[0], c0[1] + d * dir[1], c0[2] + 0.005];
+            let r = pinch_at(&mut solver, &mut st, &mut drive, at);
+            assert_eq!(
+                r.grasp.holder(0),
+                Some(Hand::Left),
+                "pinch {d} m off c0 towards {dir:?} not flagged as c0 held"
+            );
+            // Only that corner: the others are 0.5 m away.
+            assert!((1..8).all(|g| r.grasp.holder(g).is_none()), "{:?}", r.grasp);
+        }
+    }
+}
+
+#[test]
+fn pinching_a_folded_corner_lifts_every_layer() {
+    let scene = Scene::napkin();
+    let (mut st, _, _) = fold_corner(&scene, 0.6);
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let x0 = st.positions().to_vec();
+    let corner = x0[0];
+    // The base particles under the folded corner (within 1 cm of it across the table).
+    let under: Vec<usize> = (0..x0.len())
+        .filter(|&p| {
+            let r = p / 20;
+            let c = p % 20;
+            r + c >= 10 && dist([x0[p][0], x0[p][1], 0.0], [corner[0], corner[1], 0.0]) < 0.01
+        })
+        .collect();
+    assert!(
+        !under.is_empty(),
+        "no base particle under the corner at {corner:?}"
+    );
+    let mut drive = Drive::idle();
+    for k in 0..60 {
+        let lift = 0.1 * k as f32 / 59.0;
+        pinch_at(
+            &mut solver,
+            &mut st,
+            &mut drive,
+            [corner[0], corner[1], corner[2] + 0.005 + lift],
+        );
+    }
+    let x = st.positions();
+    assert!(x[0][2] > corner[2] + 0.09, "corner at {:?}", x[0]);
+    for &p in &under {
+        assert!(
+            x[p][2] > x0[p][2] + 0.09,
+            "base particle {p} under the corner left behind at {:?}",
+            x[p]
+        );
+    }
+}
+
+#[test]
+fn held_particles_never_go_below_the_table() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let c0 = st.positions()[0];
+    let r = 0.5 * scene.params.contact.thickness;
+    let mut drive = Drive::idle();
+    // Grasp the corner, press the hand 3 cm into the table, then lift it again.
+    for k in 0..90 {
+        let dz = if k < 60 {
+            -0.03 * k as f32 / 59.0
+        } else {
+            -0.03 + 0.1 * (k - 59) as f32 / 30.0
+        };
+        let rep = pinch_at(&mut solver, &mut st, &mut drive, [c0[0], c0[1], c0[2] + dz]);
+        assert_eq!(rep.grasp.holder(0), Some(Hand::Left), "step {k}");
+        let low = st
+            .positions()
+            .iter()
+            .map(|p| p[2])
+            .fold(f32::INFINITY, f32::min);
+        assert!(low > r - 1e-4, "step {k}: a particle at z = {low}");
+    }
+    // The hand has it again once above the table.
+    assert!(
+        (st.positions()[0][2] - (c0[2] + 0.07)).abs() < 1e-4,
+        "{:?}",
+        st.positions()[0]
+    );
+}
+
+/// A one-segment-per-phase path: grasp above `p`, carry along an arc of height `apex` to
+/// above `to` in `carry` seconds, release there, retract.
+fn carry_path(p: [f32; 3], to: [f32; 3], apex: f32, lift: f32, carry: f32) -> HandPath {
+    let above = |q: [f32; 3], dz: f32| [q[0], q[1], q[2] + dz];
+    let seg = |dur, to, arc, trigger| Seg {
+        dur,
+        to,
+        arc,
+        trigger,
+    };
+    HandPath {
+        start: above(p, 0.01),
+        mode: GraspMode::Point,
+        segs: vec![
+            seg(0.1, above(p, 0.01), 0.0, 1.0),
+            seg(carry, above(to, lift), apex, 1.0),
+            seg(0.1, above(to, lift), 0.0, 0.0),
+            seg(0.3, above(to, 0.1), 0.0, 0.0),
+        ],
+    }
+}
+
+/// Runs the paths and then `settle_s` idle, returning the crossings, the fastest
+/// particle's speed over the last frame (m/s, from displacement) and the peak strain
+/// after the last release.
+fn run_scenario(
+    solver: &mut Solver,
+    st: &mut ClothState,
+    paths: [Option<&HandPath>; 2],
+    settle_s: f32,
+) -> (u32, f32, f32) {
+    let mesh = solver.mesh().clone();
+    let reports = run_paths(solver, st, paths, settle_s);
+    let released = reports
+        .iter()
+        .rposition(|r| r.grasp.any_held())
+        .unwrap_or(0);
+    let peak = reports[released..]
+        .iter()
+        .map(|r| r.max_strain)
+        .fold(0.0, f32::max);
+    let x1 = st.positions().to_vec();
+    solver.step(st, &Drive::idle());
+    let speed = st
+        .positions()
+        .iter()
+        .zip(&x1)
+        .map(|(a, b)| dist(*a, *b) * 60.0)
+        .fold(0.0, f32::max);
+    (
+        cloth_sim::count_crossings(&mesh, st.positions()).count,
+        speed,
+        peak,
+    )
+}
+
+fn half_fold_paths(x0: &[[f32; 3]], t: f32, carry: f32, apex: f32) -> [HandPath; 2] {
+    let to = |q: [f32; 3]| [q[0], q[1] - 0.01, q[2] + t];
+    [
+        carry_path(x0[0], to(x0[380]), apex, 0.01, carry),
+        carry_path(x0[19], to(x0[399]), apex, 0.01, carry),
+    ]
+}
+
+#[test]
+fn fast_half_fold_ends_layered_and_at_rest() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    let [l, r] = half_fold_paths(&x0, scene.params.contact.thickness, 1.0, 0.12);
+    let (crossings, speed, peak) = run_scenario(&mut solver, &mut st, [Some(&l), Some(&r)], 2.0);
+    println!("fast half fold: {crossings} crossings, {speed} m/s, strain {peak}");
+    assert_eq!(crossings, 0, "crossings at rest");
+    assert!(speed < 0.005, "still moving at {speed} m/s");
+    assert!(peak < 0.1, "peak strain {peak}");
+}
+
+#[test]
+#[ignore = "known failure (issue 10): 179 crossings at rest (719 before edge-edge contacts)"]
+fn half_then_quarter_fold_ends_layered_and_at_rest() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    let t = scene.params.contact.thickness;
+    let [l, r] = half_fold_paths(&x0, t, 1.8, 0.15);
+    let (c1, _, _) = run_scenario(&mut solver, &mut st, [Some(&l), Some(&r)], 1.0);
+    println!("half fold: {c1} crossings");
+    // PP_cm: the stacked corners c1/c2 and the crease end m12 (x = +0.25) onto x = -0.23.
+    let x = st.positions().to_vec();
+    let corner = x[19];
+    let crease = x[189];
+    let to = |q: [f32; 3]| [-q[0] + 0.02, q[1], q[2] + 2.0 * t];
+    let left = carry_path(corner, to(corner), 0.12, 0.01, 1.8);
+    let right = carry_path(crease, to(crease), 0.12, 0.01, 1.8);
+    let (crossings, speed, peak) =
+        run_scenario(&mut solver, &mut st, [Some(&left), Some(&right)], 2.0);
+    println!("quarter fold: {crossings} crossings, {speed} m/s, strain {peak}");
+    assert_eq!(crossings, 0, "crossings at rest");
+    assert!(speed < 0.005, "still moving at {speed} m/s");
+    assert!(peak < 0.1, "peak strain {peak}");
+}
+
+#[test]
+#[ignore = "known failure (issue 10): 282 crossings at rest (845 before edge-edge contacts)"]
+fn napkin_lifted_by_two_corners_and_dropped_piles_without_crossings() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    let up = |q: [f32; 3]| [q[0], q[1] + 0.25, 0.45];
+    let lift = |p: [f32; 3]| HandPath {
+        start: [p[0], p[1], p[2] + 0.01],
+        mode: GraspMode::Point,
+        segs: vec![
+            Seg {
+                dur: 0.1,
+                to: [p[0], p[1], p[2] + 0.01],
+                arc: 0.0,
+                trigger: 1.0,
+            },
+            Seg {
+                dur: 1.2,
+                to: up(p),
+                arc: 0.0,
+                trigger: 1.0,
+            },
+            Seg {
+                dur: 1.0,
+                to: up(p),
+                arc: 0.0,
+                trigger: 1.0,
+            },
+            Seg {
+                dur: 0.05,
+                to: up(p),
+                arc: 0.0,
+                trigger: 0.0,
+            },
+        ],
+    };
+    let (l, r) = (lift(x0[0]), lift(x0[19]));
+    let (crossings, speed, peak) = run_scenario(&mut solver, &mut st, [Some(&l), Some(&r)], 2.0);
+    println!("drop: {crossings} crossings, {speed} m/s, strain {peak}");
+    assert_eq!(crossings, 0, "crossings at rest");
+    assert!(speed < 0.005, "still moving at {speed} m/s");
+    assert!(peak < 0.1, "peak strain {peak}");
+}
+
+#[test]
+fn sloppy_fast_half_fold_ends_layered_at_rest_and_above_the_table() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let x0 = st.positions().to_vec();
+    // 1 s carry, a low arc, 3 cm past the far corners and 2 cm into the table.
+    let to = |q: [f32; 3]| [q[0], q[1] + 0.03, -0.02];
+    let left = carry_path(x0[0], to(x0[380]), 0.08, 0.0, 1.0);
+    let right = carry_path(x0[19], to(x0[399]), 0.08, 0.0, 1.0);
+    let r = 0.5 * scene.params.contact.thickness;
+    let mut drive = Drive::idle();
+    let mut grasped = false;
+    for f in 0..(left.duration() * 60.0).ceil() as usize {
+        let t = (f + 1) as f32 / 60.0;
+        for (hand, p) in Hand::BOTH.into_iter().zip([&left, &right]) {
+            let c = drive.hand_mut(hand);
+            (c.position, c.trigger) = p.at(t);
+            c.mode = p.mode;
+        }
+        let rep = solver.step(&mut st, &drive);
+        grasped |= rep.grasp.holder(0) == Some(Hand::Left);
+        // Held or not, nothing goes into the table (issue 10: a held particle ended
+        // 22 mm below the table top).
+        let low = st
+            .positions()
+            .iter()
+            .map(|p| p[2])
+            .fold(f32::INFINITY, f32::min);
+        assert!(low > r - 1e-4, "step {f}: a particle at z = {low}");
+    }
+    assert!(grasped, "never grasped");
+    let (crossings, speed, peak) = run_scenario(&mut solver, &mut st, [None, None], 2.0);
+    println!("sloppy half fold: {crossings} crossings, {speed} m/s, strain {peak}");
+    assert_eq!(crossings, 0, "crossings at rest");
+    assert!(speed < 0.005, "still moving at {speed} m/s");
+    assert!(peak < 0.1, "peak strain {peak}");
 }

@@ -96,9 +96,13 @@ pub struct Solver {
     tallies: Vec<finalize::Tally>,
     /// Some block colour has more than one block (work for parallel sweeps).
     parallel_blocks: bool,
+    /// Per grasp point, the particles whose holding flags it.
+    held_zones: grasp::HeldZones,
     /// The last step ended with an edge over `material.strain_limit`: limit strain in
     /// the last substep of the next one.
     relax: bool,
+    /// Frame-level particle sleeping (`sleep_radius`, `sleep_frames`).
+    sleep: crate::sleep::Sleep,
 }
 
 /// Particles per chunk of the per-particle passes run in parallel (solvers with
@@ -221,15 +225,22 @@ impl Solver {
             contacts: Contacts::new(n),
             mean_edge: if mean_edge > 0.0 { mean_edge } else { 0.01 },
             relax: false,
+            sleep: Default::default(),
             has_capsule: scene
                 .colliders
                 .iter()
                 .any(|c| matches!(c.shape, crate::collide::Shape::Capsule { .. })),
             max_edge: edge_rest.iter().map(|e| e.2).fold(0.0, f32::max),
             colliders: scene.colliders.clone(),
+            held_zones: grasp::HeldZones::new(
+                mesh.grasp_points(),
+                mesh.positions(),
+                params.grasp.held_radius,
+            ),
             mesh,
             params,
         };
+        solver.self_collision.set_edges(n, solver.mesh.edges());
         solver.rebuild_attachments(&[]);
         Ok(solver)
     }
@@ -347,6 +358,19 @@ impl Solver {
         if p.contact.self_collision {
             let c = &p.contact;
             let mesh = &self.mesh;
+            if c.untangle {
+                // Every `untangle_every` frames while intersection free, every frame
+                // while not; a change of verdict re-gathers the contacts with the new
+                // sides.
+                let u = &mut self.self_collision.untangle;
+                u.frames_since += 1;
+                if u.tangled || u.frames_since >= c.untangle_every {
+                    let was = u.tangled;
+                    if u.analyse(mesh, &state.x) || was {
+                        self.self_collision.invalidate();
+                    }
+                }
+            }
             self.self_collision.refresh(
                 &state.x,
                 &state.v,
@@ -371,7 +395,14 @@ impl Solver {
                 h,
                 self.parallel_blocks,
             );
-            predict::move_held(&mut state.x, &state.holds, &poses, t);
+            predict::move_held(
+                &mut state.x,
+                &state.holds,
+                &poses,
+                t,
+                &self.colliders,
+                0.5 * p.contact.thickness,
+            );
             self.attach.reset();
             self.contacts.clear();
             for it in 0..p.iterations {
@@ -386,6 +417,7 @@ impl Solver {
                             .has_capsule
                             .then_some((self.mesh.edges(), self.max_edge)),
                         par: self.parallel_blocks,
+                        reverse_depth: self.mean_edge,
                     },
                     &self.colliders,
                     &mut state.x,
@@ -400,7 +432,7 @@ impl Solver {
             let self_contacts = (p.contact.self_collision && self.self_collision.active > 0)
                 .then_some((&self.self_collision, p.contact.self_friction));
             finalize::run(
-                &state.x,
+                &mut state.x,
                 &mut state.v,
                 &self.prev,
                 &self.w,
@@ -423,6 +455,10 @@ impl Solver {
             self.bend
                 .creep(&state.x, m.bend_yield, fraction, self.parallel_blocks);
         }
+        let awake = !state.holds.is_empty();
+        let (x, v) = (&mut state.x, &mut state.v);
+        self.sleep
+            .run(x, v, &self.base_w, awake, p.sleep_radius, p.sleep_frames);
         let step = state.steps;
         state.steps += 1;
         let report = finalize::report(self, state, step);

@@ -1,0 +1,187 @@
+//! The physics scenario suite of issue 10: every edge of the state graph R* with each of
+//! its grasp types, and the hard cases of the issue (diagonal fold, fast fold, drop,
+//! pinch off the corner, tablecloth), each a scripted trace run on the solver.
+//!
+//! Every test asserts the full thresholds of [`clothtool::scenarios::check`]: zero
+//! edge-through-triangle crossings at rest, at rest (fastest particle under 5 mm/s)
+//! within 2 s of the last release, peak strain under 10 %, no particle under the table,
+//! grasp flags set for every manipulation, and the intended state's signature (§7.4).
+//! Scenarios the current solver fails are `#[ignore]`d with what was measured, so
+//! `cargo test --test scenarios -- --ignored` lists what remains of issue 10;
+//! `cargo run --release --example scenarios` prints the whole measured table.
+
+use clothtool::scenarios::{self, Intended};
+
+fn assert_scenario(name: &str) {
+    let s = scenarios::find(name).expect("a built-in scenario");
+    let o = scenarios::run(&s).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let failures = scenarios::check(&s, &o);
+    assert!(
+        failures.is_empty(),
+        "{name} ({}):\n  {}",
+        s.what,
+        failures.join("\n  ")
+    );
+}
+
+/// Every scenario has a test below (a new scenario must get one).
+const TESTED: [&str; 18] = [
+    "fl_to_fo_1c_pp_c",
+    "fo_1c_to_fo_2c_pp_c",
+    "fo_2c_to_fo_3c_pp_c",
+    "fo_3c_to_fo_s_pp_c",
+    "fl_to_fo_h_pp_cc",
+    "fl_to_fo_h_ll_m",
+    "fl_to_fo_h_pp_mm",
+    "fo_h_to_fo_h2_pp_cm",
+    "fo_h_to_fo_h2_ll_m",
+    "fo_h_to_fo_h2_pp_c",
+    "fo_h_to_fo_h_a_pp_cc",
+    "fo_h_to_fo_h_a_ll_m",
+    "fo_h_to_fo_h_a_pp_mm",
+    "diagonal_fold",
+    "fast_sloppy_half_fold",
+    "lift_and_drop",
+    "pinch_off_corner",
+    "tablecloth_off_the_bar",
+];
+
+#[test]
+fn every_scenario_is_tested_and_every_graph_edge_and_grasp_is_covered() {
+    let names: Vec<&str> = scenarios::all().iter().map(|s| s.name).collect();
+    assert_eq!(names, TESTED);
+    // R* (domain notes §7.3): each (edge, grasp) pair has a scenario ending in the
+    // edge's target label, its last manipulation using that grasp.
+    let edges: [(&str, &str, &[&str]); 7] = [
+        ("FL", "FO_1C", &["PP_c"]),
+        ("FO_1C", "FO_2C", &["PP_c"]),
+        ("FO_2C", "FO_3C", &["PP_c"]),
+        ("FO_3C", "FO_S", &["PP_c"]),
+        ("FL", "FO_H", &["PP_cc", "LL_m", "PP_mm"]),
+        ("FO_H", "FO_H2", &["PP_cm", "LL_m", "PP_c"]),
+        ("FO_H", "FO_H_A", &["PP_cc", "LL_m", "PP_mm"]),
+    ];
+    let scene = cloth_sim::Scene::napkin();
+    let st = scene.initial_state();
+    let l = scenarios::Landmarks::read(&scene.mesh, st.positions(), 0.003);
+    for (from, to, grasps) in edges {
+        for g in grasps {
+            let name = format!("{}_to_{}_{}", from, to, g).to_lowercase();
+            let s = scenarios::find(&name).unwrap_or_else(|| panic!("no scenario {name}"));
+            assert!(matches!(s.intended, Intended::State { label, .. } if label == to));
+            let last = s.steps.last().expect("has manipulations");
+            assert_eq!(last(&l).grasp, *g, "{name}");
+        }
+    }
+}
+
+#[test]
+fn a_scenario_is_deterministic() {
+    let s = scenarios::find("fl_to_fo_1c_pp_c").expect("a built-in scenario");
+    let a = scenarios::run(&s).expect("runs");
+    let b = scenarios::run(&s).expect("runs");
+    assert_eq!(a, b);
+}
+
+#[test]
+fn fl_to_fo_1c_pp_c() {
+    assert_scenario("fl_to_fo_1c_pp_c");
+}
+
+#[test]
+fn fo_1c_to_fo_2c_pp_c() {
+    assert_scenario("fo_1c_to_fo_2c_pp_c");
+}
+
+#[test]
+#[ignore = "issue 10: 3 crossings at rest (peak 10)"]
+fn fo_2c_to_fo_3c_pp_c() {
+    assert_scenario("fo_2c_to_fo_3c_pp_c");
+}
+
+#[test]
+fn fo_3c_to_fo_s_pp_c() {
+    assert_scenario("fo_3c_to_fo_s_pp_c");
+}
+
+#[test]
+#[ignore = "issue 10: at rest 2.18 s after the last release (limit 2 s)"]
+fn fl_to_fo_h_pp_cc() {
+    assert_scenario("fl_to_fo_h_pp_cc");
+}
+
+#[test]
+#[ignore = "issue 10: 38 crossings at rest (peak 64); 3 layers, FO_H has 2"]
+fn fl_to_fo_h_ll_m() {
+    assert_scenario("fl_to_fo_h_ll_m");
+}
+
+#[test]
+#[ignore = "issue 10: 147 crossings at rest (peak 160); still moving at 47.3 mm/s 4.00 s after the last release; footprint 0.285 of flat, FO_H is 0.5 (±0.08)"]
+fn fl_to_fo_h_pp_mm() {
+    assert_scenario("fl_to_fo_h_pp_mm");
+}
+
+#[test]
+#[ignore = "issue 10: 154 crossings at rest (peak 190); still moving at 184.0 mm/s 4.00 s after the last release; peak strain 174.9 % (limit 10 %); 6 layers, FO_H2 has 4"]
+fn fo_h_to_fo_h2_pp_cm() {
+    assert_scenario("fo_h_to_fo_h2_pp_cm");
+}
+
+#[test]
+#[ignore = "issue 10: 166 crossings at rest (peak 245); peak strain 10.1 % (limit 10 %); 6 layers, FO_H2 has 4"]
+fn fo_h_to_fo_h2_ll_m() {
+    assert_scenario("fo_h_to_fo_h2_ll_m");
+}
+
+#[test]
+#[ignore = "issue 10: 81 crossings at rest (peak 117); still moving at 296.0 mm/s 4.00 s after the last release; 6 layers, FO_H2 has 4"]
+fn fo_h_to_fo_h2_pp_c() {
+    assert_scenario("fo_h_to_fo_h2_pp_c");
+}
+
+#[test]
+#[ignore = "issue 10: 26 crossings at rest (peak 28); at rest 2.93 s after the last release (limit 2 s); peak strain 10.4 % (limit 10 %); 5 layers, FO_H_A has 4"]
+fn fo_h_to_fo_h_a_pp_cc() {
+    assert_scenario("fo_h_to_fo_h_a_pp_cc");
+}
+
+#[test]
+#[ignore = "issue 10: 241 crossings at rest (peak 303); still moving at 66.4 mm/s 4.00 s after the last release; peak strain 16.4 % (limit 10 %); 6 layers, FO_H_A has 4"]
+fn fo_h_to_fo_h_a_ll_m() {
+    assert_scenario("fo_h_to_fo_h_a_ll_m");
+}
+
+#[test]
+#[ignore = "issue 10: 85 crossings at rest (peak 108); still moving at 211.9 mm/s 3.98 s after the last release; 6 layers, FO_H_A has 4"]
+fn fo_h_to_fo_h_a_pp_mm() {
+    assert_scenario("fo_h_to_fo_h_a_pp_mm");
+}
+
+#[test]
+fn diagonal_fold() {
+    assert_scenario("diagonal_fold");
+}
+
+#[test]
+fn fast_sloppy_half_fold() {
+    assert_scenario("fast_sloppy_half_fold");
+}
+
+#[test]
+#[ignore = "issue 10: 419 crossings at rest (peak 427); still moving at 296.9 mm/s 3.98 s after the last release; peak strain 20.2 % (limit 10 %)"]
+fn lift_and_drop() {
+    assert_scenario("lift_and_drop");
+}
+
+#[test]
+#[ignore = "issue 10: at rest 2.18 s after the last release (limit 2 s)"]
+fn pinch_off_corner() {
+    assert_scenario("pinch_off_corner");
+}
+
+#[test]
+#[ignore = "issue 10: 84 crossings at rest (peak 128); peak strain 23.4 % (limit 10 %); footprint 0.776 of flat, spread needs at least 0.8"]
+fn tablecloth_off_the_bar() {
+    assert_scenario("tablecloth_off_the_bar");
+}
