@@ -22,7 +22,9 @@ fi
 # maturin, run by pip as the build backend, is looked up on PATH.
 export PATH="$PWD/.venv/bin:$PATH"
 python -m pip install -q --upgrade pip
-# The test extra: pytest, maturin, matplotlib, dask[bag], distributed, mcap (pyproject.toml).
+# The test extra (pyproject.toml): pytest, maturin, matplotlib, dask[bag], distributed, mcap,
+# mcap-protobuf-support,
+# rerun-sdk (Python 3.10+).
 test_deps=$(python - <<'PY'
 import tomllib
 with open("pyproject.toml", "rb") as f:
