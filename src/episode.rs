@@ -1093,7 +1093,7 @@ fn check_episode_length(duration: f64, step_s: f64, substeps: u32, from_trace: b
         )));
     }
     let total = (duration / step_s).ceil() * f64::from(substeps.max(1));
-    if !(total <= MAX_SUBSTEPS_TOTAL) {
+    if total.is_nan() || total > MAX_SUBSTEPS_TOTAL {
         return Err(PipelineError::Config(format!(
             "{duration} s at dt = {step_s} s with {substeps} substeps needs {total:.3e} \
              substeps, over the limit of {MAX_SUBSTEPS_TOTAL:.0e}"

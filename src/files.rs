@@ -405,7 +405,7 @@ mod tests {
         let skipped: Vec<_> = e
             .special
             .iter()
-            .map(|s| (names(dir.path(), &[s.path.clone()]), s.kind))
+            .map(|s| (names(dir.path(), std::slice::from_ref(&s.path)), s.kind))
             .collect();
         assert_eq!(
             skipped,
@@ -419,7 +419,8 @@ mod tests {
             "{:?}",
             e.notes()
         );
-        let err = expand(&[fifo.clone()], &ExpandOptions::default()).expect_err("a FIFO");
+        let err =
+            expand(std::slice::from_ref(&fifo), &ExpandOptions::default()).expect_err("a FIFO");
         assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
         assert!(
             err.to_string()

@@ -588,6 +588,7 @@ impl Renderer {
 }
 
 /// Indices `k` of the grid lines `k * step` within `lo..=hi` (empty for a non-finite range).
+#[allow(clippy::reversed_empty_ranges)] // `1..=0` is the empty range on purpose.
 fn grid_lines(lo: f32, hi: f32, step: f32) -> std::ops::RangeInclusive<i64> {
     let (a, b) = ((lo / step).ceil(), (hi / step).floor());
     if !(a.is_finite() && b.is_finite()) || b - a > 2.0 * MAX_GRID_LINES {

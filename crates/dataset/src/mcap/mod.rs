@@ -56,7 +56,7 @@ pub(crate) fn pack_triangles(triangles: &[[u32; 3]]) -> String {
 /// The triangles of a [`TRIANGLES_KEY`] value; `most` bounds the triangle count.
 pub(crate) fn unpack_triangles(hex: &str, most: usize) -> Result<Vec<[u32; 3]>, String> {
     let digits = hex.as_bytes();
-    if digits.len() % 2 != 0 {
+    if !digits.len().is_multiple_of(2) {
         return Err("odd number of hex digits".into());
     }
     let packed = digits
@@ -84,6 +84,14 @@ pub(crate) fn unpack_triangles(hex: &str, most: usize) -> Result<Vec<[u32; 3]>, 
         flat[k] = flat[k].wrapping_add(flat[k - 3]);
     }
     Ok(flat.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect())
+}
+
+pub(crate) fn mcap_error(file: &Arc<str>, what: &str, e: mcap::McapError) -> DatasetError {
+    DatasetError::Mcap {
+        file: file.clone(),
+        msg: format!("{what}: {e}"),
+        frame: None,
+    }
 }
 
 #[cfg(test)]
@@ -121,13 +129,5 @@ mod tests {
             "722 grid triangles pack into {} hex digits",
             napkin.len()
         );
-    }
-}
-
-pub(crate) fn mcap_error(file: &Arc<str>, what: &str, e: mcap::McapError) -> DatasetError {
-    DatasetError::Mcap {
-        file: file.clone(),
-        msg: format!("{what}: {e}"),
-        frame: None,
     }
 }
