@@ -139,19 +139,28 @@ impl FrameScan {
                         i += 1;
                     }
                     let name_end = i;
-                    let mut quote = 0u8;
+                    // Jump between quotes and `>` with memchr rather than byte by byte:
+                    // most of a frame's bytes are attribute values.
                     let gt = loop {
-                        let Some(&c) = b.get(i) else { break None };
-                        if quote != 0 {
-                            if c == quote {
-                                quote = 0;
-                            } else if c == b'<' {
-                                self.odd = true;
-                            }
-                        } else if c == b'"' || c == b'\'' {
-                            quote = c;
-                        } else if c == b'>' {
+                        let Some(k) = memchr::memchr3(b'>', b'"', b'\'', &b[i..]) else {
+                            break None;
+                        };
+                        i += k;
+                        let quote = b[i];
+                        if quote == b'>' {
                             break Some(i);
+                        }
+                        // Inside a value up to its closing quote; a `<` there is odd.
+                        let Some(q) = memchr::memchr2(quote, b'<', &b[i + 1..]) else {
+                            break None;
+                        };
+                        i += 1 + q;
+                        if b[i] == b'<' {
+                            self.odd = true;
+                            match memchr::memchr(quote, &b[i..]) {
+                                Some(q) => i += q,
+                                None => break None,
+                            }
                         }
                         i += 1;
                     };
@@ -301,7 +310,7 @@ fn check_attrs(b: &[u8]) -> Option<()> {
     let mut seen: [&[u8]; 16] = [&[]; 16];
     let mut n = 0;
     each_attr(b, |k, _| {
-        if seen[..n].contains(&k) || n == seen.len() {
+        if n == seen.len() || seen[..n].iter().any(|s| same(s, k)) {
             return None;
         }
         seen[n] = k;
@@ -320,19 +329,26 @@ fn check_attrs_named<'b>(
     let mut seen: [&[u8]; 16] = [&[]; 16];
     let mut n = 0;
     each_attr(b, |k, v| {
-        if seen[..n].contains(&k) || n == seen.len() {
+        if n == seen.len() || seen[..n].iter().any(|s| same(s, k)) {
             return None;
         }
         seen[n] = k;
         n += 1;
         for (slot, want) in names.iter().enumerate() {
-            if k == *want {
+            if same(k, want) {
                 vals[slot] = v;
                 found[slot] = 0;
             }
         }
         Some(())
     })
+}
+
+/// Byte equality written out: attribute names are a few bytes, too short to be worth a
+/// call to `memcmp`, which `==` on slices makes.
+#[inline]
+fn same(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x == y)
 }
 
 /// Calls `f(name, value)` for each attribute; `None` for anything but plain pairs.
@@ -564,6 +580,17 @@ mod tests {
                 .expect("fast");
             assert_eq!(out, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
         }
+        // A `>` or the other quote inside a value does not end the tag.
+        let text = r#"<F><L><V><C n='a>"b' x="1" y='2' z="3" m="'>"/></V></L></F>"#;
+        for chunk in [1, 4, 1000] {
+            let s = scan(text, chunk);
+            assert!(!s.odd);
+            let list = s.walk(0, &[Step::Index(0)]).expect("list");
+            let mut out = Vec::new();
+            s.vertices(list, &[Step::Index(0)], [b"x", b"y", b"z"], 10, &mut out)
+                .expect("fast");
+            assert_eq!(out, vec![[1.0, 2.0, 3.0]]);
+        }
     }
 
     #[test]
@@ -590,6 +617,8 @@ mod tests {
             assert!(r.is_none(), "{bad}");
         }
         for odd in [
+            "<F><L a='<'/></F>",
+            r#"<F><L a="x<y" b='>'/></F>"#,
             "<F><!-- c --><L/></F>",
             "<F><L></X></F>",
             "<F><?p?><L/></F>",
