@@ -13,6 +13,7 @@
 //!   summarises it (frames, duration, grasp intervals).
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
+//! - [`vectors`]: dGLI test-vector files evaluated with this implementation (`clothtool dgli`).
 //! - [`scenarios`]: scripted physics scenarios (every grasp type and edge of the state
 //!   graph, plus the hard cases of issue 10) with measured diagnostics.
 //!
@@ -32,3 +33,4 @@ pub mod inspect;
 pub mod procedural;
 pub mod render;
 pub mod scenarios;
+pub mod vectors;
