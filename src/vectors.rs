@@ -54,9 +54,7 @@ pub fn evaluate_file(text: &str) -> anyhow::Result<(Value, Vec<Evaluation>)> {
             other.map_or_else(|| file["format"].to_string(), |s| format!("\"{s}\""))
         ),
     }
-    let vectors = file["vectors"]
-        .as_array()
-        .context("no \"vectors\" array")?;
+    let vectors = file["vectors"].as_array().context("no \"vectors\" array")?;
     let evaluations = vectors
         .iter()
         .enumerate()

@@ -119,3 +119,56 @@ fn guess_then_info_and_convert_with_the_profile() {
     );
     assert!(text.contains("frame 0"), "{text}");
 }
+
+#[test]
+fn convert_keeps_the_children_a_profile_does_not_map() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let src = dir.path().join("public.xml");
+    std::fs::write(&src, positional_file(12)).expect("write");
+    let close = concat!(env!("CARGO_MANIFEST_DIR"), "/layouts/close.toml");
+    let s = |p: &std::path::Path| p.to_str().expect("utf-8").to_owned();
+    // The shipped profile maps only the vertices: children 0..=10 go along verbatim.
+    let xml = dir.path().join("copy.xml");
+    let out = clothtool(&["convert", "--layout", close, &s(&src), &s(&xml)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let copy = std::fs::read_to_string(&xml).expect("read copy");
+    assert_eq!(
+        copy.matches("<extra child=").count(),
+        12 * 11,
+        "{}",
+        &copy[..2000]
+    );
+    assert!(copy.contains(r#"<extra child="0"><Time>0.1</Time></extra>"#));
+    assert!(copy.contains(r#"<extra child="3"><LeftTrigger value="0"/></extra>"#));
+    assert!(copy.contains(r#"<Grasped id="0" value="True"/>"#));
+    // Through MCAP and back, the same opaque children.
+    let mcap = dir.path().join("copy.mcap");
+    let back = dir.path().join("back.xml");
+    for (a, b) in [(&xml, &mcap), (&mcap, &back)] {
+        let out = clothtool(&["convert", &s(a), &s(b)]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let back = std::fs::read_to_string(&back).expect("read back");
+    let extras = |t: &str| -> Vec<String> {
+        t.lines()
+            .filter(|l| l.contains("<extra "))
+            .map(str::to_owned)
+            .collect()
+    };
+    assert_eq!(extras(&back), extras(&copy));
+    // extract-dgli reads the same vertices either way (the opaque data is not needed).
+    let out = clothtool(&["validate", &s(&mcap)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+}

@@ -144,7 +144,12 @@ pub fn convert_file(
     if clothtool::guard::same_file(input, output) {
         anyhow::bail!("{}: input and output are the same file", input.display());
     }
-    let mut src = dataset::open(input, opts)?;
+    // Nothing is lost: frame children no field maps to go along as opaque XML.
+    let opts = ReadOptions {
+        keep_unmapped: true,
+        ..opts.clone()
+    };
+    let mut src = dataset::open(input, &opts)?;
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }

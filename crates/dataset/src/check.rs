@@ -98,6 +98,32 @@ pub(crate) fn check_frame(
             return Err(bad(format!("grasp point {i} has a zero quaternion")));
         }
     }
+    check_extra(frame).map_err(bad)
+}
+
+/// Most bytes of opaque XML ([`crate::Opaque`]) one frame may carry, all children together.
+pub const MAX_EXTRA_BYTES: usize = 1 << 16;
+
+/// Opaque children: in increasing source order, each one well-formed element, at most
+/// [`MAX_EXTRA_BYTES`] together.
+pub(crate) fn check_extra(frame: &Frame) -> std::result::Result<(), String> {
+    let total: usize = frame.extra.iter().map(|x| x.xml.len()).sum();
+    if total > MAX_EXTRA_BYTES {
+        return Err(format!(
+            "{total} bytes of opaque children exceed the limit of {MAX_EXTRA_BYTES}"
+        ));
+    }
+    for (k, x) in frame.extra.iter().enumerate() {
+        if k > 0 && x.child <= frame.extra[k - 1].child {
+            return Err(format!(
+                "opaque child {} follows child {} (they must increase)",
+                x.child,
+                frame.extra[k - 1].child
+            ));
+        }
+        crate::xml::check_fragment(&x.xml, 64)
+            .map_err(|m| format!("opaque child {}: {m}", x.child))?;
+    }
     Ok(())
 }
 

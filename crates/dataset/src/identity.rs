@@ -15,7 +15,9 @@
 //! footer and summary); [`compute_identity`] reads the whole recording for files that
 //! have none (older files, the public dataset's layout). Floats are hashed by their
 //! bits, so a copy converted between formats (both store f32 values exactly) keeps
-//! its identity, and any changed value changes it.
+//! its identity, and any changed value changes it. Opaque children ([`crate::Opaque`],
+//! kept from another layout) are not part of it: a positional file read without them and
+//! its converted copy, which carries them, are the same recording.
 
 use std::fmt;
 use std::fs::File;

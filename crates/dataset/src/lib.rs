@@ -41,13 +41,14 @@ pub use crate::mcap::{
 pub use atomic::{
     AtomicFile, Commit, STALE_AFTER, commit_together, remove_stale_temporaries, remove_temporaries,
 };
+pub use check::MAX_EXTRA_BYTES;
 pub use error::{DatasetError, Location, Result};
 pub use identity::{
     IDENTITY_METADATA, IdentityHasher, RecordingId, compute_identity, identity, stored_identity,
 };
 pub use model::{
     ClothInfo, Controller, Frame, GRASP_POINT_NAMES, GRASP_POINTS, GraspPointDef, GraspPointKind,
-    GraspPointState, Header, Holder, LEFT, RIGHT, SCHEMA_VERSION, TaskInfo, UpAxis,
+    GraspPointState, Header, Holder, LEFT, Opaque, RIGHT, SCHEMA_VERSION, TaskInfo, UpAxis,
     grid_grasp_points, seconds_to_ns, writer_version,
 };
 pub use recording::{Format, FrameSource, Recording, open, read, special_file_kind, write};

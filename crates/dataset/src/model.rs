@@ -387,6 +387,21 @@ pub struct Frame {
     pub controllers: [Controller; 2],
     /// The 8 grasp points, in header order.
     pub grasp_points: [GraspPointState; GRASP_POINTS],
+    /// Children of a positional frame that no field of the model maps to, kept as opaque
+    /// XML so converting a recording loses nothing (empty for clothtool's own recordings
+    /// and whenever [`crate::ReadOptions::keep_unmapped`] is off).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra: Vec<Opaque>,
+}
+
+/// One element of a source file that the recording model has no field for, kept verbatim
+/// as XML: for example a frame child of the published layout that no layout profile maps.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Opaque {
+    /// Its position among the frame element's children in the source file.
+    pub child: u32,
+    /// The element itself, as one well-formed XML element (`<Name ...>...</Name>`).
+    pub xml: String,
 }
 
 impl Frame {

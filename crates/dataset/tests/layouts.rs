@@ -457,3 +457,151 @@ fn guessed_profiles_read_the_same_fields_as_written_ones() {
         }
     }
 }
+
+/// Header and frames of `text` read with `layout`, keeping unmapped children or not.
+fn read_keeping(text: &str, layout: Layout, keep: bool) -> (dataset::Header, Vec<dataset::Frame>) {
+    let opts = ReadOptions {
+        layout: Some(Arc::new(layout)),
+        keep_unmapped: keep,
+        ..ReadOptions::default()
+    };
+    let mut r = XmlReader::new(text.as_bytes(), "synthetic.xml".into(), opts).expect("open");
+    let frames: Vec<_> = r.by_ref().collect::<Result<_, _>>().expect("frames");
+    (r.header().clone(), frames)
+}
+
+/// The frames written as clothtool XML and read back.
+fn via_xml(header: &dataset::Header, frames: &[dataset::Frame]) -> Vec<dataset::Frame> {
+    let mut w = dataset::XmlWriter::new(Vec::new(), header).expect("xml writer");
+    for f in frames {
+        w.write_frame(f).expect("write xml frame");
+    }
+    let bytes = w.finish_into_inner().expect("finish").1;
+    XmlReader::new(&bytes[..], "copy.xml".into(), ReadOptions::default())
+        .expect("read xml copy")
+        .collect::<Result<_, _>>()
+        .expect("xml copy frames")
+}
+
+/// The frames written as MCAP and read back through the indexed reader.
+fn via_mcap(header: &dataset::Header, frames: &[dataset::Frame]) -> Vec<dataset::Frame> {
+    let mut w = dataset::McapWriter::in_memory(header).expect("mcap writer");
+    for f in frames {
+        w.write_frame(f).expect("write mcap frame");
+    }
+    let bytes = w.finish_into_inner().expect("finish").1.into_inner();
+    let r =
+        dataset::McapIndexedReader::from_bytes(bytes, "copy.mcap".into(), ReadOptions::default())
+            .expect("read mcap copy");
+    r.read_range(0..r.frame_count()).expect("mcap copy frames")
+}
+
+#[test]
+fn unmapped_children_are_kept_as_opaque_xml_through_both_formats() {
+    for s in [&A, &B, &C] {
+        let layout = Layout::from_toml(&profile(s), "p.toml").expect("profile");
+        let (header, frames) = read_keeping(&document(s), layout.clone(), true);
+        // The four fillers at children 7..=10 are mapped by no key of the profile.
+        for f in &frames {
+            let kept: Vec<(u32, &str)> =
+                f.extra.iter().map(|x| (x.child, x.xml.as_str())).collect();
+            assert_eq!(
+                kept,
+                (7..=10)
+                    .map(|c| (c, r#"<Unknown k="v"/>"#))
+                    .collect::<Vec<_>>(),
+                "frame {}",
+                f.index
+            );
+        }
+        // Off (the default), nothing is serialised and the model fields are the same.
+        let (_, plain) = read_keeping(&document(s), layout, false);
+        assert!(plain.iter().all(|f| f.extra.is_empty()));
+        for (a, b) in plain.iter().zip(&frames) {
+            assert_eq!(
+                (a.t_ns, &a.positions, &a.controllers),
+                (b.t_ns, &b.positions, &b.controllers)
+            );
+        }
+        // Both formats keep them, and a second conversion changes nothing.
+        let xml = via_xml(&header, &frames);
+        assert_eq!(xml, frames);
+        let mcap = via_mcap(&header, &xml);
+        assert_eq!(mcap, frames);
+        assert_eq!(via_xml(&header, &mcap), frames);
+    }
+}
+
+#[test]
+fn the_close_profile_keeps_every_child_but_the_vertices() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../layouts/close.toml");
+    let layout = Layout::open(path).expect("shipped profile");
+    let text = document(&A);
+    let (header, frames) = read_keeping(&text, layout, true);
+    let f = &frames[12];
+    let children: Vec<u32> = f.extra.iter().map(|x| x.child).collect();
+    assert_eq!(children, (0..=10).collect::<Vec<_>>());
+    // What the profile does not map is there verbatim: the time, the controller poses
+    // with their unknown siblings, the grasped flags of this frame.
+    let t = truth(12);
+    assert_eq!(f.extra[0].xml, format!("<{0}>{1}</{0}>", A.names[2], t.t_s));
+    let holder_child = A.order.iter().position(|&k| k == 5).expect("grasped part");
+    let flags = &f.extra[holder_child].xml;
+    for (g, &b) in t.grasped.iter().enumerate() {
+        let want = format!(
+            r#"<{} id="{g}" value="{}"/>"#,
+            A.names[8],
+            A.yes_no[usize::from(!b)]
+        );
+        assert!(flags.contains(&want), "{flags} lacks {want}");
+    }
+    assert!(f.extra.iter().any(|x| x.xml.contains("<Sibling a=\"1\"/>")));
+    assert_eq!(via_mcap(&header, &via_xml(&header, &frames)), frames);
+}
+
+#[test]
+fn writers_refuse_opaque_children_that_are_not_one_element_in_order() {
+    let layout = Layout::from_toml(&profile(&A), "p.toml").expect("profile");
+    let (header, frames) = read_keeping(&document(&A), layout, true);
+    let cases = [
+        (vec![(3, "<a>")], "opaque child 3: "),
+        (vec![(3, "<a/><b/>")], "2 elements where one is expected"),
+        (vec![(3, "text")], "opaque child 3"),
+        (vec![(3, "<!DOCTYPE a><a/>")], "DTD"),
+        (vec![(3, "<a>&custom;</a>")], "entity"),
+        (
+            vec![(5, "<a/>"), (4, "<b/>")],
+            "opaque child 4 follows child 5",
+        ),
+    ];
+    for (extra, want) in cases {
+        let mut f = frames[0].clone();
+        f.extra = extra
+            .into_iter()
+            .map(|(child, xml)| dataset::Opaque {
+                child,
+                xml: xml.into(),
+            })
+            .collect();
+        let mut x = dataset::XmlWriter::new(Vec::new(), &header).expect("xml writer");
+        let e = x
+            .write_frame(&f)
+            .expect_err("xml writer accepted it")
+            .to_string();
+        assert!(e.contains(want), "xml: {e} (wanted {want})");
+        let mut m = dataset::McapWriter::in_memory(&header).expect("mcap writer");
+        let e = m
+            .write_frame(&f)
+            .expect_err("mcap writer accepted it")
+            .to_string();
+        assert!(e.contains(want), "mcap: {e} (wanted {want})");
+    }
+    let mut big = frames[0].clone();
+    big.extra = vec![dataset::Opaque {
+        child: 0,
+        xml: format!("<a>{}</a>", "x".repeat(dataset::MAX_EXTRA_BYTES)),
+    }];
+    let mut x = dataset::XmlWriter::new(Vec::new(), &header).expect("xml writer");
+    let e = x.write_frame(&big).expect_err("too big").to_string();
+    assert!(e.contains("exceed the limit"), "{e}");
+}

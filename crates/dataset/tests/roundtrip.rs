@@ -99,6 +99,7 @@ fn recording() -> impl Strategy<Value = (Header, Vec<Frame>)> {
                         positions,
                         controllers,
                         grasp_points,
+                        extra: Vec::new(),
                     }
                 })
                 .collect();

@@ -489,6 +489,7 @@ impl PyRecording {
                     positions,
                     controllers,
                     grasp_points,
+                    extra: Vec::new(),
                 }
             })
             .collect();

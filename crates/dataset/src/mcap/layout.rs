@@ -4,8 +4,9 @@
 //! ```text
 //! offset  size      field
 //! 0       4         magic "CTFR"
-//! 4       2         layout version (u16, 1 or 2)
-//! 6       2         flags (u16): bit 0 = delta frame, bit 1 = second-order (version 2)
+//! 4       2         layout version (u16, 1, 2 or 3)
+//! 6       2         flags (u16): bit 0 = delta frame, bit 1 = second-order (version 2),
+//!                   bit 2 = opaque children follow (version 3)
 //! 8       4         frame index (u32)
 //! 12      8         t_ns (u64)
 //! 20      4         particle count n (u32)
@@ -15,6 +16,8 @@
 //!                   bit 1 trackpad, bit 2 tracked)
 //! ..      8 x 29    grasp points in header order: position 3 f32, orientation 4 f32,
 //!                   holder u8 (0 none, 1 left, 2 right)
+//! ..      4         with flag bit 2: count k of opaque children (u32), then k times:
+//!                   source child index u32, byte length u32, the element as UTF-8 XML
 //! ```
 //!
 //! Positions are stored as 12 planes of `n` bytes: for axis x, y, z and for byte
@@ -31,18 +34,24 @@
 //! low bytes look random; the residuals have mostly zero high bytes. The writer makes the
 //! first frame of every chunk a full frame and the second a first-order delta, so each
 //! chunk decodes on its own; version 1 files (never delta) still read.
+//!
+//! Version 3 adds the opaque children of a frame read from another layout
+//! ([`crate::Opaque`], flag bit 2); a frame without any is a version 2 frame with the
+//! version field 3, and version 1 and 2 files still read.
 
 use crate::model::{Controller, Frame, GRASP_POINTS, GraspPointState, Holder};
 
 /// First bytes of every lossless frame message.
 pub(crate) const MAGIC: &[u8; 4] = b"CTFR";
 /// The layout version this build writes and the newest it reads.
-pub(crate) const LAYOUT_VERSION: u16 = 2;
+pub(crate) const LAYOUT_VERSION: u16 = 3;
 /// Flag bit 0: the position words are residuals against a prediction from the
 /// previous frame(s).
 pub(crate) const FLAG_DELTA: u16 = 1;
 /// Flag bit 1 (with bit 0): the prediction is `2 last - before`, else `last`.
 pub(crate) const FLAG_SECOND_ORDER: u16 = 2;
+/// Flag bit 2 (version 3): the frame's opaque children follow the grasp points.
+pub(crate) const FLAG_EXTRA: u16 = 4;
 
 /// The frames before the one being coded, on the same channel and in the same chunk.
 #[derive(Clone, Copy, Default)]
@@ -94,12 +103,15 @@ fn unzigzag(z: u32) -> u32 {
     (z >> 1) ^ (z & 1).wrapping_neg()
 }
 
-/// Appends `frame` to `out` in layout version 2: a second-order delta frame when
+/// Appends `frame` to `out` in layout version 3: a second-order delta frame when
 /// `history` has two previous frames (same particle count), a first-order one with
 /// one, else a full frame.
 pub(crate) fn encode(frame: &Frame, history: History<'_>, out: &mut Vec<u8>) {
     let n = frame.positions.len();
-    let (flags, last, before) = history.for_encoding(n);
+    let (mut flags, last, before) = history.for_encoding(n);
+    if !frame.extra.is_empty() {
+        flags |= FLAG_EXTRA;
+    }
     out.reserve(encoded_len(n));
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&LAYOUT_VERSION.to_le_bytes());
@@ -138,6 +150,14 @@ pub(crate) fn encode(frame: &Frame, history: History<'_>, out: &mut Vec<u8>) {
         push_f32s(out, &g.position);
         push_f32s(out, &g.orientation);
         out.push(g.holder.code() as u8);
+    }
+    if !frame.extra.is_empty() {
+        out.extend_from_slice(&(frame.extra.len() as u32).to_le_bytes());
+        for x in &frame.extra {
+            out.extend_from_slice(&x.child.to_le_bytes());
+            out.extend_from_slice(&(x.xml.len() as u32).to_le_bytes());
+            out.extend_from_slice(x.xml.as_bytes());
+        }
     }
 }
 
@@ -246,12 +266,12 @@ pub(crate) fn decode_into(
         return Err(DecodeError::Version(version));
     }
     let flags = c.u16()?;
-    let known = if version >= 2 {
-        FLAG_DELTA | FLAG_SECOND_ORDER
-    } else {
-        0
+    let known = match version {
+        1 => 0,
+        2 => FLAG_DELTA | FLAG_SECOND_ORDER,
+        _ => FLAG_DELTA | FLAG_SECOND_ORDER | FLAG_EXTRA,
     };
-    if flags & !known != 0 || flags == FLAG_SECOND_ORDER {
+    if flags & !known != 0 || flags & (FLAG_DELTA | FLAG_SECOND_ORDER) == FLAG_SECOND_ORDER {
         return Err(DecodeError::Malformed(format!(
             "unknown flags {flags:#06x} for layout version {version}"
         )));
@@ -265,7 +285,7 @@ pub(crate) fn decode_into(
         )));
     }
     let n = n as usize;
-    let needs = match flags {
+    let needs = match flags & (FLAG_DELTA | FLAG_SECOND_ORDER) {
         0 => 0,
         FLAG_DELTA => 1,
         _ => 2,
@@ -359,6 +379,21 @@ pub(crate) fn decode_into(
             holder,
         };
     }
+    frame.extra.clear();
+    if flags & FLAG_EXTRA != 0 {
+        let k = c.u32()?;
+        for j in 0..k {
+            let child = c.u32()?;
+            let len = c.u32()? as usize;
+            let bytes = c.take(len)?;
+            let xml = std::str::from_utf8(bytes)
+                .map_err(|_| DecodeError::Malformed(format!("opaque child {j}: not UTF-8")))?;
+            frame.extra.push(crate::model::Opaque {
+                child,
+                xml: xml.to_owned(),
+            });
+        }
+    }
     if c.pos != buf.len() {
         return Err(DecodeError::Malformed(format!(
             "{} trailing bytes after the frame",
@@ -421,10 +456,10 @@ mod tests {
         encode(&sample(), History::default(), &mut buf);
         let mut g = Frame::default();
         let mut v2 = buf.clone();
-        v2[4] = 3;
+        v2[4] = 4;
         assert_eq!(
             decode_into(&v2, 1 << 20, History::default(), &mut g),
-            Err(DecodeError::Version(3))
+            Err(DecodeError::Version(4))
         );
         let mut magic = buf.clone();
         magic[0] = b'X';

@@ -730,7 +730,8 @@ impl McapIndexedReader {
     /// Largest uncompressed chunk that `frames` frames (and the channel and schema
     /// records the first chunk carries) can need.
     fn chunk_limit(&self, frames: usize) -> u64 {
-        let frame = layout::encoded_len(self.header.cloth.particle_count as usize) as u64;
+        let frame = layout::encoded_len(self.header.cloth.particle_count as usize) as u64
+            + crate::check::MAX_EXTRA_BYTES as u64;
         (frames as u64 * frame + (1 << 20)).min(RECORD_LIMIT as u64)
     }
 

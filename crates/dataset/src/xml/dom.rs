@@ -74,3 +74,110 @@ impl Node {
         })
     }
 }
+
+/// Appends `s` with `&`, `<`, `>` and, in attribute values, `"` escaped.
+fn escape_into(out: &mut String, s: &str, attr: bool) {
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' if attr => out.push_str("&quot;"),
+            '\n' if attr => out.push_str("&#10;"),
+            '\t' if attr => out.push_str("&#9;"),
+            '\r' => out.push_str("&#13;"),
+            c => out.push(c),
+        }
+    }
+}
+
+impl Node {
+    /// The element as canonical XML: attributes in their order, the text trimmed (text
+    /// that is only whitespace is dropped) before the children, no whitespace between
+    /// elements. Reading the result back gives a node with the same serialisation.
+    pub(crate) fn to_xml(&self) -> String {
+        let mut out = String::new();
+        self.write_xml(&mut out);
+        out
+    }
+
+    fn write_xml(&self, out: &mut String) {
+        out.push('<');
+        out.push_str(&self.name);
+        for (k, v) in &self.attrs {
+            out.push(' ');
+            out.push_str(k);
+            out.push_str("=\"");
+            escape_into(out, v, true);
+            out.push('"');
+        }
+        let text = self.text.trim();
+        if text.is_empty() && self.children.is_empty() {
+            out.push_str("/>");
+            return;
+        }
+        out.push('>');
+        escape_into(out, text, false);
+        for c in &self.children {
+            c.write_xml(out);
+        }
+        out.push_str("</");
+        out.push_str(&self.name);
+        out.push('>');
+    }
+}
+
+/// Checks that `xml` is exactly one well-formed element (what [`crate::Opaque`] holds),
+/// with no DTD, processing instruction or entity other than the five predefined ones and
+/// character references, nested at most `max_depth` deep.
+pub(crate) fn check_fragment(xml: &str, max_depth: usize) -> Result<(), String> {
+    use quick_xml::events::Event;
+    let mut r = quick_xml::Reader::from_str(xml);
+    r.config_mut().check_end_names = true;
+    let (mut depth, mut roots) = (0usize, 0usize);
+    loop {
+        let ev = r
+            .read_event()
+            .map_err(|e| format!("not well-formed XML: {e}"))?;
+        match ev {
+            Event::Start(e) => {
+                if depth == 0 {
+                    roots += 1;
+                }
+                Node::from_start(&e, (0, 0))?;
+                depth += 1;
+                if depth > max_depth {
+                    return Err(format!("nested deeper than {max_depth}"));
+                }
+            }
+            Event::Empty(e) => {
+                if depth == 0 {
+                    roots += 1;
+                }
+                Node::from_start(&e, (0, 0))?;
+            }
+            Event::End(_) => depth = depth.saturating_sub(1),
+            Event::Text(t) if depth == 0 && !t.trim().is_empty() => {
+                return Err("text outside the element".into());
+            }
+            Event::GeneralRef(g) => {
+                let known = matches!(&*g, "lt" | "gt" | "amp" | "quot" | "apos")
+                    || g.resolve_char_ref().ok().flatten().is_some();
+                if !known {
+                    return Err("an entity reference other than the predefined ones".into());
+                }
+            }
+            Event::DocType(_) | Event::PI(_) | Event::Decl(_) => {
+                return Err("a DTD, declaration or processing instruction".into());
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    match roots {
+        1 if depth == 0 => Ok(()),
+        1 => Err("an element is not closed".into()),
+        0 => Err("no element".into()),
+        n => Err(format!("{n} elements where one is expected")),
+    }
+}

@@ -238,6 +238,29 @@ pub struct Layout {
 pub const LAYOUT_VERSION: u32 = 1;
 
 impl Layout {
+    /// The first step of every path this profile reads at frame level: the frame
+    /// children it maps to a field (the others are kept as opaque data on conversion).
+    pub(crate) fn frame_steps(&self) -> Vec<&Step> {
+        let mut paths: Vec<&ChildPath> = vec![&self.vertices.child];
+        if let Some(t) = &self.time {
+            paths.push(&t.child);
+        }
+        if let Some(c) = &self.controllers {
+            for place in [&c.left, &c.right].into_iter().flatten() {
+                paths.extend(place.position.as_ref().map(|v| &v.child));
+                paths.extend(place.rotation.as_ref().map(|v| &v.child));
+                paths.extend(place.trigger.as_ref().map(|v| &v.child));
+            }
+        }
+        if let Some(g) = &self.grasped {
+            paths.push(&g.child);
+        }
+        if let Some(g) = &self.grasp_points {
+            paths.push(&g.child);
+        }
+        paths.iter().filter_map(|p| p.steps().first()).collect()
+    }
+
     /// Parses a profile from TOML text; `source` names it in errors.
     ///
     /// # Errors

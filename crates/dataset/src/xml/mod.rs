@@ -7,6 +7,7 @@ mod lines;
 mod read;
 mod write;
 
+pub(crate) use dom::check_fragment;
 pub use guess::{GUESS_FRAMES, LayoutGuess, guess_layout};
 pub use layout::{
     ChildPath, ControllerPlace, Controllers, Document, GraspPointPlaces, GraspedFlags,

@@ -229,7 +229,13 @@ impl<W: Write> XmlWriter<W> {
             push_xyz(b, &mut fb, *p);
             b.extend_from_slice(b"/></v>\n");
         }
-        b.extend_from_slice(b"     </vertices>\n    </mesh>\n   </cloth>\n  </frame>\n");
+        b.extend_from_slice(b"     </vertices>\n    </mesh>\n   </cloth>\n");
+        for x in &frame.extra {
+            push_fmt(b, format_args!("   <extra child=\"{}\">", x.child));
+            b.extend_from_slice(x.xml.as_bytes());
+            b.extend_from_slice(b"</extra>\n");
+        }
+        b.extend_from_slice(b"  </frame>\n");
         self.flush_line()?;
         self.identity.update(frame);
         self.frames += 1;

@@ -58,6 +58,10 @@ pub struct ReadOptions {
     /// Where each field lives in a positional layout; `None` guesses (see
     /// [`XmlReader::notes`]). Used only when the file is read positionally.
     pub layout: Option<Arc<Layout>>,
+    /// Keep the children of a positional frame that no field maps to as
+    /// [`crate::Opaque`] XML in [`Frame::extra`] (what `convert` does, so nothing is
+    /// lost). Off by default: readers that only need the model skip serialising them.
+    pub keep_unmapped: bool,
 }
 
 impl Default for ReadOptions {
@@ -68,6 +72,7 @@ impl Default for ReadOptions {
             max_particles: 1 << 22,
             fallback_rate_hz: 10.0,
             layout: None,
+            keep_unmapped: false,
         }
     }
 }

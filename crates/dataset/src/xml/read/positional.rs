@@ -9,9 +9,33 @@ use super::attrs::shown;
 use super::decimal::parse_f32;
 use crate::error::{DatasetError, Location, Result};
 use crate::model::{
-    ClothInfo, Controller, Frame, Header, Holder, UpAxis, grid_grasp_points, seconds_to_ns,
+    ClothInfo, Controller, Frame, Header, Holder, Opaque, UpAxis, grid_grasp_points, seconds_to_ns,
 };
 use crate::xml::dom::Node;
+use crate::xml::layout::Step;
+
+/// The children of `frame` for which `mapped` is false, as opaque XML.
+pub(super) fn unmapped_children(frame: &Node, mapped: impl Fn(usize) -> bool) -> Vec<Opaque> {
+    frame
+        .children
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !mapped(*i))
+        .map(|(i, c)| Opaque {
+            child: u32::try_from(i).unwrap_or(u32::MAX),
+            xml: c.to_xml(),
+        })
+        .collect()
+}
+
+/// Whether frame child `i` is the target of one of `steps` (a name step names the first
+/// child of that name, as the profile reader follows it).
+pub(super) fn is_mapped(frame: &Node, steps: &[&Step], i: usize) -> bool {
+    steps.iter().any(|s| match s {
+        Step::Index(k) => *k == i,
+        Step::Name(n) => frame.children.iter().position(|c| &c.name == n) == Some(i),
+    })
+}
 
 impl<R: BufRead> XmlReader<R> {
     /// Positional mode: reads the next child of the frame list as a tree and
@@ -334,6 +358,10 @@ impl<R: BufRead> XmlReader<R> {
                     ));
                 }
             }
+        }
+        if self.opts.keep_unmapped {
+            // Children 0..=11 are what the positional layout reads.
+            frame.extra = unmapped_children(node, |i| i <= 11);
         }
         Ok(frame)
     }

@@ -271,6 +271,12 @@ impl<R: BufRead> XmlReader<R> {
         } else {
             self.notes.insert("grasped not mapped by the layout".into());
         }
+        if self.opts.keep_unmapped {
+            let steps = layout.frame_steps();
+            frame.extra = super::positional::unmapped_children(node, |i| {
+                super::positional::is_mapped(node, &steps, i)
+            });
+        }
         Ok(frame)
     }
 }

@@ -7,7 +7,9 @@ use quick_xml::events::{BytesStart, Event};
 use super::attrs::{Attrs, attr_u32, shown};
 use super::{FrameError, FrameResult, XmlReader};
 use crate::error::{DatasetError, Result};
-use crate::model::{Controller, Frame, GRASP_POINTS, GraspPointState, Holder, seconds_to_ns};
+use crate::model::{
+    Controller, Frame, GRASP_POINTS, GraspPointState, Holder, Opaque, seconds_to_ns,
+};
 
 impl<R: BufRead> XmlReader<R> {
     /// Finds the next `<frame>` start tag (strict mode) or the end of the frame list.
@@ -109,6 +111,7 @@ impl<R: BufRead> XmlReader<R> {
         };
         frame.index = index;
         frame.positions.clear();
+        frame.extra.clear();
         let mut t_ns: Option<u64> = None;
         let mut seen_ctrl = [false; 2];
         let mut seen_gp = [false; GRASP_POINTS];
@@ -180,6 +183,35 @@ impl<R: BufRead> XmlReader<R> {
                         ),
                     },
                 },
+                "extra" => {
+                    let child = Attrs::of(&e).and_then(|a| a.u32("child"));
+                    let node = if empty {
+                        None
+                    } else {
+                        let e = e.into_owned();
+                        let r = self.read_node(&e, pos, 3, fr);
+                        Some(r.map_err(|e| self.fatal(e))?)
+                    };
+                    let kept = node.as_ref().map_or(&[][..], |n| &n.children[..]);
+                    match (child, kept) {
+                        (Ok(Some(child)), [one]) => frame.extra.push(Opaque {
+                            child,
+                            xml: one.to_xml(),
+                        }),
+                        (Err(m), _) => note(&mut first, at(self, m)),
+                        (Ok(None), _) => {
+                            note(&mut first, at(self, "<extra> needs a child index".into()));
+                        }
+                        (Ok(Some(_)), k) => note(
+                            &mut first,
+                            at(
+                                self,
+                                format!("<extra> holds one element, found {}", k.len()),
+                            ),
+                        ),
+                    }
+                    continue;
+                }
                 "cloth" if !empty => {
                     seen_cloth = true;
                     if let Err(e) = self.read_cloth(frame, fr)? {
