@@ -1224,7 +1224,17 @@ fn drive_of(hands: &[HandSample; 2]) -> Drive {
 /// [`PipelineError::Sim`] for an invalid scene, [`PipelineError::Diverged`] if the state
 /// becomes non-finite.
 pub fn run(scenario: &Scenario) -> Result<Outcome, PipelineError> {
-    let scene = (scenario.scene)();
+    run_with(scenario, |_| {})
+}
+
+/// [`run`] with the scenario's scene changed by `tweak` first (for parameter trials:
+/// `examples/scenarios.rs --refine 2`).
+///
+/// # Errors
+/// As [`run`].
+pub fn run_with(scenario: &Scenario, tweak: impl Fn(&mut Scene)) -> Result<Outcome, PipelineError> {
+    let mut scene = (scenario.scene)();
+    tweak(&mut scene);
     let mut solver = Solver::new(&scene)?;
     let mut state = scene.initial_state();
     let mesh = &scene.mesh;

@@ -235,6 +235,38 @@ impl ClothMesh {
         Ok(mesh)
     }
 
+    /// The `(2 rows - 1) x (2 cols - 1)` grid of the same size and density whose
+    /// even-index particles are this grid's particles, with this grid's grasp points
+    /// mapped onto it, and the map from this mesh's particles to the fine ones. `None`
+    /// for meshes not built by [`ClothMesh::grid`].
+    pub(crate) fn refined(&self) -> Option<(ClothMesh, Vec<u32>)> {
+        let spec = self.grid?;
+        let (rows, cols) = (spec.rows as usize, spec.cols as usize);
+        let fine_cols = 2 * cols - 1;
+        let mut fine = Self::grid(GridSpec {
+            rows: 2 * spec.rows - 1,
+            cols: 2 * spec.cols - 1,
+            ..spec
+        })
+        .ok()?;
+        let map: Vec<u32> = (0..rows * cols)
+            .map(|p| (2 * (p / cols) * fine_cols + 2 * (p % cols)) as u32)
+            .collect();
+        // The even-index rest positions are this mesh's, bit for bit.
+        for (p, &f) in map.iter().enumerate() {
+            fine.positions[f as usize] = self.positions[p];
+        }
+        fine.grasp_points = self
+            .grasp_points
+            .iter()
+            .map(|gp| GraspPoint {
+                name: gp.name.clone(),
+                particles: gp.particles.iter().map(|&p| map[p as usize]).collect(),
+            })
+            .collect();
+        Some((fine, map))
+    }
+
     /// The dataset napkin: 0.5 x 0.5 m, 20 x 20 particles, 0.4 kg/m² (0.1 kg in total).
     pub fn napkin() -> Self {
         Self::grid(Self::NAPKIN).expect("napkin spec is valid")

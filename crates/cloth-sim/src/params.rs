@@ -47,6 +47,14 @@ pub struct SimParams {
     /// depend on it, but never on the feature or the thread count. Attachment colours
     /// with at least this many constraints are projected with rayon too.
     pub block_particles: u32,
+    /// Mesh refinement of grid cloths (1 or 2). At 2 the solver simulates the
+    /// `(2 rows - 1) x (2 cols - 1)` grid whose even-index particles are the mesh's
+    /// particles: grasps, colliders and self-contact act on the fine particles, and the
+    /// [`crate::ClothState`] the caller sees holds the even-index ones (the recorded
+    /// layout is unchanged). A crease can then be one fine edge (half the mesh spacing)
+    /// wide, and both diagonals of every mesh quad are lines of fine edges. About four
+    /// times the cost. Ignored for meshes not built by [`crate::ClothMesh::grid`].
+    pub refine: u32,
 }
 
 impl Default for SimParams {
@@ -66,6 +74,7 @@ impl Default for SimParams {
             grasp: GraspParams::default(),
             diagnostics: Diagnostics::default(),
             block_particles: 512,
+            refine: 1,
         }
     }
 }
@@ -187,6 +196,15 @@ pub struct ContactParams {
     /// Largest push (m) of one reversed contact in one projection: a tangle comes
     /// undone over a few frames instead of in one jerk that overstretches the cloth.
     pub untangle_step: f32,
+    /// Crease-aware exclusion of near-neighbour self-contacts. A particle-triangle pair
+    /// whose particle shares a mesh edge with a vertex of the triangle, or an edge pair
+    /// with an end of one next to an end of the other, is a pair across a tight fold of
+    /// the cloth itself. `None` skips every such pair (a thickness push between them
+    /// props a crease open). `Some(r)` skips only those whose closest points lie within
+    /// `r` (m) of each other at rest, that is along the surface: a flap folded back onto
+    /// its neighbours is kept a thickness off them, while the crease's own apex is left
+    /// to bending and stretch.
+    pub crease_reach: Option<f32>,
 }
 
 impl Default for ContactParams {
@@ -199,6 +217,7 @@ impl Default for ContactParams {
             untangle: false,
             untangle_every: 4,
             untangle_step: 0.001,
+            crease_reach: None,
         }
     }
 }
@@ -282,6 +301,7 @@ impl SimParams {
             "block_particles",
             self.block_particles as f64,
         )?;
+        check((1..=2).contains(&self.refine), "refine", self.refine as f64)?;
         for g in self.gravity {
             check(fin(g), "gravity", g as f64)?;
         }
@@ -361,6 +381,9 @@ impl SimParams {
         )?;
         let us = c.untangle_step;
         check(fin(us) && us > 0.0, "contact.untangle_step", us as f64)?;
+        if let Some(r) = c.crease_reach {
+            check(fin(r) && r >= 0.0, "contact.crease_reach", r as f64)?;
+        }
         let g = &self.grasp;
         let gt = g.grasp_threshold;
         check(

@@ -48,6 +48,9 @@ pub(crate) struct SelfCollision {
     pub edge_candidates: Vec<EdgeCandidate>,
     /// The last intersection analysis; gathering reverses the sides it says to.
     pub untangle: Untangle,
+    /// Crease-aware exclusion (`contact.crease_reach`): rest positions and the rest
+    /// distance under which near-neighbour pairs are skipped. `None` skips them all.
+    crease: Option<(Vec<V3>, f32)>,
 }
 
 /// Two mesh edges near each other, with the gathering-time unit normal `n0` of both
@@ -122,6 +125,12 @@ impl SelfCollision {
         self.inc_start = start;
         self.inc = inc;
         self.edge_stamp = vec![u32::MAX; edges.len()];
+    }
+
+    /// Near-neighbour pairs are skipped only when their closest points lie within
+    /// `reach` (m) of each other in the `rest` positions (see `contact.crease_reach`).
+    pub fn set_crease(&mut self, rest: &[V3], reach: f32) {
+        self.crease = Some((rest.to_vec(), reach));
     }
 
     /// Makes the next [`SelfCollision::refresh`] gather again (the intersection analysis
@@ -230,6 +239,7 @@ impl SelfCollision {
             let plane_reach = norm(n) * reach;
             let cands = &mut self.candidates;
             let untangle = &self.untangle;
+            let crease = &self.crease;
             self.grid.for_each_in_box(lo, hi, |p| {
                 let xp = x[p as usize];
                 if xp[0] < lo[0]
@@ -248,18 +258,28 @@ impl SelfCollision {
                 let near = || {
                     are_neighbours(p, t[0]) || are_neighbours(p, t[1]) || are_neighbours(p, t[2])
                 };
-                // Cheap exclusion first unless the analysis may reverse the pair.
-                if !untangle.tangled && near() {
+                // Cheap exclusion first unless the analysis may reverse the pair or
+                // the exclusion depends on where the closest point is.
+                if !untangle.tangled && crease.is_none() && near() {
                     return;
                 }
-                let q = closest_on_triangle(xp, a, b, c);
+                let (q, bary) = closest_on_triangle_bary(xp, a, b, c);
                 if norm2(sub(xp, q)) >= reach2 {
                     return;
                 }
                 // A pair the analysis reverses is pushed apart even between near
                 // neighbours: that is where a tight fold passed through itself.
                 let reverse = untangle.reverses(&[p], t);
-                if untangle.tangled && !reverse && near() {
+                let close_at_rest = || {
+                    crease.as_ref().is_none_or(|(rest, r)| {
+                        let mut qr = [0.0f32; 3];
+                        for (k, &i) in t.iter().enumerate() {
+                            axpy(&mut qr, bary[k], rest[i as usize]);
+                        }
+                        norm2(sub(rest[p as usize], qr)) < r * r
+                    })
+                };
+                if !reverse && near() && close_at_rest() {
                     return;
                 }
                 let side = if d.abs() > 1e-12 {
@@ -298,6 +318,7 @@ impl SelfCollision {
             inc,
             edge_stamp,
             edge_candidates,
+            crease,
             ..
         } = self;
         for (i, e) in edges.iter().enumerate() {
@@ -318,13 +339,23 @@ impl SelfCollision {
                     // Edge pairs are never reversed by untangling: at a crossing the
                     // crossing edge passes through the layer, so it has no side to
                     // restore (reversing them too made the drop worse, docs/physics.md).
-                    if e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q))) {
+                    let near = e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q)));
+                    if near && crease.is_none() {
                         continue;
                     }
                     let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
-                    let Some((_, _, diff)) = closest_interior(a, b, c, d) else {
+                    let Some((s, t, diff)) = closest_interior(a, b, c, d) else {
                         continue;
                     };
+                    if near && let Some((rest, r)) = crease {
+                        let at = |g: [u32; 2], u: f32| {
+                            let (g0, g1) = (rest[g[0] as usize], rest[g[1] as usize]);
+                            add(g0, scale(sub(g1, g0), u))
+                        };
+                        if norm2(sub(at(*e, s), at(f, t))) < *r * *r {
+                            continue;
+                        }
+                    }
                     if norm2(diff) >= reach2 {
                         continue;
                     }
@@ -532,46 +563,52 @@ fn closest_interior(a: V3, b: V3, c: V3, d: V3) -> Option<(f32, f32, V3)> {
 }
 
 /// Closest point to `p` on triangle `abc` (Ericson, Real-Time Collision Detection 5.1.5).
+#[cfg(test)]
 pub(crate) fn closest_on_triangle(p: V3, a: V3, b: V3, c: V3) -> V3 {
+    closest_on_triangle_bary(p, a, b, c).0
+}
+
+/// [`closest_on_triangle`] and its barycentric weights on `a`, `b`, `c`.
+pub(crate) fn closest_on_triangle_bary(p: V3, a: V3, b: V3, c: V3) -> (V3, [f32; 3]) {
     let ab = sub(b, a);
     let ac = sub(c, a);
     let ap = sub(p, a);
     let d1 = dot(ab, ap);
     let d2 = dot(ac, ap);
     if d1 <= 0.0 && d2 <= 0.0 {
-        return a;
+        return (a, [1.0, 0.0, 0.0]);
     }
     let bp = sub(p, b);
     let d3 = dot(ab, bp);
     let d4 = dot(ac, bp);
     if d3 >= 0.0 && d4 <= d3 {
-        return b;
+        return (b, [0.0, 1.0, 0.0]);
     }
     let vc = d1 * d4 - d3 * d2;
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
         let v = d1 / (d1 - d3);
-        return add(a, scale(ab, v));
+        return (add(a, scale(ab, v)), [1.0 - v, v, 0.0]);
     }
     let cp = sub(p, c);
     let d5 = dot(ab, cp);
     let d6 = dot(ac, cp);
     if d6 >= 0.0 && d5 <= d6 {
-        return c;
+        return (c, [0.0, 0.0, 1.0]);
     }
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
         let w = d2 / (d2 - d6);
-        return add(a, scale(ac, w));
+        return (add(a, scale(ac, w)), [1.0 - w, 0.0, w]);
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
         let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return add(b, scale(sub(c, b), w));
+        return (add(b, scale(sub(c, b), w)), [0.0, 1.0 - w, w]);
     }
     let denom = 1.0 / (va + vb + vc);
     let v = vb * denom;
     let w = vc * denom;
-    add(a, add(scale(ab, v), scale(ac, w)))
+    (add(a, add(scale(ab, v), scale(ac, w))), [1.0 - v - w, v, w])
 }
 
 /// Smallest distance between particles that are not mesh neighbours, among pairs closer

@@ -3,6 +3,7 @@
 mod finalize;
 mod predict;
 mod project;
+mod refine;
 
 use crate::collide::self_collision::SelfCollision;
 use crate::collide::{Collider, Contacts};
@@ -103,6 +104,8 @@ pub struct Solver {
     relax: bool,
     /// Frame-level particle sleeping (`sleep_radius`, `sleep_frames`).
     sleep: crate::sleep::Sleep,
+    /// `params.refine == 2` on a grid: the fine solver that does the work.
+    refined: Option<Box<refine::Refined>>,
 }
 
 /// Particles per chunk of the per-particle passes run in parallel (solvers with
@@ -226,6 +229,7 @@ impl Solver {
             mean_edge: if mean_edge > 0.0 { mean_edge } else { 0.01 },
             relax: false,
             sleep: Default::default(),
+            refined: None,
             has_capsule: scene
                 .colliders
                 .iter()
@@ -241,7 +245,13 @@ impl Solver {
             params,
         };
         solver.self_collision.set_edges(n, solver.mesh.edges());
+        if let Some(r) = solver.params.contact.crease_reach {
+            solver.self_collision.set_crease(solver.mesh.positions(), r);
+        }
         solver.rebuild_attachments(&[]);
+        if scene.params.refine >= 2 {
+            solver.refined = refine::Refined::new(scene)?.map(Box::new);
+        }
         Ok(solver)
     }
 
@@ -290,9 +300,19 @@ impl Solver {
         &self.mesh
     }
 
+    /// With `params.refine == 2` on a grid, the mesh actually simulated and its current
+    /// positions (the state of the last step; the scene's initial pose before the
+    /// first), for diagnostics; `None` otherwise.
+    pub fn refined_cloth(&self) -> Option<(&ClothMesh, &[V3])> {
+        self.refined.as_ref().map(|r| r.fine())
+    }
+
     /// Number of constraint colours (distance, bending, attachments); for distance and
     /// bending the most in one block (see [`SimParams::block_particles`]).
     pub fn color_counts(&self) -> [usize; 3] {
+        if let Some(r) = &self.refined {
+            return r.solver.color_counts();
+        }
         [
             self.distance.max_colors(),
             self.bend.max_colors(),
@@ -306,6 +326,9 @@ impl Solver {
     /// # Panics
     /// If `state` was made for a mesh with a different particle count.
     pub fn step(&mut self, state: &mut ClothState, drive: &Drive) -> StepReport {
+        if let Some(r) = &mut self.refined {
+            return r.step(state, drive);
+        }
         // Called from outside the rayon pool with blocks to sweep in parallel: run the
         // whole step on a pool thread, so each parallel sweep is a cheap local
         // `rayon::join` rather than a job sent to the pool and waited for.
