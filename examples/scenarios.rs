@@ -9,7 +9,7 @@
 //!
 //! Parameter trials (each changes every scenario's scene before it runs):
 //! `--refine N` (`SimParams::refine`), `--crease-reach M|none` (`contact.crease_reach`, m),
-//! `--substeps N`.
+//! `--substeps N`, `--untangle on|off` (`contact.untangle`).
 //!
 //! Exit code 0 whatever the verdicts: this reports, the tests in `tests/scenarios.rs`
 //! assert.
@@ -23,6 +23,7 @@ fn main() {
     let mut refine: Option<u32> = None;
     let mut crease_reach: Option<Option<f32>> = None;
     let mut substeps: Option<u32> = None;
+    let mut untangle: Option<bool> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = |name: &str| {
@@ -35,6 +36,7 @@ fn main() {
                 let v = value("--crease-reach");
                 crease_reach = Some((v != "none").then(|| v.parse().expect("--crease-reach M")));
             }
+            "--untangle" => untangle = Some(value("--untangle") == "on"),
             "--substeps" => substeps = Some(value("--substeps").parse().expect("--substeps N")),
             _ => words.push(a),
         }
@@ -45,6 +47,9 @@ fn main() {
         }
         if let Some(c) = crease_reach {
             scene.params.contact.crease_reach = c;
+        }
+        if let Some(u) = untangle {
+            scene.params.contact.untangle = u;
         }
         if let Some(s) = substeps {
             scene.params.substeps = s;

@@ -1176,6 +1176,9 @@ pub struct Outcome {
     pub crossings_at_rest: u32,
     /// Most crossings at any step.
     pub peak_crossings: u32,
+    /// With `SimParams::refine = 2`: crossings of the simulated fine mesh at the last
+    /// step (the counts above are of the recorded, even-index mesh).
+    pub fine_crossings_at_rest: Option<u32>,
     /// From the last release (no particle held) until the fastest particle stays under
     /// [`RESTING_SPEED`] to the end, s; `None` if it is still moving at the end.
     pub rest_after_release_s: Option<f32>,
@@ -1320,6 +1323,9 @@ pub fn run_with(scenario: &Scenario, tweak: impl Fn(&mut Scene)) -> Result<Outco
         duration_s: speeds.len() as f64 * dt,
         crossings_at_rest: crossings,
         peak_crossings,
+        fine_crossings_at_rest: solver
+            .refined_cloth()
+            .map(|(m, x)| cloth_sim::count_crossings(m, x).count),
         rest_after_release_s,
         observed_after_release_s: ((speeds.len() - released.min(speeds.len())) as f64 * dt) as f32,
         final_speed: speeds.last().copied().unwrap_or(0.0),
@@ -1484,10 +1490,12 @@ pub fn render_table(rows: &[(Scenario, Result<Outcome, PipelineError>)]) -> Stri
         };
         let _ = writeln!(
             s,
-            "| {} | {} ({}) | {rest} | {:.1} % | {:.3} ({want_fp}) | {} ({want_layers}) | {}, {:.2} ({want_shape}) | {seen}/{} | {:.1} mm | {verdict} |",
+            "| {} | {} ({}){} | {rest} | {:.1} % | {:.3} ({want_fp}) | {} ({want_layers}) | {}, {:.2} ({want_shape}) | {seen}/{} | {:.1} mm | {verdict} |",
             sc.name,
             o.crossings_at_rest,
             o.peak_crossings,
+            o.fine_crossings_at_rest
+                .map_or(String::new(), |f| format!(", fine mesh {f}")),
             100.0 * o.peak_strain,
             o.footprint_fraction(),
             o.footprint.max_layers,

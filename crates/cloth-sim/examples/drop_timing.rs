@@ -1,5 +1,5 @@
 //! Quick frames/s of the drop scene without criterion, for profiling:
-//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles] [sleep_radius_m] [refine]`.
+//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles] [sleep_radius_m] [refine] [crease_reach_m|none]`.
 
 use std::time::Instant;
 
@@ -37,6 +37,9 @@ fn main() {
     if let Some(r) = args.get(6).and_then(|s| s.parse().ok()) {
         s.params.refine = r;
     }
+    if let Some(c) = args.get(7) {
+        s.params.contact.crease_reach = c.parse().ok();
+    }
     let mut best = f64::INFINITY;
     let mut last = None;
     for _ in 0..repeats {
@@ -55,8 +58,9 @@ fn main() {
         format!("{n}x{n}")
     };
     println!(
-        "{name} refine={} self_collision={sc}: {fps:.0} frames/s, {:.1}x real time, {:.2} us/substep; last {:?}",
+        "{name} refine={} crease_reach={:?} self_collision={sc}: {fps:.0} frames/s, {:.1}x real time, {:.2} us/substep; last {:?}",
         s.params.refine,
+        s.params.contact.crease_reach,
         fps / 60.0,
         best / 600.0 / s.params.substeps as f64 * 1e6,
         last.map(|r| (r.max_strain, r.self_contact_count, r.contact_count))

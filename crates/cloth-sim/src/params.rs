@@ -199,11 +199,14 @@ pub struct ContactParams {
     /// Crease-aware exclusion of near-neighbour self-contacts. A particle-triangle pair
     /// whose particle shares a mesh edge with a vertex of the triangle, or an edge pair
     /// with an end of one next to an end of the other, is a pair across a tight fold of
-    /// the cloth itself. `None` skips every such pair (a thickness push between them
-    /// props a crease open). `Some(r)` skips only those whose closest points lie within
-    /// `r` (m) of each other at rest, that is along the surface: a flap folded back onto
-    /// its neighbours is kept a thickness off them, while the crease's own apex is left
-    /// to bending and stretch.
+    /// the cloth itself. `None` skips every such pair (before: a thickness push between
+    /// them props a crease open). `Some(r)` skips only those whose closest points lie
+    /// within `r` (m) of each other at rest, that is along the surface: a crease cannot
+    /// be sharper than one mesh edge, so pairs closer than about one edge are the
+    /// crease's own apex and are left to bending and stretch, while a flap folded back
+    /// onto its neighbours further along is kept a thickness off them. The default
+    /// 26 mm is just under the napkin's 26.3 mm spacing (pairs whose closest point is a
+    /// whole edge away stay in contact); for another mesh, use just under its spacing.
     pub crease_reach: Option<f32>,
 }
 
@@ -217,7 +220,7 @@ impl Default for ContactParams {
             untangle: false,
             untangle_every: 4,
             untangle_step: 0.001,
-            crease_reach: None,
+            crease_reach: Some(0.026),
         }
     }
 }
