@@ -50,18 +50,36 @@ fn refined_solver_simulates_the_fine_grid_and_reports_the_napkin() {
     }
 }
 
+/// A corner fold of the refined napkin (1521 simulated particles: three constraint
+/// blocks, swept in parallel with the `parallel` feature).
+fn refined_fold_hash() -> u64 {
+    let scene = refined_napkin().randomized(42, 0.1);
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let p0 = st.positions()[0];
+    let path = fold_path(p0, [p0[0] * 0.5, p0[1] * 0.5, p0[2] + 0.003], 0.08, 0.015);
+    run_paths(&mut solver, &mut st, [Some(&path), None], 0.2);
+    st.bit_hash()
+}
+
 #[test]
 fn refined_runs_repeat_bit_for_bit() {
-    let run = || {
-        let scene = refined_napkin().randomized(42, 0.1);
-        let mut solver = Solver::new(&scene).expect("valid scene");
-        let mut st = scene.initial_state();
-        let p0 = st.positions()[0];
-        let path = fold_path(p0, [p0[0] * 0.5, p0[1] * 0.5, p0[2] + 0.003], 0.08, 0.015);
-        run_paths(&mut solver, &mut st, [Some(&path), None], 0.2);
-        st.bit_hash()
-    };
-    assert_eq!(run(), run());
+    assert_eq!(refined_fold_hash(), refined_fold_hash());
+}
+
+#[cfg(feature = "parallel")]
+#[test]
+fn refined_runs_are_the_same_on_any_thread_count() {
+    let hashes: Vec<u64> = (1..=3)
+        .map(|threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("thread pool")
+                .install(refined_fold_hash)
+        })
+        .collect();
+    assert!(hashes.iter().all(|&h| h == hashes[0]), "{hashes:x?}");
 }
 
 #[test]
