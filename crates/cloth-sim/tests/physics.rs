@@ -233,7 +233,6 @@ fn corner_fold_holds_for_realistic_bending_and_travels() {
 }
 
 #[test]
-#[ignore = "issue 10: with crease-aware self-contact (contact.crease_reach 26 mm) the crease of this fold (corners 92 % of the way) stands as a 26.6 mm tent, one edge, limit 9 mm; 4.5 mm with crease_reach None; held by cloth-cloth friction (5.8 mm with self_friction 0); docs/physics.md"]
 fn half_fold_with_two_hands_keeps_layers_ordered() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
@@ -574,7 +573,7 @@ fn napkin_on_a_table_tilted_above_the_friction_angle_slides() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): the base still slides 2.4 cm with crease-aware self-contact (4.5 cm before, 5.0 cm with velocity friction), also without self-collision"]
+#[ignore = "known failure (issue 10): the base still slides 4.5 cm (5.0 cm with velocity friction), also without self-collision"]
 fn two_hand_half_fold_does_not_drag_the_bottom_layer() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
@@ -787,7 +786,7 @@ fn fast_half_fold_ends_layered_and_at_rest() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): 16 crossings at rest with crease-aware self-contact (179 before it, 719 before edge-edge contacts)"]
+#[ignore = "known failure (issue 10): 179 crossings at rest (719 before edge-edge contacts)"]
 fn half_then_quarter_fold_ends_layered_and_at_rest() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
@@ -813,7 +812,7 @@ fn half_then_quarter_fold_ends_layered_and_at_rest() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): 95 crossings at rest with crease-aware self-contact, 18 mm/s (282 before it, 845 before edge-edge contacts)"]
+#[ignore = "known failure (issue 10): 282 crossings at rest (845 before edge-edge contacts)"]
 fn napkin_lifted_by_two_corners_and_dropped_piles_without_crossings() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
