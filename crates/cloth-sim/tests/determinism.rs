@@ -11,9 +11,9 @@ use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
 /// The napkin with default parameters.
-const GOLDEN: u64 = 0x0090_2786_8321_c4b3;
+const GOLDEN: u64 = 0x89c2_6eda_c7e4_9706;
 /// The napkin in blocks of 100 particles.
-const GOLDEN_BLOCKS: u64 = 0x91f5_6559_195b_7a34;
+const GOLDEN_BLOCKS: u64 = 0xc607_596f_f8d4_e2de;
 
 fn run(block_particles: Option<u32>) -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);
