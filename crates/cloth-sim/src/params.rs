@@ -204,9 +204,11 @@ pub struct ContactParams {
     /// within `r` (m) of each other at rest, that is along the surface: a crease cannot
     /// be sharper than one mesh edge, so pairs closer than about one edge are the
     /// crease's own apex and are left to bending and stretch, while a flap folded back
-    /// onto its neighbours further along is kept a thickness off them. The default
-    /// 26 mm is just under the napkin's 26.3 mm spacing (pairs whose closest point is a
-    /// whole edge away stay in contact); for another mesh, use just under its spacing.
+    /// onto its neighbours further along is kept a thickness off them. Default `None`:
+    /// on the napkin, `Some(0.026)` (just under its 26.3 mm spacing) passes two more
+    /// scenarios of issue 10 and cuts their crossings at rest by about 3.5 times, but
+    /// props the crease of a two-hand half fold into a 26 mm tent held by cloth-cloth
+    /// friction (docs/physics.md, "Crease-aware self-contact").
     pub crease_reach: Option<f32>,
 }
 
@@ -220,7 +222,7 @@ impl Default for ContactParams {
             untangle: false,
             untangle_every: 4,
             untangle_step: 0.001,
-            crease_reach: Some(0.026),
+            crease_reach: None,
         }
     }
 }
