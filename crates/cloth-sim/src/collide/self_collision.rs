@@ -685,6 +685,35 @@ mod tests {
     }
 
     #[test]
+    fn crease_reach_keeps_near_pairs_that_are_far_apart_along_the_surface() {
+        // Particle 3 shares an edge with vertex 0 and lies 2 mm over the triangle.
+        let tris = [[0u32, 1, 2]];
+        let x = vec![
+            [0.0, 0.0, 0.0],
+            [0.1, 0.0, 0.0],
+            [0.0, 0.1, 0.0],
+            [0.02, 0.02, 0.002],
+        ];
+        let v = vec![[0.0; 3]; 4];
+        let near = |a: u32, b: u32| a == b || (a.min(b), a.max(b)) == (0, 3);
+        let count = |rest: Option<&[V3]>| {
+            let mut sc = SelfCollision::with_capacity(4);
+            if let Some(rest) = rest {
+                sc.set_crease(rest, 0.026);
+            }
+            sc.gather(&x, &v, &tris, 0.01, 0.5, near);
+            sc.candidates.len()
+        };
+        // Folded back from 5 cm away along the surface: a layer, kept a thickness off.
+        let folded = [x[0], x[1], x[2], [-0.05, 0.02, 0.0]];
+        // Next to the closest point at rest (1 cm): the crease's own apex, skipped.
+        let apex = [x[0], x[1], x[2], [0.01, 0.01, 0.0]];
+        assert_eq!(count(None), 0);
+        assert_eq!(count(Some(&folded)), 1);
+        assert_eq!(count(Some(&apex)), 0);
+    }
+
+    #[test]
     fn keeps_particle_on_its_side() {
         let tris = [[0u32, 1, 2]];
         // Particle starts above the triangle, then a substep carries it below.
