@@ -1,15 +1,16 @@
 //! Simulated episodes: controller traces drive the `cloth-sim` solver and every frame of
 //! the recording model is written through a `dataset` writer.
 //!
-//! - [`Trace`]: a controller trace (plain data, JSON Lines on disk, see
-//!   `docs/format-trace.md`), interpolated to the solver's step times with [`Trace::at`].
+//! - [`Trace`]: a controller trace (re-exported from the `vr-io` crate: JSON Lines or CSV
+//!   on disk, see `docs/format-trace.md`), interpolated to the solver's step times with
+//!   [`Trace::at`].
 //! - [`load_scene`] / [`SceneFile`]: the built-in scenes `napkin`, `tablecloth`, `drop` and
 //!   TOML scene files (see `docs/scenes.md`).
 //! - [`run_episode`]: builds the solver, steps it at the scene's rate driven by the trace,
 //!   records at [`EpisodeConfig::rate_hz`] and writes the file atomically; a diverging
 //!   simulation is [`PipelineError::Diverged`] and leaves no file behind.
-//! - [`corner_fold_trace`] / [`half_fold_trace`]: scripted, human-like folds (domain
-//!   notes §7.5) for tests and demos.
+//! - [`corner_fold_trace`] / [`half_fold_trace`]: the scripted, human-like folds of
+//!   `vr_io::script` (domain notes §7.5) on a scene's cloth, via [`cloth_placement`].
 //!
 //! ```
 //! use clothtool::episode::{EpisodeConfig, corner_fold_trace, load_scene, record_episode};
@@ -24,8 +25,6 @@
 //! # Ok::<(), clothtool::episode::PipelineError>(())
 //! ```
 
-use std::fmt::Write as _;
-use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -39,7 +38,10 @@ use dataset::{
     XmlWriter, seconds_to_ns, writer_version,
 };
 use serde::Deserialize;
-use serde_json::{Map, Value};
+pub use vr_io::{
+    ClothPlacement, HandSample, MAX_TRACE_TIME_S, PinchMode, Trace, TraceError, TraceFormat,
+    TraceSample,
+};
 
 /// Result alias of the pipeline glue.
 pub type Result<T, E = PipelineError> = std::result::Result<T, E>;
@@ -47,46 +49,6 @@ pub type Result<T, E = PipelineError> = std::result::Result<T, E>;
 // ---------------------------------------------------------------------------------------
 // Errors
 // ---------------------------------------------------------------------------------------
-
-/// Errors of a controller trace.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum TraceError {
-    /// A line is not a valid sample; `msg` names the field.
-    #[error("line {line}: {msg}")]
-    Parse {
-        /// 1-based line number.
-        line: usize,
-        /// What is wrong, naming the field (`left.trigger: ...`).
-        msg: String,
-    },
-    /// A sample's time is not later than the one before.
-    #[error("line {line}: time does not increase ({prev_ns} ns -> {t_ns} ns)")]
-    NonMonotonicTime {
-        /// 1-based line number (for traces built in memory: sample index + 1).
-        line: usize,
-        /// 0-based sample index.
-        index: usize,
-        /// Time of the previous sample, ns.
-        prev_ns: u64,
-        /// Time of this sample, ns.
-        t_ns: u64,
-    },
-    /// The trace has no samples.
-    #[error("the trace has no samples")]
-    Empty,
-    /// Reading or writing failed.
-    // The message includes the io error, so it is not also reported as the source (anyhow
-    // would print it twice).
-    #[error("trace io: {0}")]
-    Io(std::io::Error),
-}
-
-impl From<std::io::Error> for TraceError {
-    fn from(e: std::io::Error) -> Self {
-        TraceError::Io(e)
-    }
-}
 
 /// Errors of the pipeline glue.
 #[derive(Debug, thiserror::Error)]
@@ -127,445 +89,6 @@ impl From<SimError> for PipelineError {
     fn from(e: SimError) -> Self {
         PipelineError::Sim(e)
     }
-}
-
-// ---------------------------------------------------------------------------------------
-// Traces
-// ---------------------------------------------------------------------------------------
-
-/// How a controller picks cloth when its trigger closes (the trace's `"mode"`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum PinchMode {
-    /// Point pinch: the nearest particle (`"point"`).
-    #[default]
-    Point,
-    /// Line pinch: particles along the controller x-axis (`"line"`).
-    Line,
-}
-
-impl PinchMode {
-    /// The on-disk name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            PinchMode::Point => "point",
-            PinchMode::Line => "line",
-        }
-    }
-}
-
-/// One controller in one trace sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HandSample {
-    /// Position, m, world frame (z up, table top at z = 0).
-    pub position: [f32; 3],
-    /// Orientation quaternion `[x, y, z, w]` (not necessarily normalised).
-    pub orientation: [f32; 4],
-    /// Analog trigger, 0 (open) ..= 1 (closed).
-    pub trigger: f32,
-    /// Grip button pressed.
-    pub grip: bool,
-    /// Trackpad pressed.
-    pub trackpad: bool,
-    /// Pinch mode used when the trigger closes.
-    pub mode: PinchMode,
-    /// Whether the tracking system had a pose (false for a hand missing from the line).
-    pub tracked: bool,
-}
-
-impl Default for HandSample {
-    fn default() -> Self {
-        Self {
-            position: [0.0, 0.0, 1.0],
-            orientation: [0.0, 0.0, 0.0, 1.0],
-            trigger: 0.0,
-            grip: false,
-            trackpad: false,
-            mode: PinchMode::Point,
-            tracked: false,
-        }
-    }
-}
-
-/// Both controllers at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct TraceSample {
-    /// Time, ns, as written in the trace (`t` seconds).
-    pub t_ns: u64,
-    /// `[left, right]`.
-    pub hands: [HandSample; 2],
-}
-
-/// A controller trace: samples at any rate with strictly increasing times.
-///
-/// The episode starts at the first sample (episode time = `t - t_first`). Between
-/// samples, positions and triggers are interpolated linearly and rotations by slerp;
-/// buttons, mode and tracking hold the earlier sample's value.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Trace {
-    samples: Vec<TraceSample>,
-}
-
-const SAMPLE_KEYS: [&str; 3] = ["t", "left", "right"];
-const HAND_KEYS: [&str; 7] = [
-    "pos", "rot", "trigger", "grip", "trackpad", "mode", "tracked",
-];
-
-impl Trace {
-    /// A trace from samples.
-    ///
-    /// # Errors
-    /// [`TraceError::Empty`] without samples; [`TraceError::NonMonotonicTime`] if a time
-    /// does not increase; [`TraceError::Parse`] for a non-finite value or a trigger
-    /// outside 0..=1 (line = sample index + 1).
-    pub fn new(samples: Vec<TraceSample>) -> Result<Self, TraceError> {
-        if samples.is_empty() {
-            return Err(TraceError::Empty);
-        }
-        for (i, s) in samples.iter().enumerate() {
-            for (side, h) in ["left", "right"].iter().zip(&s.hands) {
-                check_hand(h).map_err(|msg| TraceError::Parse {
-                    line: i + 1,
-                    msg: format!("{side}.{msg}"),
-                })?;
-            }
-            if i > 0 && s.t_ns <= samples[i - 1].t_ns {
-                return Err(TraceError::NonMonotonicTime {
-                    line: i + 1,
-                    index: i,
-                    prev_ns: samples[i - 1].t_ns,
-                    t_ns: s.t_ns,
-                });
-            }
-        }
-        Ok(Self { samples })
-    }
-
-    /// Parses a JSON Lines trace (one sample object per line; blank lines are skipped).
-    ///
-    /// # Errors
-    /// [`TraceError::Parse`] naming the line and field, [`TraceError::NonMonotonicTime`],
-    /// [`TraceError::Empty`], [`TraceError::Io`].
-    ///
-    /// # Examples
-    /// ```
-    /// use clothtool::episode::{Trace, TraceError};
-    /// let text = r#"{"t": 0, "left": {"pos": [0, 0, 0.3]}}
-    /// {"t": 0.5, "left": {"pos": [0, 0, 0.2], "trigger": 1.5}}"#;
-    /// let err = Trace::parse(text.as_bytes()).unwrap_err();
-    /// assert!(matches!(err, TraceError::Parse { line: 2, .. }));
-    /// assert!(err.to_string().contains("left.trigger"));
-    /// ```
-    pub fn parse(reader: impl BufRead) -> Result<Self, TraceError> {
-        let mut samples: Vec<TraceSample> = Vec::new();
-        for (i, line) in reader.lines().enumerate() {
-            let line_no = i + 1;
-            let line = line?;
-            // A UTF-8 byte order mark (some editors write one) is not part of the first line.
-            let line = match (i, line.strip_prefix('\u{feff}')) {
-                (0, Some(rest)) => rest.to_owned(),
-                _ => line,
-            };
-            if line.trim().is_empty() {
-                continue;
-            }
-            let s = parse_sample(&line).map_err(|msg| TraceError::Parse { line: line_no, msg })?;
-            if let Some(prev) = samples.last()
-                && s.t_ns <= prev.t_ns
-            {
-                return Err(TraceError::NonMonotonicTime {
-                    line: line_no,
-                    index: samples.len(),
-                    prev_ns: prev.t_ns,
-                    t_ns: s.t_ns,
-                });
-            }
-            samples.push(s);
-        }
-        if samples.is_empty() {
-            return Err(TraceError::Empty);
-        }
-        Ok(Self { samples })
-    }
-
-    /// Writes the trace as JSON Lines; [`Trace::parse`] reads it back unchanged.
-    ///
-    /// # Errors
-    /// If the writer fails.
-    pub fn write(&self, mut out: impl Write) -> Result<(), TraceError> {
-        let mut line = String::new();
-        for s in &self.samples {
-            line.clear();
-            let t = s.t_ns as f64 * 1e-9;
-            let _ = write!(line, "{{\"t\":{}", Value::from(t));
-            for (side, h) in ["left", "right"].iter().zip(&s.hands) {
-                // Shortest f32 round-trip digits ("0.3", not 0.30000001192092896).
-                let _ = write!(
-                    line,
-                    ",\"{side}\":{{\"pos\":{},\"rot\":{},\"trigger\":{},\"grip\":{},\"trackpad\":{},\"mode\":\"{}\"",
-                    f32s(&h.position),
-                    f32s(&h.orientation),
-                    f32s(&[h.trigger]).trim_matches(['[', ']']),
-                    h.grip,
-                    h.trackpad,
-                    h.mode.as_str()
-                );
-                if !h.tracked {
-                    line.push_str(",\"tracked\":false");
-                }
-                line.push('}');
-            }
-            line.push_str("}\n");
-            out.write_all(line.as_bytes())?;
-        }
-        out.flush()?;
-        Ok(())
-    }
-
-    /// The samples, in time order (never empty).
-    pub fn samples(&self) -> &[TraceSample] {
-        &self.samples
-    }
-
-    /// Time of the first sample, ns.
-    pub fn start_ns(&self) -> u64 {
-        self.samples[0].t_ns
-    }
-
-    /// Length from the first to the last sample, seconds.
-    pub fn duration_s(&self) -> f64 {
-        let last = self.samples[self.samples.len() - 1].t_ns;
-        (last - self.start_ns()) as f64 * 1e-9
-    }
-
-    /// Both controllers at episode time `t_s` seconds after the first sample, clamped to
-    /// the trace's ends.
-    pub fn at(&self, t_s: f64) -> [HandSample; 2] {
-        let t = self.start_ns() as f64 + t_s * 1e9;
-        let s = &self.samples;
-        let k = s.partition_point(|x| (x.t_ns as f64) <= t);
-        if k == 0 {
-            return s[0].hands;
-        }
-        if k == s.len() {
-            return s[k - 1].hands;
-        }
-        let (a, b) = (&s[k - 1], &s[k]);
-        let u = ((t - a.t_ns as f64) / (b.t_ns - a.t_ns) as f64) as f32;
-        std::array::from_fn(|h| {
-            let (ha, hb) = (&a.hands[h], &b.hands[h]);
-            HandSample {
-                position: std::array::from_fn(|i| lerp(ha.position[i], hb.position[i], u)),
-                orientation: slerp(ha.orientation, hb.orientation, u),
-                trigger: lerp(ha.trigger, hb.trigger, u),
-                ..*ha
-            }
-        })
-    }
-}
-
-fn lerp(a: f32, b: f32, u: f32) -> f32 {
-    a + (b - a) * u
-}
-
-/// A JSON array of `f32`s in their shortest round-trip form.
-fn f32s(v: &[f32]) -> String {
-    serde_json::to_string(v).expect("finite floats serialize")
-}
-
-/// Normalised spherical interpolation on the shorter arc.
-fn slerp(a: [f32; 4], b: [f32; 4], u: f32) -> [f32; 4] {
-    let a = quat_normalize(a);
-    let mut b = quat_normalize(b);
-    let mut d: f32 = (0..4).map(|i| a[i] * b[i]).sum();
-    if d < 0.0 {
-        b = b.map(|x| -x);
-        d = -d;
-    }
-    if d > 0.9995 {
-        return quat_normalize(std::array::from_fn(|i| lerp(a[i], b[i], u)));
-    }
-    let th = d.clamp(-1.0, 1.0).acos();
-    let (wa, wb) = (((1.0 - u) * th).sin(), (u * th).sin());
-    let s = th.sin();
-    quat_normalize(std::array::from_fn(|i| (wa * a[i] + wb * b[i]) / s))
-}
-
-fn quat_normalize(q: [f32; 4]) -> [f32; 4] {
-    let n = q.iter().map(|x| x * x).sum::<f32>().sqrt();
-    if n.is_finite() && n > 1e-12 {
-        q.map(|x| x / n)
-    } else {
-        [0.0, 0.0, 0.0, 1.0]
-    }
-}
-
-fn check_hand(h: &HandSample) -> Result<(), String> {
-    if h.position.iter().any(|x| !x.is_finite()) {
-        return Err("pos: not finite".into());
-    }
-    let n2: f32 = h.orientation.iter().map(|x| x * x).sum();
-    if !n2.is_finite() || n2 < 1e-12 {
-        return Err("rot: not a finite non-zero quaternion".into());
-    }
-    if !(0.0..=1.0).contains(&h.trigger) {
-        return Err(format!("trigger: {} is outside 0..=1", h.trigger));
-    }
-    Ok(())
-}
-
-/// serde_json's message without its " at line L column C" suffix (a trace line is one
-/// JSON document, so only the column is useful).
-fn json_msg(e: &serde_json::Error) -> String {
-    let full = e.to_string();
-    let suffix = format!(" at line {} column {}", e.line(), e.column());
-    let msg = full.strip_suffix(&suffix).unwrap_or(&full);
-    format!("invalid JSON at column {}: {msg}", e.column())
-}
-
-/// The largest trace time, s: `t` in nanoseconds must fit in a u64 (about 584 years).
-pub const MAX_TRACE_TIME_S: f64 = u64::MAX as f64 * 1e-9;
-
-fn parse_sample(line: &str) -> Result<TraceSample, String> {
-    serde_json::from_str::<NoDuplicateKeys>(line).map_err(|e| json_msg(&e))?;
-    let v: Value = serde_json::from_str(line).map_err(|e| json_msg(&e))?;
-    let obj = v.as_object().ok_or("expected a JSON object per line")?;
-    unknown_keys(obj, &SAMPLE_KEYS, "")?;
-    let t = obj
-        .get("t")
-        .ok_or("missing field `t` (time in seconds)")?
-        .as_f64()
-        .ok_or("t: expected a number of seconds")?;
-    if !(t.is_finite() && t >= 0.0) {
-        return Err(format!("t: {t} is not a time >= 0 s"));
-    }
-    // `seconds_to_ns` saturates; a later line would then be blamed for not increasing.
-    if t * 1e9 >= u64::MAX as f64 {
-        return Err(format!(
-            "t: {t} s is too large (at most {MAX_TRACE_TIME_S:.0} s, nanoseconds in 64 bits)"
-        ));
-    }
-    let mut s = TraceSample {
-        t_ns: seconds_to_ns(t),
-        hands: [HandSample::default(); 2],
-    };
-    for (i, side) in ["left", "right"].into_iter().enumerate() {
-        if let Some(h) = obj.get(side) {
-            s.hands[i] = parse_hand(h).map_err(|m| format!("{side}.{m}"))?;
-        }
-    }
-    Ok(s)
-}
-
-/// Walks a JSON document and fails on an object with a repeated key (`serde_json::Value`
-/// keeps the last one silently, so `{"t": 0, "t": 5}` would be read as t = 5).
-struct NoDuplicateKeys;
-
-impl<'de> serde::Deserialize<'de> for NoDuplicateKeys {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        d.deserialize_any(NoDuplicateKeys)
-    }
-}
-
-impl<'de> serde::de::Visitor<'de> for NoDuplicateKeys {
-    type Value = NoDuplicateKeys;
-
-    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        f.write_str("a JSON value")
-    }
-    fn visit_bool<E>(self, _: bool) -> Result<Self::Value, E> {
-        Ok(self)
-    }
-    fn visit_i64<E>(self, _: i64) -> Result<Self::Value, E> {
-        Ok(self)
-    }
-    fn visit_u64<E>(self, _: u64) -> Result<Self::Value, E> {
-        Ok(self)
-    }
-    fn visit_f64<E>(self, _: f64) -> Result<Self::Value, E> {
-        Ok(self)
-    }
-    fn visit_str<E>(self, _: &str) -> Result<Self::Value, E> {
-        Ok(self)
-    }
-    fn visit_unit<E>(self) -> Result<Self::Value, E> {
-        Ok(self)
-    }
-    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
-        while seq.next_element::<NoDuplicateKeys>()?.is_some() {}
-        Ok(self)
-    }
-    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
-        let mut seen = std::collections::HashSet::new();
-        while let Some(key) = map.next_key::<String>()? {
-            if !seen.insert(key.clone()) {
-                return Err(serde::de::Error::custom(format!("duplicate key `{key}`")));
-            }
-            map.next_value::<NoDuplicateKeys>()?;
-        }
-        Ok(self)
-    }
-}
-
-fn unknown_keys(obj: &Map<String, Value>, known: &[&str], prefix: &str) -> Result<(), String> {
-    match obj.keys().find(|k| !known.contains(&k.as_str())) {
-        Some(k) => Err(format!(
-            "{prefix}{k}: unknown field, expected one of {}",
-            known.join(", ")
-        )),
-        None => Ok(()),
-    }
-}
-
-fn parse_hand(v: &Value) -> Result<HandSample, String> {
-    // The error names the field; parse_sample prefixes the hand.
-    let obj = v.as_object().ok_or(": expected an object")?;
-    unknown_keys(obj, &HAND_KEYS, "")?;
-    let mut h = HandSample {
-        tracked: true,
-        ..HandSample::default()
-    };
-    h.position = floats::<3>(obj.get("pos").ok_or("pos: missing field")?, "pos")?;
-    if let Some(r) = obj.get("rot") {
-        h.orientation = floats::<4>(r, "rot")?;
-    }
-    if let Some(t) = obj.get("trigger") {
-        h.trigger = t.as_f64().ok_or("trigger: expected a number in 0..=1")? as f32;
-    }
-    for (key, slot) in [("grip", &mut h.grip), ("trackpad", &mut h.trackpad)] {
-        if let Some(b) = obj.get(key) {
-            *slot = b
-                .as_bool()
-                .ok_or(format!("{key}: expected true or false"))?;
-        }
-    }
-    if let Some(b) = obj.get("tracked") {
-        h.tracked = b.as_bool().ok_or("tracked: expected true or false")?;
-    }
-    if let Some(m) = obj.get("mode") {
-        h.mode = match m.as_str() {
-            Some("point") => PinchMode::Point,
-            Some("line") => PinchMode::Line,
-            _ => return Err(format!("mode: expected \"point\" or \"line\", found {m}")),
-        };
-    }
-    check_hand(&h)?;
-    Ok(h)
-}
-
-fn floats<const N: usize>(v: &Value, key: &str) -> Result<[f32; N], String> {
-    let bad = || format!("{key}: expected an array of {N} numbers");
-    let a = v.as_array().ok_or_else(bad)?;
-    if a.len() != N {
-        return Err(bad());
-    }
-    let mut out = [0.0f32; N];
-    for (o, x) in out.iter_mut().zip(a) {
-        *o = x.as_f64().ok_or_else(bad)? as f32;
-        if !o.is_finite() {
-            return Err(format!("{key}: {x} is out of range"));
-        }
-    }
-    Ok(out)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1170,13 +693,22 @@ pub fn simulate_episode(
         scene.params.substeps,
         cfg.duration_s.is_none() && trace.is_some(),
     )?;
-    let total_steps = (duration / step_s - 1e-9).ceil().max(0.0) as u64;
+    // The tolerance absorbs nanosecond rounding of trace times (a trace whose last sample
+    // is at step N's time, rounded to ns, lasts N steps, not N + 1).
+    let total_steps = (duration / step_s - 1e-6).ceil().max(0.0) as u64;
     let frame_step = |i: u64| ((i as f64 / rate) / step_s).round() as u64;
+    // One normalised orientation both drives the solver and is recorded, so a trace
+    // extracted from a recording of every step drives a second run identically
+    // (`vr_io::pose::normalize` leaves a unit quaternion's bits alone).
     let hands_at = |t: f64| -> [HandSample; 2] {
-        match trace {
+        let mut hands = match trace {
             Some(tr) => tr.at(t),
             None => [HandSample::default(); 2],
+        };
+        for h in &mut hands {
+            h.orientation = vr_io::pose::normalize(h.orientation);
         }
+        hands
     };
     let defs = episode_header(scene, cfg).grasp_points;
     let mut state = scene.initial_state();
@@ -1206,7 +738,7 @@ pub fn simulate_episode(
         for (c, h) in frame.controllers.iter_mut().zip(hands) {
             *c = Controller {
                 position: h.position,
-                orientation: quat_normalize(h.orientation),
+                orientation: h.orientation,
                 trigger: h.trigger,
                 grip: h.grip,
                 trackpad: h.trackpad,
@@ -1302,143 +834,12 @@ pub fn render_summary(out: &Path, s: &EpisodeSummary) -> String {
 }
 
 // ---------------------------------------------------------------------------------------
-// Scripted traces (domain notes §7.5)
+// Scripted traces (domain notes §7.5): vr-io builds them from plain data
 // ---------------------------------------------------------------------------------------
 
-/// Internal sampling rate of the scripted traces, Hz (§7.5: 100-200 Hz).
-const SCRIPT_HZ: f64 = 120.0;
-/// Fraction of the way to the mirror image that a folded corner travels (lands just
-/// short of it, so the flap does not overhang the fold line).
-const FOLD_REACH: f32 = 0.92;
-
-/// One scripted move: to `to` over `dur` seconds (minimum jerk), lifted by
-/// `arc * sin(pi s)` (a half ellipse), while the trigger ramps linearly to `trigger`.
-#[derive(Debug, Clone, Copy)]
-struct Move {
-    dur: f64,
-    to: [f32; 3],
-    arc: f32,
-    trigger: f32,
-}
-
-/// A hand's script from `start` with the trigger open.
-#[derive(Debug, Clone)]
-struct Script {
-    start: [f32; 3],
-    orientation: [f32; 4],
-    moves: Vec<Move>,
-}
-
-impl Script {
-    fn duration(&self) -> f64 {
-        self.moves.iter().map(|m| m.dur).sum()
-    }
-
-    fn at(&self, t: f64) -> ([f32; 3], f32) {
-        let (mut from, mut trig, mut t0) = (self.start, 0.0f32, 0.0);
-        for m in &self.moves {
-            if t <= t0 + m.dur {
-                let u = ((t - t0) / m.dur).clamp(0.0, 1.0);
-                let s = (u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)) as f32;
-                let mut p: [f32; 3] = std::array::from_fn(|k| lerp(from[k], m.to[k], s));
-                p[2] += m.arc * (std::f32::consts::PI * s).sin();
-                return (p, lerp(trig, m.trigger, u as f32));
-            }
-            t0 += m.dur;
-            from = m.to;
-            trig = m.trigger;
-        }
-        (from, trig)
-    }
-}
-
-/// A fold of one grasped point: hold at rest, approach, descend, close, carry along a
-/// half ellipse to `target`, dwell, open, retract and return to rest.
-fn fold_script(rest: [f32; 3], p: [f32; 3], target: [f32; 3], apex: f32) -> Script {
-    let above = |q: [f32; 3], dz: f32| [q[0], q[1], q[2] + dz];
-    let dist = (target[0] - p[0]).hypot(target[1] - p[1]);
-    // Yaw from the rest point toward the grasp point, pitched 40° down (§7.5: 30-50°).
-    let yaw = (p[1] - rest[1]).atan2(p[0] - rest[0]);
-    let pitch = 40f32.to_radians();
-    let (sy, cy) = (0.5 * yaw).sin_cos();
-    let (sp, cp) = (0.5 * pitch).sin_cos();
-    // q = q_yaw(z) * q_pitch(y)
-    let orientation = [-sy * sp, cy * sp, sy * cp, cy * cp];
-    let mv = |dur: f64, to: [f32; 3], arc: f32, trigger: f32| Move {
-        dur,
-        to,
-        arc,
-        trigger,
-    };
-    let (hold, lift) = (0.01, 0.015);
-    Script {
-        start: rest,
-        orientation,
-        moves: vec![
-            mv(0.4, rest, 0.0, 0.0),            // rest
-            mv(0.8, above(p, 0.05), 0.0, 0.0),  // approach
-            mv(0.4, above(p, hold), 0.0, 0.0),  // descend
-            mv(0.15, above(p, hold), 0.0, 1.0), // grasp
-            mv(
-                0.8 + 1.2 * f64::from(dist) / 0.5,
-                above(target, lift),
-                apex,
-                1.0,
-            ), // lift + transport
-            mv(0.3, above(target, lift), 0.0, 1.0), // place
-            mv(0.1, above(target, lift), 0.0, 0.0), // release
-            mv(0.65, above(target, 0.10), 0.0, 0.0), // retract
-            mv(0.8, rest, 0.0, 0.0),            // back to rest
-        ],
-    }
-}
-
-/// Samples scripts (`None`: that hand idles, tracked, at its `idle` rest point) at
-/// [`SCRIPT_HZ`] and appends `settle_s` seconds at the end.
-fn script_trace(scripts: [Option<Script>; 2], idle: [[f32; 3]; 2], settle_s: f64) -> Trace {
-    let end = scripts
-        .iter()
-        .flatten()
-        .map(Script::duration)
-        .fold(0.0, f64::max)
-        + settle_s;
-    let n = (end * SCRIPT_HZ).ceil() as u64;
-    let samples = (0..=n)
-        .map(|k| {
-            let t = k as f64 / SCRIPT_HZ;
-            let hands = std::array::from_fn(|h| {
-                let (position, trigger, orientation) = match &scripts[h] {
-                    Some(s) => {
-                        let (p, tr) = s.at(t);
-                        (p, tr, s.orientation)
-                    }
-                    None => (idle[h], 0.0, [0.0, 0.0, 0.0, 1.0]),
-                };
-                HandSample {
-                    position,
-                    orientation,
-                    trigger,
-                    tracked: true,
-                    ..HandSample::default()
-                }
-            });
-            TraceSample {
-                t_ns: seconds_to_ns(t),
-                hands,
-            }
-        })
-        .collect();
-    Trace::new(samples).expect("scripted samples are finite and increasing")
-}
-
-/// Where the scene's cloth starts: grasp point positions (mean of their particles) and
-/// the cloth centre.
-struct Layout {
-    points: Vec<[f32; 3]>,
-    center: [f32; 3],
-}
-
-fn layout(scene: &Scene) -> Layout {
+/// Where the scene's cloth starts, as plain data for `vr_io::script`: grasp point
+/// positions (mean of their particles), the cloth centre, and the contact thickness.
+pub fn cloth_placement(scene: &Scene) -> ClothPlacement {
     let st = scene.initial_state();
     let x = st.positions();
     let mean = |ids: &mut dyn Iterator<Item = usize>| {
@@ -1451,89 +852,28 @@ fn layout(scene: &Scene) -> Layout {
         }
         s.map(|v| v / n.max(1.0))
     };
-    let mut points: Vec<[f32; 3]> = scene
-        .mesh
-        .grasp_points()
-        .iter()
-        .map(|g| mean(&mut g.particles.iter().map(|&p| p as usize)))
-        .collect();
-    if points.len() < GRASP_POINTS {
-        // Not a grid: fall back to the extreme particles so scripts stay well defined.
-        points.resize(GRASP_POINTS, x[0]);
+    // Not a grid: fall back to the first particle so scripts stay well defined.
+    let mut grasp_points = [x[0]; GRASP_POINTS];
+    for (slot, g) in grasp_points.iter_mut().zip(scene.mesh.grasp_points()) {
+        *slot = mean(&mut g.particles.iter().map(|&p| p as usize));
     }
-    let center = mean(&mut (0..x.len()));
-    Layout { points, center }
+    ClothPlacement {
+        grasp_points,
+        center: mean(&mut (0..x.len())),
+        thickness: scene.params.contact.thickness,
+    }
 }
 
-/// `p` mirrored across the line through `a` and `b` (in the xy plane; z kept).
-fn mirror(p: [f32; 3], a: [f32; 3], b: [f32; 3]) -> ([f32; 3], f32) {
-    let d = [b[0] - a[0], b[1] - a[1]];
-    let len = d[0].hypot(d[1]).max(1e-9);
-    let d = [d[0] / len, d[1] / len];
-    let ap = [p[0] - a[0], p[1] - a[1]];
-    let along = ap[0] * d[0] + ap[1] * d[1];
-    let foot = [a[0] + along * d[0], a[1] + along * d[1]];
-    let off = [p[0] - foot[0], p[1] - foot[1]];
-    (
-        [foot[0] - off[0], foot[1] - off[1], p[2]],
-        off[0].hypot(off[1]),
-    )
-}
-
-/// Rest point of a hand working on grasp point `p`: 0.15 m beyond it (away from the cloth
-/// centre) and 0.30 m above the table (§7.5).
-fn rest_near(p: [f32; 3], center: [f32; 3]) -> [f32; 3] {
-    let d = [p[0] - center[0], p[1] - center[1]];
-    let len = d[0].hypot(d[1]).max(1e-9);
-    [p[0] + 0.15 * d[0] / len, p[1] + 0.15 * d[1] / len, 0.30]
-}
-
-fn fold_target(p: [f32; 3], mirrored: [f32; 3], thickness: f32) -> [f32; 3] {
-    [
-        lerp(p[0], mirrored[0], FOLD_REACH),
-        lerp(p[1], mirrored[1], FOLD_REACH),
-        p[2] + thickness,
-    ]
-}
-
-/// A one-hand corner fold (grasp code `PP_c`, FL -> FO_1C) on `scene`'s cloth as placed
-/// by its initial pose: the left controller approaches corner c0 with a minimum-jerk
-/// move, closes, carries the corner on a half ellipse over the fold line joining the two
-/// adjacent edge midpoints (m01, m30) to just short of its mirror image (the cloth centre
-/// for a square cloth), places it one thickness up, releases, retracts, and the trace
-/// ends with more than 1.5 s of settling. The right controller idles beside the cloth.
+/// The one-hand corner fold of `vr_io::script::corner_fold` (grasp code `PP_c`,
+/// FL -> FO_1C) on `scene`'s cloth as placed by its initial pose.
 pub fn corner_fold_trace(scene: &Scene) -> Trace {
-    let l = layout(scene);
-    let t = scene.params.contact.thickness;
-    let p = l.points[0];
-    let (mirrored, dist) = mirror(p, l.points[4], l.points[7]);
-    let target = fold_target(p, mirrored, t);
-    let apex = (0.6 * dist).max(0.05);
-    let left = fold_script(rest_near(p, l.center), p, target, apex);
-    let idle_right = rest_near(l.points[1], l.center);
-    script_trace([Some(left), None], [[0.0; 3], idle_right], 2.0)
+    vr_io::script::corner_fold(&cloth_placement(scene))
 }
 
-/// A two-hand half fold (grasp code `PP_cc`, FL -> FO_H): the left controller takes c0
-/// and the right c1 (the two corners of edge m01) and both carry them on parallel arcs
-/// onto the opposite edge (c3, c2), folding about the line through m12 and m30; then
-/// release, retract and settle for 2 s.
+/// The two-hand half fold of `vr_io::script::half_fold` (grasp code `PP_cc`,
+/// FL -> FO_H) on `scene`'s cloth as placed by its initial pose.
 pub fn half_fold_trace(scene: &Scene) -> Trace {
-    let l = layout(scene);
-    let t = scene.params.contact.thickness;
-    let (a, b) = (l.points[5], l.points[7]);
-    let script = |p: [f32; 3]| {
-        let (m, dist) = mirror(p, a, b);
-        fold_script(
-            rest_near(p, l.center),
-            p,
-            fold_target(p, m, t),
-            (0.6 * dist).max(0.05),
-        )
-    };
-    let left = script(l.points[0]);
-    let right = script(l.points[1]);
-    script_trace([Some(left), Some(right)], [[0.0; 3]; 2], 2.0)
+    vr_io::script::half_fold(&cloth_placement(scene))
 }
 
 #[cfg(test)]
@@ -1553,124 +893,15 @@ mod tests {
         assert_eq!(named.name, "square-60cm");
     }
 
-    fn hand(x: f32) -> HandSample {
-        HandSample {
-            position: [x, 0.0, 0.3],
-            tracked: true,
-            ..HandSample::default()
-        }
-    }
-
-    #[test]
-    fn interpolates_positions_triggers_and_rotations() {
-        let mut a = TraceSample {
-            t_ns: 0,
-            hands: [hand(0.0), hand(1.0)],
-        };
-        a.hands[0].trigger = 0.0;
-        let mut b = TraceSample {
-            t_ns: 1_000_000_000,
-            hands: [hand(1.0), hand(1.0)],
-        };
-        b.hands[0].trigger = 1.0;
-        let h = std::f32::consts::FRAC_1_SQRT_2;
-        b.hands[0].orientation = [0.0, 0.0, h, h]; // 90° about z
-        let tr = Trace::new(vec![a, b]).expect("valid");
-        let m = tr.at(0.5);
-        assert!((m[0].position[0] - 0.5).abs() < 1e-6);
-        assert!((m[0].trigger - 0.5).abs() < 1e-6);
-        // Halfway is 45° about z.
-        let q = m[0].orientation;
-        assert!(
-            (q[2] - (std::f32::consts::PI / 8.0).sin()).abs() < 1e-5,
-            "{q:?}"
-        );
-        assert!(
-            (q[3] - (std::f32::consts::PI / 8.0).cos()).abs() < 1e-5,
-            "{q:?}"
-        );
-        // Clamped outside the trace.
-        assert_eq!(tr.at(-1.0)[0].position, [0.0, 0.0, 0.3]);
-        assert_eq!(tr.at(9.0)[0].position, [1.0, 0.0, 0.3]);
-    }
-
     #[test]
     fn write_then_parse_is_identity() {
         let scene = Scene::napkin();
         let tr = corner_fold_trace(&scene);
-        let mut buf = Vec::new();
-        tr.write(&mut buf).expect("write");
-        let back = Trace::parse(&buf[..]).expect("parse");
-        assert_eq!(back, tr);
-    }
-
-    #[test]
-    fn parse_errors_name_line_and_field() {
-        let cases: [(&str, usize, &str); 7] = [
-            ("{\"t\": 0, \"left\": {\"pos\": [0,0]}}", 1, "left.pos"),
-            (
-                "{\"t\": 0}\n{\"t\": 1, \"right\": {\"pos\": [0,0,0], \"trigger\": 2}}",
-                2,
-                "right.trigger",
-            ),
-            ("{\"t\": 0, \"lft\": {}}", 1, "lft: unknown field"),
-            (
-                "{\"t\": 0, \"left\": {\"pos\": [0,0,0], \"spin\": 1}}",
-                1,
-                "left.spin",
-            ),
-            (
-                "\n\n{\"t\": 0, \"left\": {\"pos\": [0,0,0], \"mode\": \"fist\"}}",
-                3,
-                "left.mode",
-            ),
-            ("{\"t\": \"soon\"}", 1, "t: expected"),
-            ("{\"t\": 0,", 1, "invalid JSON"),
-        ];
-        for (text, line, needle) in cases {
-            let e = Trace::parse(text.as_bytes()).expect_err(text);
-            match &e {
-                TraceError::Parse { line: l, msg } => {
-                    assert_eq!(*l, line, "{text}: {msg}");
-                    assert!(msg.contains(needle), "{text}: {msg}");
-                }
-                other => panic!("{text}: {other}"),
-            }
+        for format in [TraceFormat::JsonLines, TraceFormat::Csv] {
+            let mut buf = Vec::new();
+            format.write(&tr, &mut buf).expect("write");
+            assert_eq!(format.read(&buf[..]).expect("parse"), tr);
         }
-        let e = Trace::parse("{\"t\": 1}\n{\"t\": 1}".as_bytes()).expect_err("repeat");
-        assert!(matches!(
-            e,
-            TraceError::NonMonotonicTime {
-                line: 2,
-                index: 1,
-                ..
-            }
-        ));
-        assert!(matches!(Trace::parse(&b"\n"[..]), Err(TraceError::Empty)));
-    }
-
-    /// Issue 11 items 11/12: a duplicate key, a time too large for nanoseconds (blamed on
-    /// its own line, not the next), and a leading BOM.
-    #[test]
-    fn duplicate_keys_huge_times_and_a_bom() {
-        let line = |t: &str| format!("{{\"t\": {t}, \"left\": {{\"pos\": [0, 0, 0.3]}}}}\n");
-        let dup = "{\"t\": 0, \"t\": 5, \"left\": {\"pos\": [0, 0, 0.3]}}\n";
-        let e = Trace::parse(format!("{}{dup}", line("0")).as_bytes()).expect_err("dup");
-        assert!(
-            matches!(&e, TraceError::Parse { line: 2, msg } if msg.contains("duplicate key `t`")),
-            "{e}"
-        );
-        let nested = "{\"t\": 0, \"left\": {\"pos\": [0, 0, 0.3], \"pos\": [1, 1, 1]}}";
-        assert!(Trace::parse(nested.as_bytes()).is_err());
-        let text = format!("{}{}{}", line("0"), line("1e12"), line("2e12"));
-        let e = Trace::parse(text.as_bytes()).expect_err("too large");
-        assert!(
-            matches!(&e, TraceError::Parse { line: 2, msg } if msg.contains("too large")),
-            "{e}"
-        );
-        let bom = format!("\u{feff}{}{}", line("0"), line("0.5"));
-        let tr = Trace::parse(bom.as_bytes()).expect("a BOM is accepted");
-        assert_eq!(tr.samples().len(), 2);
     }
 
     #[test]
