@@ -34,8 +34,8 @@ use cloth_sim::{
 };
 use dataset::{
     ClothInfo, Controller, DatasetError, Frame, GRASP_POINTS, GraspPointDef, GraspPointKind,
-    GraspPointState, Header, Holder, McapWriter, Recording, SCHEMA_VERSION, TaskInfo, UpAxis,
-    XmlWriter, seconds_to_ns, writer_version,
+    GraspPointState, Header, Holder, Recording, RecordingWriter, SCHEMA_VERSION, TaskInfo, UpAxis,
+    seconds_to_ns, writer_version,
 };
 use serde::Deserialize;
 pub use vr_io::{
@@ -423,15 +423,8 @@ impl ColliderSection {
 // Episodes
 // ---------------------------------------------------------------------------------------
 
-/// Output format of [`run_episode`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum OutputFormat {
-    /// XML format v1.
-    #[default]
-    Xml,
-    /// MCAP (`dataset::McapWriter`).
-    Mcap,
-}
+/// Output format of [`run_episode`]: the dataset crate's [`dataset::Format`].
+pub use dataset::Format as OutputFormat;
 
 /// How an episode is run and recorded.
 #[derive(Debug, Clone, PartialEq)]
@@ -551,24 +544,11 @@ pub fn run_episode(
     out: &Path,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<EpisodeSummary> {
-    match cfg.format {
-        OutputFormat::Xml => {
-            let header = episode_header(scene, cfg);
-            let mut w = XmlWriter::create(out, &header)?;
-            let mut summary =
-                simulate_episode(scene, trace, cfg, progress, &mut |f| Ok(w.write_frame(f)?))?;
-            summary.bytes = w.finish()?.bytes;
-            Ok(summary)
-        }
-        OutputFormat::Mcap => {
-            let header = episode_header(scene, cfg);
-            let mut w = McapWriter::create(out, &header)?;
-            let mut summary =
-                simulate_episode(scene, trace, cfg, progress, &mut |f| Ok(w.write_frame(f)?))?;
-            summary.bytes = w.finish()?.bytes;
-            Ok(summary)
-        }
-    }
+    let mut w = RecordingWriter::create_as(out, cfg.format, &episode_header(scene, cfg))?;
+    let mut summary =
+        simulate_episode(scene, trace, cfg, progress, &mut |f| Ok(w.write_frame(f)?))?;
+    summary.bytes = w.finish()?.bytes;
+    Ok(summary)
 }
 
 /// Most particles a simulated cloth may have (a 1000 x 1000 grid).

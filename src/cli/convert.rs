@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
-use dataset::{Format, McapWriter, ReadOptions, WriteSummary, XmlWriter};
+use dataset::{Format, ReadOptions, WriteSummary};
 use rayon::prelude::*;
 
 use super::args::ModeArg;
@@ -148,23 +148,11 @@ pub fn convert_file(
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let header = src.header().clone();
-    match Format::from_path(output)? {
-        Format::Mcap => {
-            let mut w = McapWriter::create(output, &header)?;
-            for f in src.by_ref() {
-                w.write_frame(&f?)?;
-            }
-            Ok(w.finish()?)
-        }
-        _ => {
-            let mut w = XmlWriter::create(output, &header)?;
-            for f in src.by_ref() {
-                w.write_frame(&f?)?;
-            }
-            Ok(w.finish()?)
-        }
+    let mut w = dataset::RecordingWriter::create(output, src.header())?;
+    for f in src.by_ref() {
+        w.write_frame(&f?)?;
     }
+    Ok(w.finish()?)
 }
 
 /// One line per converted file plus a total; the failures are listed by `run` on stderr.

@@ -50,7 +50,9 @@ pub use model::{
     GraspPointState, Header, Holder, LEFT, RIGHT, SCHEMA_VERSION, TaskInfo, UpAxis,
     grid_grasp_points, seconds_to_ns, writer_version,
 };
-pub use recording::{Format, FrameSource, Recording, open, read, special_file_kind, write};
+pub use recording::{
+    Format, FrameSource, Recording, RecordingWriter, open, read, special_file_kind, write,
+};
 pub use segment::{Interval, Segmenter};
 pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};
 /// Layout profiles for positional XML (`docs/format-xml.md`, "Layout profiles").

@@ -3,6 +3,7 @@
 use std::io::BufRead;
 use std::path::Path;
 
+use crate::atomic::AtomicFile;
 use crate::error::{DatasetError, Result};
 use crate::mcap::{McapIndexedReader, McapReader, McapWriter};
 use crate::model::{Frame, Header};
@@ -161,26 +162,88 @@ pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording> {
     })
 }
 
+/// A file writer of either format, chosen once: the one place that maps a [`Format`]
+/// to its writer (simulate, convert, demo and [`write`] all go through it).
+///
+/// Like the writers it wraps, the file appears atomically at [`RecordingWriter::finish`]
+/// and a dropped, unfinished writer leaves nothing behind.
+///
+/// ```no_run
+/// use dataset::{Frame, Header, RecordingWriter};
+/// let header = Header::napkin();
+/// let mut w = RecordingWriter::create("out.mcap", &header)?; // MCAP by the extension
+/// w.write_frame(&Frame::new(0, 0, vec![[0.0; 3]; 400]))?;
+/// let summary = w.finish()?;
+/// # Ok::<(), dataset::DatasetError>(())
+/// ```
+#[non_exhaustive]
+pub enum RecordingWriter {
+    /// XML format v1.
+    Xml(XmlWriter<AtomicFile>),
+    /// MCAP.
+    Mcap(McapWriter<AtomicFile>),
+}
+
+impl RecordingWriter {
+    /// A writer for `path` in the format its extension names.
+    ///
+    /// # Errors
+    /// [`DatasetError::UnknownFormat`] for another extension; as the format's `create`.
+    pub fn create(path: impl AsRef<Path>, header: &Header) -> Result<Self> {
+        let path = path.as_ref();
+        Self::create_as(path, Format::from_path(path)?, header)
+    }
+
+    /// A writer for `path` in `format`, whatever the extension.
+    ///
+    /// # Errors
+    /// If the header is invalid or the temporary file cannot be created.
+    pub fn create_as(path: impl AsRef<Path>, format: Format, header: &Header) -> Result<Self> {
+        Ok(match format {
+            Format::Xml => RecordingWriter::Xml(XmlWriter::create(path, header)?),
+            Format::Mcap => RecordingWriter::Mcap(McapWriter::create(path, header)?),
+        })
+    }
+
+    /// The format being written.
+    pub fn format(&self) -> Format {
+        match self {
+            RecordingWriter::Xml(_) => Format::Xml,
+            RecordingWriter::Mcap(_) => Format::Mcap,
+        }
+    }
+
+    /// Appends one frame.
+    ///
+    /// # Errors
+    /// As the format's `write_frame` (an invalid frame, an IO error, a poisoned writer).
+    pub fn write_frame(&mut self, frame: &Frame) -> Result<()> {
+        match self {
+            RecordingWriter::Xml(w) => w.write_frame(frame),
+            RecordingWriter::Mcap(w) => w.write_frame(frame),
+        }
+    }
+
+    /// Completes the file and moves it into place.
+    ///
+    /// # Errors
+    /// As the format's `finish`.
+    pub fn finish(self) -> Result<WriteSummary> {
+        match self {
+            RecordingWriter::Xml(w) => w.finish(),
+            RecordingWriter::Mcap(w) => w.finish(),
+        }
+    }
+}
+
 /// Writes a whole recording atomically, choosing the format by extension.
 ///
 /// # Errors
 /// If a frame is invalid or the file cannot be written (the target is then untouched).
 pub fn write(path: impl AsRef<Path>, rec: &Recording) -> Result<WriteSummary> {
-    let path = path.as_ref();
-    match Format::from_path(path)? {
-        Format::Xml => {
-            let mut w = XmlWriter::create(path, &rec.header)?;
-            for f in &rec.frames {
-                w.write_frame(f)?;
-            }
-            w.finish()
-        }
-        Format::Mcap => {
-            let mut w = McapWriter::create(path, &rec.header)?;
-            for f in &rec.frames {
-                w.write_frame(f)?;
-            }
-            w.finish()
-        }
+    let mut w = RecordingWriter::create(path, &rec.header)?;
+    for f in &rec.frames {
+        w.write_frame(f)?;
     }
+    w.finish()
 }
