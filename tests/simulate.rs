@@ -448,3 +448,52 @@ fn simulate_reports_self_intersections_and_peak_strain_at_the_end() {
     );
     assert!(!err.contains("intersects itself"), "stderr: {err}");
 }
+
+/// Issue 12: `--trace t.csv` reads CSV (the format follows the extension), a bad cell is
+/// named by line, column and column name, and a built-in trace saved as CSV drives the
+/// same episode as the built-in itself.
+#[test]
+fn csv_traces_by_extension() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(
+        &bad,
+        "t,left_x,left_y,left_z,left_trigger\n0,0,0,0.3,0\n0.1,0,0,0.3,on\n",
+    )
+    .expect("write");
+    let out = dir.path().join("rec.xml");
+    let o = clothtool(&[
+        "simulate",
+        "--trace",
+        path_str(&bad),
+        "--out",
+        path_str(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("bad.csv") && err.contains("line 3, column 5 (left_trigger)"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    let csv = dir.path().join("fold.csv");
+    let builtin = simulate(
+        dir.path(),
+        "builtin.xml",
+        &["--builtin", "corner-fold", "--save-trace", path_str(&csv)],
+    );
+    let text = std::fs::read_to_string(&csv).expect("saved trace");
+    assert!(
+        text.starts_with("t,left_x,left_y,left_z,"),
+        "{}",
+        &text[..80]
+    );
+    let from_csv = simulate(dir.path(), "from_csv.xml", &["--trace", path_str(&csv)]);
+    let frames = |p: &Path| {
+        dataset::read(p, &ReadOptions::default())
+            .expect("reads")
+            .frames
+    };
+    assert_eq!(frames(&from_csv), frames(&builtin));
+}

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 use clothtool::episode::{
-    self, EpisodeConfig, OutputFormat, PipelineError, Trace, corner_fold_trace, half_fold_trace,
-    load_scene,
+    self, EpisodeConfig, OutputFormat, PipelineError, TraceFormat, corner_fold_trace,
+    half_fold_trace, load_scene,
 };
 use dataset::TaskInfo;
 
@@ -33,7 +33,7 @@ pub enum FormatArg {
 /// Arguments of `clothtool simulate` (`--threads` is the global option).
 #[derive(Debug, clap::Args)]
 pub struct SimulateArgs {
-    /// Controller trace (JSON Lines, see docs/format-trace.md).
+    /// Controller trace: CSV for a `.csv` file, JSON Lines otherwise (docs/format-trace.md).
     #[arg(long, conflicts_with = "builtin")]
     pub trace: Option<PathBuf>,
     /// A scripted trace instead of a file.
@@ -45,7 +45,8 @@ pub struct SimulateArgs {
     /// Output recording.
     #[arg(long)]
     pub out: PathBuf,
-    /// Also write the driving trace (e.g. a built-in one) as JSON Lines to this file.
+    /// Also write the driving trace (e.g. a built-in one) to this file (CSV for `.csv`,
+    /// JSON Lines otherwise).
     #[arg(long)]
     pub save_trace: Option<PathBuf>,
     /// Output format (default: from the --out extension, else xml).
@@ -215,7 +216,8 @@ pub fn run(ctx: &Context, args: SimulateArgs) -> anyhow::Result<Outcome> {
         (Some(path), _) => {
             let file = std::fs::File::open(path)
                 .with_context(|| format!("opening trace {}", path.display()))?;
-            let trace = Trace::parse(std::io::BufReader::new(file))
+            let trace = TraceFormat::from_path(path)
+                .read(std::io::BufReader::new(file))
                 .with_context(|| format!("reading trace {}", path.display()))?;
             let tag = ("trace".to_owned(), path.display().to_string());
             (Some(trace), (String::new(), Vec::new(), tag))
@@ -248,8 +250,8 @@ pub fn run(ctx: &Context, args: SimulateArgs) -> anyhow::Result<Outcome> {
     if let (Some(out), Some(trace)) = (&args.save_trace, &trace) {
         let mut file = dataset::AtomicFile::create(out)
             .with_context(|| format!("creating {}", out.display()))?;
-        trace
-            .write(&mut file)
+        TraceFormat::from_path(out)
+            .write(trace, &mut file)
             .with_context(|| format!("writing trace {}", out.display()))?;
         file.commit()
             .with_context(|| format!("writing trace {}", out.display()))?;
