@@ -13,6 +13,8 @@
 //!   summarises it (frames, duration, grasp intervals).
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
+//! - [`trace`]: the controllers of a recording back into a controller trace
+//!   (`clothtool trace extract`), so any demonstration can be simulated again.
 //! - [`scenarios`]: scripted physics scenarios (every grasp type and edge of the state
 //!   graph, plus the hard cases of issue 10) with measured diagnostics.
 //!
@@ -32,3 +34,4 @@ pub mod inspect;
 pub mod procedural;
 pub mod render;
 pub mod scenarios;
+pub mod trace;

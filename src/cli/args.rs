@@ -42,6 +42,8 @@ pub enum Command {
     Render(super::render::RenderArgs),
     /// Layout profiles of positional XML files (`layout guess FILE`).
     Layout(super::layout::LayoutArgs),
+    /// Controller traces (`trace extract REC -o t.csv`: a recording's controllers).
+    Trace(super::trace::TraceArgs),
 }
 
 /// How to read the input files.

@@ -11,6 +11,7 @@ mod layout;
 mod limits;
 mod render;
 mod simulate;
+mod trace;
 mod validate;
 
 use std::io::{IsTerminal, Write};
@@ -71,6 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Simulate(a) => simulate::run(&ctx, a),
         Command::Render(a) => render::run(&ctx, a),
         Command::Layout(a) => layout::run(&ctx, a),
+        Command::Trace(a) => trace::run(&ctx, a),
     }
 }
 
