@@ -44,6 +44,8 @@ pub enum Command {
     Layout(super::layout::LayoutArgs),
     /// Controller traces (`trace extract REC -o t.csv`: a recording's controllers).
     Trace(super::trace::TraceArgs),
+    /// List every manipulation sequence of the state graph (path and grasp codes).
+    Graph(super::graph::GraphArgs),
 }
 
 /// How to read the input files.

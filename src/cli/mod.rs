@@ -6,6 +6,7 @@ mod convert;
 mod demo;
 mod dgli;
 mod extract_dgli;
+mod graph;
 mod info;
 mod layout;
 mod limits;
@@ -73,6 +74,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Render(a) => render::run(&ctx, a),
         Command::Layout(a) => layout::run(&ctx, a),
         Command::Trace(a) => trace::run(&ctx, a),
+        Command::Graph(a) => graph::run(&ctx, a),
     }
 }
 

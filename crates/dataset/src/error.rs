@@ -88,6 +88,17 @@ pub enum DatasetError {
         /// What is wrong, naming the key.
         msg: String,
     },
+    /// A label, grasp-type or state-graph file is invalid; `entry` names the entry
+    /// (`edges[4].to`, `grasp_types[2].code`) or, for broken JSON, the line and column.
+    #[error("{file}: {entry}: {msg}")]
+    Registry {
+        /// The registry file (`data/graph.json (built in)` for the shipped ones).
+        file: Arc<str>,
+        /// The entry.
+        entry: String,
+        /// What is wrong.
+        msg: String,
+    },
     /// A header handed to a writer is inconsistent.
     #[error("{file}: invalid header: {msg}")]
     InvalidHeader {

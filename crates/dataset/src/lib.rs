@@ -31,6 +31,7 @@ mod identity;
 mod mcap;
 mod model;
 mod recording;
+mod registry;
 mod segment;
 mod xml;
 
@@ -52,6 +53,10 @@ pub use model::{
 };
 pub use recording::{
     Format, FrameSource, Recording, RecordingWriter, open, read, special_file_kind, write,
+};
+pub use registry::{
+    Edge, GraspType, GraspTypes, Label, Labels, Registry, RegistryFiles, Sequence, Signature,
+    StateGraph,
 };
 pub use segment::{Interval, Segmenter};
 pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};
