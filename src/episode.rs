@@ -29,8 +29,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use cloth_sim::{
-    ClothMesh, Collider, Drive, Friction, GraspMode, Hand, InitialPose, Pin, Scene, Shape,
-    SimError, SimParams, Solver,
+    ClothMesh, Collider, Drive, Friction, GraspMode, GraspPoint, Hand, InitialPose, Pin, Scene,
+    Shape, SimError, SimParams, Solver,
 };
 use dataset::{
     ClothInfo, Controller, DatasetError, Frame, GRASP_POINTS, GraspPointDef, GraspPointKind,
@@ -117,8 +117,39 @@ pub fn builtin_scene(name: &str) -> Option<NamedScene> {
     };
     Some(NamedScene {
         name: cloth.to_owned(),
-        scene,
+        scene: with_registry_grasp_points(scene),
     })
+}
+
+/// The grasp points of `mesh` from the one registry, `dataset::grid_grasp_points`
+/// (names, order and particles), for a grid mesh; a non-grid mesh keeps the points it was
+/// given (`ClothMesh::set_grasp_points`).
+///
+/// `cloth_sim::ClothMesh::grid` still attaches the same points itself so the solver
+/// reports holders when used alone (its tests); every scene the pipeline simulates goes
+/// through here, so recordings, headers and the solver's holder report all follow the
+/// dataset registry (`registry_matches_the_solver_default` checks that the two agree).
+pub fn registry_grasp_points(mesh: &ClothMesh) -> Vec<GraspPoint> {
+    match mesh.grid_spec() {
+        Some(g) => dataset::grid_grasp_points(g.rows, g.cols)
+            .into_iter()
+            .map(|d| GraspPoint {
+                name: d.name,
+                particles: d.particles,
+            })
+            .collect(),
+        None => mesh.grasp_points().to_vec(),
+    }
+}
+
+/// `scene` with its mesh's grasp points from the registry ([`registry_grasp_points`]).
+fn with_registry_grasp_points(mut scene: Scene) -> Scene {
+    let points = registry_grasp_points(&scene.mesh);
+    scene
+        .mesh
+        .set_grasp_points(points)
+        .expect("registry grasp points of a grid are in range");
+    scene
 }
 
 /// A built-in scene name, or the path of a TOML scene file.
@@ -335,6 +366,7 @@ impl SceneFile {
             spec.height_m = c.height_m.unwrap_or(spec.height_m);
             spec.mass_per_area_kg_m2 = c.mass_per_area_kg_m2.unwrap_or(spec.mass_per_area_kg_m2);
             scene.mesh = ClothMesh::grid(spec).map_err(|e| format!("cloth: {e}"))?;
+            scene = with_registry_grasp_points(scene);
         }
         if let Some(p) = self.params {
             p.validate().map_err(|e| format!("params: {e}"))?;
@@ -493,21 +525,21 @@ pub fn episode_header(scene: &Scene, cfg: &EpisodeConfig) -> Header {
             (0, 0, [ext(0), ext(1)])
         }
     };
-    let grasp_points = if mesh.grasp_points().len() == GRASP_POINTS {
-        mesh.grasp_points()
+    // The registry's definitions for a grid; a non-grid mesh's own points, their kind
+    // from the registry name.
+    let grasp_points = match mesh.grid_spec() {
+        Some(g) => dataset::grid_grasp_points(g.rows, g.cols),
+        None if mesh.grasp_points().len() == GRASP_POINTS => mesh
+            .grasp_points()
             .iter()
-            .map(|g| GraspPointDef {
+            .enumerate()
+            .map(|(i, g)| GraspPointDef {
                 name: g.name.clone(),
-                kind: if g.name.starts_with('c') {
-                    GraspPointKind::Corner
-                } else {
-                    GraspPointKind::EdgeMid
-                },
+                kind: GraspPointKind::of_index(i),
                 particles: g.particles.clone(),
             })
-            .collect()
-    } else {
-        Vec::new()
+            .collect(),
+        None => Vec::new(),
     };
     Header {
         schema_version: SCHEMA_VERSION,
@@ -871,6 +903,27 @@ mod tests {
         assert_eq!(file.params.as_ref(), Some(&SimParams::default()));
         let named = file.build().expect("the listing builds a scene");
         assert_eq!(named.name, "square-60cm");
+    }
+
+    /// The grasp-point registry is dataset's; cloth-sim's standalone default for grids
+    /// must name the same particles, or its own tests would report other holders.
+    #[test]
+    fn registry_matches_the_solver_default() {
+        for (rows, cols) in [(20, 20), (21, 21), (50, 34), (2, 3), (7, 4)] {
+            let spec = cloth_sim::GridSpec {
+                rows,
+                cols,
+                ..ClothMesh::NAPKIN
+            };
+            let mesh = ClothMesh::grid(spec).expect("valid grid");
+            assert_eq!(
+                mesh.grasp_points(),
+                registry_grasp_points(&mesh),
+                "{rows}x{cols}"
+            );
+        }
+        let scene = builtin_scene("napkin").expect("built in").scene;
+        assert_eq!(scene.mesh.grasp_points()[4].particles, [9, 10]);
     }
 
     #[test]

@@ -53,7 +53,7 @@ pub const ASPECT_TOLERANCE: f32 = 0.25;
 /// Gauss-Seidel sweep may leave a millimetre of a contact).
 pub const LOWEST_Z: f32 = -0.001;
 
-/// Grasp point indices in [`cloth_sim::GRASP_POINT_NAMES`] order.
+/// Grasp point indices in [`dataset::GRASP_POINT_NAMES`] order.
 const C0: usize = 0;
 const C1: usize = 1;
 const C2: usize = 2;
@@ -1365,7 +1365,7 @@ pub fn check(scenario: &Scenario, o: &Outcome) -> Vec<String> {
             h.expected
                 .points
                 .iter()
-                .map(|&p| cloth_sim::GRASP_POINT_NAMES[p])
+                .map(|&p| dataset::GRASP_POINT_NAMES[p])
                 .collect::<Vec<_>>()
                 .join(" or ")
         };

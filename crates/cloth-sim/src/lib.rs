@@ -59,7 +59,7 @@ pub use diagnostics::{
 pub use drive::{ControllerInput, Drive, GraspMode, Hand};
 pub use error::{Result, SimError};
 pub use grasp::GraspRegistry;
-pub use mesh::{ClothMesh, GRASP_POINT_NAMES, GraspPoint, GridSpec};
+pub use mesh::{ClothMesh, GraspPoint, GridSpec};
 pub use params::{Aero, ContactParams, Diagnostics, GraspParams, Material, SimParams};
 pub use scene::{InitialPose, Pin, Scene};
 pub use solver::{Solver, StepReport};

@@ -33,8 +33,11 @@ pub struct GraspPoint {
     pub particles: Vec<u32>,
 }
 
-/// Names of the 8 grasp points in registry order: 4 corners, then 4 edge midpoints.
-pub const GRASP_POINT_NAMES: [&str; 8] = ["c0", "c1", "c2", "c3", "m01", "m12", "m23", "m30"];
+/// Names of the default grasp points of a grid, so the solver reports holders when used
+/// alone. The registry is `dataset::GRASP_POINT_NAMES` / `dataset::grid_grasp_points`;
+/// the clothtool pipeline replaces these with it (`set_grasp_points`), and a root test
+/// checks the two agree.
+const GRASP_POINT_NAMES: [&str; 8] = ["c0", "c1", "c2", "c3", "m01", "m12", "m23", "m30"];
 
 /// A validated triangle mesh with per-particle masses and the topology the solver needs.
 ///

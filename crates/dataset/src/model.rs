@@ -5,10 +5,17 @@ use serde::{Deserialize, Serialize};
 /// The on-disk schema version this crate writes and the newest it reads.
 pub const SCHEMA_VERSION: u32 = 1;
 
+// The grasp-point registry: defined here once (names, order, kinds and the grid mapping,
+// `grid_grasp_points`). dataset owns it because it is part of the on-disk schema (every
+// header lists the points) and the positional reader needs it without a mesh. The root
+// passes it to the solver (`clothtool::episode::registry_grasp_points`); vr-io's scripts
+// take positions in this order.
+
 /// Number of grasp points on a cloth: 4 corners + 4 edge midpoints.
 pub const GRASP_POINTS: usize = 8;
 
-/// Canonical grasp-point names, in recording order.
+/// Canonical grasp-point names, in recording order: the corners `c0..c3`, then the
+/// midpoints of edges c0-c1, c1-c2, c2-c3, c3-c0 (domain notes §7.1).
 pub const GRASP_POINT_NAMES: [&str; GRASP_POINTS] =
     ["c0", "c1", "c2", "c3", "m01", "m12", "m23", "m30"];
 
@@ -63,6 +70,15 @@ impl GraspPointKind {
         match self {
             GraspPointKind::Corner => "corner",
             GraspPointKind::EdgeMid => "edge_mid",
+        }
+    }
+
+    /// The kind of the registry's `index`-th grasp point (`0..4` corners, then midpoints).
+    pub fn of_index(index: usize) -> Self {
+        if index < 4 {
+            GraspPointKind::Corner
+        } else {
+            GraspPointKind::EdgeMid
         }
     }
 
@@ -175,7 +191,7 @@ pub fn grid_grasp_points(rows: u32, cols: u32) -> Vec<GraspPointDef> {
         .enumerate()
         .map(|(i, &p)| GraspPointDef {
             name: GRASP_POINT_NAMES[i].to_owned(),
-            kind: GraspPointKind::Corner,
+            kind: GraspPointKind::of_index(i),
             particles: vec![p],
         })
         .collect();
@@ -190,7 +206,7 @@ pub fn grid_grasp_points(rows: u32, cols: u32) -> Vec<GraspPointDef> {
         particles.sort_unstable();
         out.push(GraspPointDef {
             name: GRASP_POINT_NAMES[4 + i].to_owned(),
-            kind: GraspPointKind::EdgeMid,
+            kind: GraspPointKind::of_index(4 + i),
             particles,
         });
     }
