@@ -178,10 +178,10 @@ pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording> {
 /// ```
 #[non_exhaustive]
 pub enum RecordingWriter {
-    /// XML format v1.
-    Xml(XmlWriter<AtomicFile>),
+    /// XML format v1 (both writers are a few KiB of state; boxed, the enum is small).
+    Xml(Box<XmlWriter<AtomicFile>>),
     /// MCAP.
-    Mcap(McapWriter<AtomicFile>),
+    Mcap(Box<McapWriter<AtomicFile>>),
 }
 
 impl RecordingWriter {
@@ -200,8 +200,8 @@ impl RecordingWriter {
     /// If the header is invalid or the temporary file cannot be created.
     pub fn create_as(path: impl AsRef<Path>, format: Format, header: &Header) -> Result<Self> {
         Ok(match format {
-            Format::Xml => RecordingWriter::Xml(XmlWriter::create(path, header)?),
-            Format::Mcap => RecordingWriter::Mcap(McapWriter::create(path, header)?),
+            Format::Xml => RecordingWriter::Xml(Box::new(XmlWriter::create(path, header)?)),
+            Format::Mcap => RecordingWriter::Mcap(Box::new(McapWriter::create(path, header)?)),
         })
     }
 
