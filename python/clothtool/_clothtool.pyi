@@ -2,7 +2,7 @@
 crates/py/tests/test_stubs.py)."""
 
 import os
-from typing import Any, Iterator, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -133,6 +133,11 @@ class FrameIterator:
 def read(path: _Path, layout: Optional[_Path] = None) -> Recording: ...
 def write(path: _Path, recording: Recording) -> None: ...
 def iter_frames(path: _Path) -> FrameIterator: ...
+def graph_sequences(
+    labels: Optional[_Path] = None,
+    grasp_types: Optional[_Path] = None,
+    graph: Optional[_Path] = None,
+) -> List[Dict[str, Any]]: ...
 def gli(
     a: Sequence[float],
     b: Sequence[float],

@@ -665,3 +665,38 @@ pub fn iter_frames(py: Python<'_>, path: PathBuf) -> PyResult<PyFrameIterator> {
         header,
     })
 }
+
+/// Every manipulation sequence of the state graph, from the registry files (the built-in
+/// `data/*.json` unless `labels`, `grasp_types` or `graph` name other files): a list of
+/// dicts with `code` (`"2PM_2PCM"`), `codes`, `grasps` (grasp type ids) and `path`
+/// (labels, start first).
+///
+/// Raises `DatasetError` naming the file and entry of a problem in a registry file.
+#[pyfunction]
+#[pyo3(signature = (labels=None, grasp_types=None, graph=None))]
+pub fn graph_sequences(
+    py: Python<'_>,
+    labels: Option<PathBuf>,
+    grasp_types: Option<PathBuf>,
+    graph: Option<PathBuf>,
+) -> PyResult<Vec<Py<pyo3::types::PyDict>>> {
+    let files = dataset::RegistryFiles {
+        labels,
+        grasp_types,
+        graph,
+    };
+    let reg = py
+        .detach(|| dataset::Registry::load(&files))
+        .map_err(to_py)?;
+    reg.sequences()
+        .into_iter()
+        .map(|s| {
+            let d = pyo3::types::PyDict::new(py);
+            d.set_item("code", s.code())?;
+            d.set_item("codes", s.codes)?;
+            d.set_item("grasps", s.grasps)?;
+            d.set_item("path", s.path)?;
+            Ok(d.unbind())
+        })
+        .collect()
+}

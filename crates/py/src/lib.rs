@@ -16,7 +16,9 @@ mod sim;
 #[pymodule]
 mod _clothtool {
     #[pymodule_export]
-    use crate::dataset::{PyFrame, PyFrameIterator, PyRecording, iter_frames, read, write};
+    use crate::dataset::{
+        PyFrame, PyFrameIterator, PyRecording, graph_sequences, iter_frames, read, write,
+    };
     #[pymodule_export]
     use crate::dgli::{border, border_image, dgli, gli, normalized_border, pairs, segments};
     #[pymodule_export]

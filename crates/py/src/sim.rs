@@ -73,8 +73,9 @@ fn builtin(
 
 #[pymethods]
 impl PyTrace {
-    /// Reads a JSON Lines trace file (one sample per line: `t` seconds, `left` / `right`
-    /// with `pos`, `rot`, `trigger`, `grip`, `trackpad`, `mode`, `tracked`).
+    /// Reads a trace file: CSV for `.csv`, JSON Lines otherwise (one sample per line: `t`
+    /// seconds, `left` / `right` with `pos`, `rot`, `trigger`, `grip`, `trackpad`, `mode`,
+    /// `tracked`; docs/format-trace.md).
     ///
     /// Raises `TraceError` naming the line for a bad sample or time going backwards,
     /// `OSError`-like `TraceError` for a missing file.
@@ -84,7 +85,8 @@ impl PyTrace {
             .detach(|| {
                 let file =
                     std::fs::File::open(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-                Trace::parse(std::io::BufReader::new(file))
+                clothtool::episode::TraceFormat::from_path(&path)
+                    .read(std::io::BufReader::new(file))
                     .map_err(|e| format!("{}: {e}", path.display()))
             })
             .map_err(|msg| to_py(Failure::Trace(msg)))?;

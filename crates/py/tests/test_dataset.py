@@ -157,3 +157,14 @@ def test_the_cli_demo_mcap_reads_like_its_xml(demo_dir, demo_rec):
     assert rec.header["cloth"] == demo_rec.header["cloth"]
     for name in ("t_ns", "positions", "grasped", "controller_positions", "triggers"):
         np.testing.assert_array_equal(getattr(rec, name), getattr(demo_rec, name), name)
+
+
+def test_graph_sequences_lists_the_shipped_graph(tmp_path):
+    seqs = clothtool.graph_sequences()
+    assert len(seqs) == 19
+    assert {"code": "2PM_2PCM", "codes": ["2PM", "2PCM"], "grasps": ["PP_mm", "PP_cm"],
+            "path": ["FL", "FO_H", "FO_H2"]} in seqs
+    bad = tmp_path / "graph.json"
+    bad.write_text('{"start": "FL", "terminals": ["FO_X"], "edges": []}')
+    with pytest.raises(clothtool.DatasetError, match=r"graph.json: terminals\[0\]: unknown label `FO_X`"):
+        clothtool.graph_sequences(graph=bad)
