@@ -57,6 +57,8 @@ fn extracted_controllers_simulate_to_the_same_frames() {
         let trace = dir.path().join(name);
         let text = ok(&["trace", "extract", s(&rec), "-o", s(&trace)]);
         assert!(text.starts_with("wrote "), "{text}");
+        // The corner fold closes the left trigger once; the right hand idles.
+        assert!(text.contains("grasps: left 1, right 0"), "{text}");
         let again = dir.path().join(format!("again_{name}.xml"));
         ok(&[
             "simulate",

@@ -96,13 +96,26 @@ pub fn run(_ctx: &Context, args: TraceArgs) -> anyhow::Result<Outcome> {
     }
 }
 
-/// One line: what was written.
+/// One line: what was written, with the grasps the triggers make (vr-io's hysteresis
+/// with its default thresholds, the solver's).
 pub fn render_extract(out: &std::path::Path, format: TraceFormat, trace: &vr_io::Trace) -> String {
+    let opts = vr_io::GraspEventOptions::default();
+    let events = vr_io::grasp_events(trace, &opts);
+    let grasps = |hand: usize| {
+        events
+            .iter()
+            .filter(|e| e.hand == hand && e.kind == vr_io::GraspEventKind::Close)
+            .count()
+    };
     format!(
-        "wrote {} ({}): {} samples, {:.2} s\n",
+        "wrote {} ({}): {} samples, {:.2} s; grasps: left {}, right {} (trigger above {}, release below {})\n",
         out.display(),
         format.as_str(),
         trace.samples().len(),
-        trace.duration_s()
+        trace.duration_s(),
+        grasps(0),
+        grasps(1),
+        opts.close_above,
+        opts.open_below,
     )
 }
