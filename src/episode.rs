@@ -876,6 +876,62 @@ pub fn cloth_placement(scene: &Scene) -> ClothPlacement {
     }
 }
 
+/// A built-in scripted demonstration: which grasp type makes which edge of the state
+/// graph. The codes and the path it records come from the registry, not from here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BuiltinDemo {
+    /// [`corner_fold_trace`]: grasp type `PP_c` on the edge FL -> FO_1C.
+    CornerFold,
+    /// [`half_fold_trace`]: grasp type `PP_cc` on the edge FL -> FO_H.
+    HalfFold,
+}
+
+impl BuiltinDemo {
+    /// `(grasp type id, from label, to label)`.
+    fn edge(self) -> (&'static str, &'static str, &'static str) {
+        match self {
+            BuiltinDemo::CornerFold => ("PP_c", "FL", "FO_1C"),
+            BuiltinDemo::HalfFold => ("PP_cc", "FL", "FO_H"),
+        }
+    }
+
+    /// The scripted trace on `scene`'s cloth.
+    pub fn trace(self, scene: &Scene) -> Trace {
+        match self {
+            BuiltinDemo::CornerFold => corner_fold_trace(scene),
+            BuiltinDemo::HalfFold => half_fold_trace(scene),
+        }
+    }
+
+    /// The sequence code and intended path this demonstration records, looked up in
+    /// `registry` (so a replaced grasp-type file renames the code).
+    ///
+    /// # Errors
+    /// [`PipelineError::Config`] if the registry has no such grasp type, or its graph has
+    /// no edge `from -> to` that the grasp type can make.
+    pub fn task(self, registry: &dataset::Registry) -> Result<(String, Vec<String>)> {
+        let (grasp, from, to) = self.edge();
+        let code = registry
+            .grasp_types
+            .get(grasp)
+            .ok_or_else(|| {
+                PipelineError::Config(format!("the grasp-type registry has no `{grasp}`"))
+            })?
+            .code
+            .clone();
+        let on_graph = registry
+            .graph
+            .edges_from(from)
+            .any(|e| e.to == to && e.grasps.iter().any(|g| g == grasp));
+        if !on_graph {
+            return Err(PipelineError::Config(format!(
+                "the state graph has no edge {from} -> {to} made by {grasp}"
+            )));
+        }
+        Ok((code, vec![from.to_owned(), to.to_owned()]))
+    }
+}
+
 /// The one-hand corner fold of `vr_io::script::corner_fold` (grasp code `PP_c`,
 /// FL -> FO_1C) on `scene`'s cloth as placed by its initial pose.
 pub fn corner_fold_trace(scene: &Scene) -> Trace {
@@ -924,6 +980,21 @@ mod tests {
         }
         let scene = builtin_scene("napkin").expect("built in").scene;
         assert_eq!(scene.mesh.grasp_points()[4].particles, [9, 10]);
+    }
+
+    #[test]
+    fn builtin_demos_take_their_task_from_the_registry() {
+        let reg = dataset::Registry::builtin().expect("shipped registry");
+        let (code, path) = BuiltinDemo::CornerFold.task(&reg).expect("on the graph");
+        assert_eq!(
+            (code.as_str(), path),
+            ("1PC", vec!["FL".into(), "FO_1C".into()])
+        );
+        let (code, _) = BuiltinDemo::HalfFold.task(&reg).expect("on the graph");
+        assert_eq!(code, "2PC");
+        let mut other = reg.clone();
+        other.graph.edges.retain(|e| e.to != "FO_1C");
+        assert!(BuiltinDemo::CornerFold.task(&other).is_err());
     }
 
     #[test]

@@ -37,7 +37,8 @@ pub enum Command {
     /// Convert recordings between XML and MCAP.
     Convert(super::convert::ConvertArgs),
     /// Simulate a scene, optionally driven by a controller trace, and record it.
-    Simulate(super::simulate::SimulateArgs),
+    // Boxed: its many options make it much larger than the other variants.
+    Simulate(Box<super::simulate::SimulateArgs>),
     /// Render a recording to PNG frames or an animated GIF.
     Render(super::render::RenderArgs),
     /// Layout profiles of positional XML files (`layout guess FILE`).

@@ -50,11 +50,13 @@ pub fn run(ctx: &Context, args: DemoArgs) -> anyhow::Result<Outcome> {
     } else {
         named.scene.randomized(args.seed, 0.1)
     };
-    let trace = episode::corner_fold_trace(&scene);
+    let demo = episode::BuiltinDemo::CornerFold;
+    let trace = demo.trace(&scene);
+    let (sequence, path) = demo.task(&dataset::Registry::builtin()?)?;
     let cfg = EpisodeConfig {
         task: TaskInfo {
-            sequence: "1PC".into(),
-            path: vec!["FL".into(), "FO_1C".into()],
+            sequence,
+            path,
             repetition: 0,
             seed: Some(args.seed),
             tags: vec![(

@@ -70,7 +70,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::ExtractDgli(a) => extract_dgli::run(&ctx, a),
         Command::Dgli(a) => dgli::run(&ctx, a),
         Command::Convert(a) => convert::run(&ctx, a),
-        Command::Simulate(a) => simulate::run(&ctx, a),
+        Command::Simulate(a) => simulate::run(&ctx, *a),
         Command::Render(a) => render::run(&ctx, a),
         Command::Layout(a) => layout::run(&ctx, a),
         Command::Trace(a) => trace::run(&ctx, a),

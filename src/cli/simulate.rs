@@ -5,8 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 use clothtool::episode::{
-    self, EpisodeConfig, OutputFormat, PipelineError, TraceFormat, corner_fold_trace,
-    half_fold_trace, load_scene,
+    self, BuiltinDemo, EpisodeConfig, OutputFormat, PipelineError, TraceFormat, load_scene,
 };
 use dataset::TaskInfo;
 
@@ -15,9 +14,9 @@ use super::{Context, Outcome, bar, print};
 /// Scripted traces built into the tool.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum BuiltinTrace {
-    /// One hand folds corner c0 onto the cloth centre (FL -> FO_1C, grasp code 1PC).
+    /// One hand folds corner c0 onto the cloth centre (grasp type PP_c, FL -> FO_1C).
     CornerFold,
-    /// Two hands fold edge c0-c1 onto the opposite edge (FL -> FO_H, grasp code 2PC).
+    /// Two hands fold edge c0-c1 onto the opposite edge (grasp type PP_cc, FL -> FO_H).
     HalfFold,
 }
 
@@ -86,6 +85,9 @@ pub struct SimulateArgs {
     /// Warn when the peak edge strain of the episode is above this fraction.
     #[arg(long, default_value_t = DEFAULT_STRAIN_LIMIT)]
     pub strain_limit: f32,
+    /// Where a built-in trace's sequence code and path come from.
+    #[command(flatten)]
+    pub registry: super::graph::RegistryArgs,
 }
 
 /// Default of `--strain-limit`: 10 % (issue 10's bar for a cloth that folds like cloth).
@@ -185,6 +187,15 @@ fn check_paths(args: &SimulateArgs) -> anyhow::Result<()> {
     if episode::builtin_scene(&args.scene).is_none() {
         inputs.push(Role::new("--scene", scene));
     }
+    for (name, p) in [
+        ("--labels", &args.registry.labels),
+        ("--grasp-types", &args.registry.grasp_types),
+        ("--graph", &args.registry.graph),
+    ] {
+        if let Some(p) = p {
+            inputs.push(Role::new(name, p));
+        }
+    }
     let mut outputs = vec![Role::new("--out", &args.out)];
     if let Some(s) = &args.save_trace {
         outputs.push(Role::new("--save-trace", s));
@@ -222,22 +233,15 @@ pub fn run(ctx: &Context, args: SimulateArgs) -> anyhow::Result<Outcome> {
             let tag = ("trace".to_owned(), path.display().to_string());
             (Some(trace), (String::new(), Vec::new(), tag))
         }
-        (None, Some(BuiltinTrace::CornerFold)) => (
-            Some(corner_fold_trace(&scene)),
-            (
-                "1PC".to_owned(),
-                vec!["FL".to_owned(), "FO_1C".to_owned()],
-                ("trace".to_owned(), "builtin corner-fold".to_owned()),
-            ),
-        ),
-        (None, Some(BuiltinTrace::HalfFold)) => (
-            Some(half_fold_trace(&scene)),
-            (
-                "2PC".to_owned(),
-                vec!["FL".to_owned(), "FO_H".to_owned()],
-                ("trace".to_owned(), "builtin half-fold".to_owned()),
-            ),
-        ),
+        (None, Some(b)) => {
+            let (demo, name) = match b {
+                BuiltinTrace::CornerFold => (BuiltinDemo::CornerFold, "corner-fold"),
+                BuiltinTrace::HalfFold => (BuiltinDemo::HalfFold, "half-fold"),
+            };
+            let (code, path) = demo.task(&args.registry.load()?)?;
+            let tag = ("trace".to_owned(), format!("builtin {name}"));
+            (Some(demo.trace(&scene)), (code, path, tag))
+        }
         (None, None) => (
             None,
             (

@@ -4,8 +4,7 @@
 use std::path::PathBuf;
 
 use clothtool::episode::{
-    self, EpisodeConfig, HandSample, PinchMode, Trace, TraceSample, corner_fold_trace,
-    half_fold_trace, load_scene,
+    self, EpisodeConfig, HandSample, PinchMode, Trace, TraceSample, load_scene,
 };
 use dataset::TaskInfo;
 use numpy::ndarray::{ArrayD, IxDyn};
@@ -57,18 +56,21 @@ fn scene_for(name: &str, seed: Option<u64>, max_offset: f32) -> PyResult<episode
     Ok(named)
 }
 
-/// A built-in trace on `scene`, with the task metadata it demonstrates.
-fn builtin(
-    name: &str,
-    scene: &episode::NamedScene,
-) -> PyResult<(Trace, &'static str, [&'static str; 2])> {
-    match name {
-        "corner_fold" => Ok((corner_fold_trace(&scene.scene), "1PC", ["FL", "FO_1C"])),
-        "half_fold" => Ok((half_fold_trace(&scene.scene), "2PC", ["FL", "FO_H"])),
-        other => Err(PyValueError::new_err(format!(
-            "built-in traces are \"corner_fold\" and \"half_fold\", got {other:?}"
-        ))),
-    }
+/// A built-in trace on `scene`, with the sequence code and path it demonstrates (from
+/// the built-in registry).
+fn builtin(name: &str, scene: &episode::NamedScene) -> PyResult<(Trace, String, Vec<String>)> {
+    let demo = match name {
+        "corner_fold" => episode::BuiltinDemo::CornerFold,
+        "half_fold" => episode::BuiltinDemo::HalfFold,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "built-in traces are \"corner_fold\" and \"half_fold\", got {other:?}"
+            )));
+        }
+    };
+    let registry = dataset::Registry::builtin().map_err(to_py)?;
+    let (code, path) = demo.task(&registry).map_err(to_py)?;
+    Ok((demo.trace(&scene.scene), code, path))
 }
 
 #[pymethods]
@@ -324,8 +326,8 @@ pub fn simulate(
                 && matches!(name.as_str(), "corner_fold" | "half_fold")
             {
                 let (trace, sequence, path) = builtin(&name, &named)?;
-                task.sequence = sequence.to_owned();
-                task.path = path.map(str::to_owned).to_vec();
+                task.sequence = sequence;
+                task.path = path;
                 Some(trace)
             } else if let Ok(path) = t.extract::<PathBuf>() {
                 Some(PyTrace::read(py, path)?.inner)
