@@ -163,7 +163,7 @@ pub fn read(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Recording> {
 }
 
 /// A file writer of either format, chosen once: the one place that maps a [`Format`]
-/// to its writer (simulate, convert, demo and [`write`] all go through it).
+/// to its writer (simulate, convert, demo and [`write()`] all go through it).
 ///
 /// Like the writers it wraps, the file appears atomically at [`RecordingWriter::finish`]
 /// and a dropped, unfinished writer leaves nothing behind.
