@@ -13,6 +13,8 @@
 //!   summarises it (frames, duration, grasp intervals).
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
+//! - [`state_check`]: did a demonstration reach its intended states (footprint, outline,
+//!   aspect and layers against the label signatures; `clothtool check`).
 //! - [`trace`]: the controllers of a recording back into a controller trace
 //!   (`clothtool trace extract`), so any demonstration can be simulated again.
 //! - [`scenarios`]: scripted physics scenarios (every grasp type and edge of the state
@@ -34,4 +36,5 @@ pub mod inspect;
 pub mod procedural;
 pub mod render;
 pub mod scenarios;
+pub mod state_check;
 pub mod trace;

@@ -47,6 +47,9 @@ pub enum Command {
     Trace(super::trace::TraceArgs),
     /// List every manipulation sequence of the state graph (path and grasp codes).
     Graph(super::graph::GraphArgs),
+    /// Check that each released interval reached its intended label (footprint, outline,
+    /// aspect, layers against the label signatures); exit code 1 if one did not.
+    Check(super::check::CheckArgs),
 }
 
 /// How to read the input files.

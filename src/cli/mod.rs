@@ -2,6 +2,7 @@
 //! and prints through pure `render_*` functions.
 
 pub mod args;
+mod check;
 mod convert;
 mod demo;
 mod dgli;
@@ -75,6 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Layout(a) => layout::run(&ctx, a),
         Command::Trace(a) => trace::run(&ctx, a),
         Command::Graph(a) => graph::run(&ctx, a),
+        Command::Check(a) => check::run(&ctx, a),
     }
 }
 

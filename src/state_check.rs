@@ -1,0 +1,296 @@
+//! Did a demonstration reach its intended states? A check from positions alone (issue 12
+//! §3): the footprint of the cloth on the table plane (area / L², convex outline corners,
+//! aspect ratio, layers; `cloth_sim::footprint`) compared with each label's signatures
+//! from the registry (`data/labels.json`, domain notes §7.4).
+//!
+//! [`check_recording`] measures the last frame of every released interval and compares
+//! it with the label the recording's intended path (`TaskInfo::path`) gives that
+//! interval (the k-th released interval has the k-th label). Tolerances are options
+//! ([`StateCheckOptions`]).
+
+use std::path::Path;
+
+use cloth_sim::{ClothMesh, FootprintParams};
+use dataset::{Frame, Header, Label, ReadOptions, Registry};
+use serde::Serialize;
+
+use crate::episode::{PipelineError, Result};
+
+/// Tolerances of the state check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateCheckOptions {
+    /// Largest difference of the footprint (area / L²) from a signature's (default 0.1).
+    pub footprint_tolerance: f32,
+    /// Largest relative difference of the aspect ratio, when the signature has one
+    /// (default 0.3).
+    pub aspect_tolerance: f32,
+    /// Outline corners may differ from the signature's by this many (default 1: a human
+    /// fold rounds or adds a corner).
+    pub outline_slack: u32,
+    /// The footprint raster and outline simplification.
+    pub footprint: FootprintParams,
+}
+
+impl Default for StateCheckOptions {
+    fn default() -> Self {
+        Self {
+            footprint_tolerance: 0.1,
+            aspect_tolerance: 0.3,
+            outline_slack: 1,
+            footprint: FootprintParams::default(),
+        }
+    }
+}
+
+/// The measured signature of one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Measured {
+    /// Footprint area / cloth area.
+    pub footprint: f32,
+    /// Corners of the simplified convex outline.
+    pub outline_vertices: u32,
+    /// Long over short side of the smallest rectangle around the outline.
+    pub aspect: f32,
+    /// Most layers over a noticeable part of the footprint.
+    pub max_layers: u32,
+}
+
+/// One released interval checked against its intended label.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IntervalCheck {
+    /// 0-based released interval (0: before any grasp, normally FL).
+    pub interval: usize,
+    /// The frame measured (the interval's last).
+    pub frame: u32,
+    /// The intended label, if the path has one for this interval.
+    pub intended: Option<String>,
+    /// What was measured.
+    pub measured: Measured,
+    /// Whether it matches a signature of the intended label (`None` without one).
+    pub reached: Option<bool>,
+    /// The matching variant, or what failed for the closest signature.
+    pub note: String,
+}
+
+/// A cloth mesh for measuring frames of a recording with `header` (rest positions from
+/// the grid, topology from the header).
+fn mesh_of(header: &Header) -> Result<ClothMesh> {
+    let c = &header.cloth;
+    let n = c.particle_count as usize;
+    let rest: Vec<[f32; 3]> = if c.is_grid() {
+        (0..c.particle_count)
+            .map(|p| c.grid_rest_position(p))
+            .collect()
+    } else {
+        vec![[0.0; 3]; n]
+    };
+    ClothMesh::new(rest, c.triangles.clone(), vec![1.0; n]).map_err(PipelineError::from)
+}
+
+/// The signature of positions `x` of a cloth of `area_m2` (width x height).
+pub fn measure(
+    mesh: &ClothMesh,
+    x: &[[f32; 3]],
+    area_m2: f32,
+    opts: &StateCheckOptions,
+) -> Measured {
+    let f = cloth_sim::footprint(mesh, x, &opts.footprint);
+    Measured {
+        footprint: f.area_m2 / area_m2.max(f32::MIN_POSITIVE),
+        outline_vertices: f.outline.len() as u32,
+        aspect: f.aspect,
+        max_layers: f.max_layers,
+    }
+}
+
+/// Whether `m` matches one of `label`'s signatures: `Ok(variant)` or `Err(what failed
+/// for the closest signature)`.
+pub fn matches(m: &Measured, label: &Label, opts: &StateCheckOptions) -> Result<String, String> {
+    let mut best: Option<(usize, String)> = None;
+    for s in &label.signatures {
+        let mut misses = Vec::new();
+        if (m.footprint - s.footprint as f32).abs() > opts.footprint_tolerance {
+            misses.push(format!(
+                "footprint {:.2} (expected {:.2})",
+                m.footprint, s.footprint
+            ));
+        }
+        if m.outline_vertices.abs_diff(s.outline_vertices) > opts.outline_slack {
+            misses.push(format!(
+                "{} outline corners (expected {})",
+                m.outline_vertices, s.outline_vertices
+            ));
+        }
+        // A non-finite aspect (degenerate outline) never matches.
+        let aspect_ok = |a: f64| (m.aspect - a as f32).abs() <= opts.aspect_tolerance * a as f32;
+        if let Some(a) = s.aspect
+            && !aspect_ok(a)
+        {
+            misses.push(format!("aspect {:.2} (expected {a:.2})", m.aspect));
+        }
+        if m.max_layers != s.max_layers {
+            misses.push(format!(
+                "{} layers (expected {})",
+                m.max_layers, s.max_layers
+            ));
+        }
+        if misses.is_empty() {
+            return Ok(s.variant.clone().unwrap_or_default());
+        }
+        if best.as_ref().is_none_or(|(n, _)| misses.len() < *n) {
+            best = Some((misses.len(), misses.join(", ")));
+        }
+    }
+    Err(best
+        .map(|(_, m)| m)
+        .unwrap_or_else(|| "no signatures".into()))
+}
+
+/// Checks every released interval of `frames` (of a recording with `header`) against the
+/// header's intended path, with the signatures of `registry`.
+///
+/// # Errors
+/// A frame read error; [`PipelineError::Config`] for a label of the path that the
+/// registry does not know.
+pub fn check_frames(
+    header: &Header,
+    frames: impl IntoIterator<Item = dataset::Result<Frame>>,
+    registry: &Registry,
+    opts: &StateCheckOptions,
+) -> Result<Vec<IntervalCheck>> {
+    let mesh = mesh_of(header)?;
+    let area = (header.cloth.size_m[0] * header.cloth.size_m[1]) as f32;
+    // Released intervals as dataset::Segmenter defines them (no grasp point held); the
+    // last frame of the run in progress is kept until the run ends.
+    let mut last_released: Option<Frame> = None;
+    let mut ends: Vec<Frame> = Vec::new();
+    for f in frames {
+        let f = f?;
+        if f.is_released() {
+            last_released = Some(f);
+        } else if let Some(done) = last_released.take() {
+            ends.push(done);
+        }
+    }
+    ends.extend(last_released);
+    let mut out = Vec::new();
+    for (k, frame) in ends.iter().enumerate() {
+        let measured = measure(&mesh, &frame.positions, area, opts);
+        let intended = header.task.path.get(k).cloned();
+        let (reached, note) = match &intended {
+            None => (None, "no intended label".to_owned()),
+            Some(name) => {
+                let label = registry.labels.get(name).ok_or_else(|| {
+                    PipelineError::Config(format!(
+                        "intended label `{name}` is not in the label registry"
+                    ))
+                })?;
+                match matches(&measured, label, opts) {
+                    Ok(v) => (Some(true), v),
+                    Err(why) => (Some(false), why),
+                }
+            }
+        };
+        out.push(IntervalCheck {
+            interval: k,
+            frame: frame.index,
+            intended,
+            measured,
+            reached,
+            note,
+        });
+    }
+    Ok(out)
+}
+
+/// [`check_frames`] on the recording at `path`, streamed.
+///
+/// # Errors
+/// As [`dataset::open`] and [`check_frames`].
+pub fn check_recording(
+    path: &Path,
+    read: &ReadOptions,
+    registry: &Registry,
+    opts: &StateCheckOptions,
+) -> Result<Vec<IntervalCheck>> {
+    let mut src = dataset::open(path, read)?;
+    let header = src.header().clone();
+    check_frames(&header, src.by_ref(), registry, opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dataset::Holder;
+
+    /// A 20 x 20 napkin: flat, then folded in half (top half mirrored onto the bottom,
+    /// one thickness up), released before and after a grasp.
+    fn recording(path: &[&str], fold: bool) -> (Header, Vec<Frame>) {
+        let mut header = Header::napkin();
+        header.task.path = path.iter().map(|s| s.to_string()).collect();
+        let flat: Vec<[f32; 3]> = (0..400)
+            .map(|p| header.cloth.grid_rest_position(p))
+            .collect();
+        let folded: Vec<[f32; 3]> = flat
+            .iter()
+            .map(|&[x, y, z]| {
+                if y > 0.0 {
+                    [x, -y, z + 0.003]
+                } else {
+                    [x, y, z]
+                }
+            })
+            .collect();
+        let end = if fold { folded } else { flat.clone() };
+        let mut frames = Vec::new();
+        for i in 0..8u32 {
+            let pos = if i < 3 { flat.clone() } else { end.clone() };
+            let mut f = Frame::new(i, u64::from(i) * 100_000_000, pos);
+            if (3..5).contains(&i) {
+                f.grasp_points[0].holder = Holder::Left;
+            }
+            frames.push(f);
+        }
+        (header, frames)
+    }
+
+    fn check(path: &[&str], fold: bool) -> Vec<IntervalCheck> {
+        let (h, frames) = recording(path, fold);
+        let reg = Registry::builtin().expect("shipped registry");
+        check_frames(
+            &h,
+            frames.into_iter().map(Ok),
+            &reg,
+            &StateCheckOptions::default(),
+        )
+        .expect("checks")
+    }
+
+    #[test]
+    fn a_half_fold_reaches_fo_h() {
+        let c = check(&["FL", "FO_H"], true);
+        assert_eq!(c.len(), 2);
+        assert_eq!((c[0].frame, c[1].frame), (2, 7));
+        assert_eq!(c[0].reached, Some(true), "{:?}", c[0]);
+        assert_eq!(c[1].reached, Some(true), "{:?}", c[1]);
+        assert!(
+            (c[1].measured.footprint - 0.5).abs() < 0.05,
+            "{:?}",
+            c[1].measured
+        );
+        assert_eq!(c[1].measured.max_layers, 2);
+    }
+
+    /// The check is honest: a flat cloth labelled as folded fails, and a half fold is
+    /// not a quarter fold.
+    #[test]
+    fn a_flat_cloth_labelled_as_folded_fails() {
+        let c = check(&["FL", "FO_H"], false);
+        assert_eq!(c[1].reached, Some(false), "{:?}", c[1]);
+        assert!(c[1].note.contains("footprint 1.00"), "{}", c[1].note);
+        let c = check(&["FL", "FO_H2"], true);
+        assert_eq!(c[1].reached, Some(false), "{:?}", c[1]);
+        let c = check(&["FL"], true);
+        assert_eq!(c[1].reached, None);
+    }
+}
