@@ -14,6 +14,10 @@
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
 //! - [`vectors`]: dGLI test-vector files evaluated with this implementation (`clothtool dgli`).
+//! - [`state_check`]: did a demonstration reach its intended states (footprint, outline,
+//!   aspect and layers against the label signatures; `clothtool check`).
+//! - [`trace`]: the controllers of a recording back into a controller trace
+//!   (`clothtool trace extract`), so any demonstration can be simulated again.
 //! - [`scenarios`]: scripted physics scenarios (every grasp type and edge of the state
 //!   graph, plus the hard cases of issue 10) with measured diagnostics.
 //!
@@ -33,4 +37,6 @@ pub mod inspect;
 pub mod procedural;
 pub mod render;
 pub mod scenarios;
+pub mod state_check;
+pub mod trace;
 pub mod vectors;

@@ -37,11 +37,19 @@ pub enum Command {
     /// Convert recordings between XML and MCAP.
     Convert(super::convert::ConvertArgs),
     /// Simulate a scene, optionally driven by a controller trace, and record it.
-    Simulate(super::simulate::SimulateArgs),
+    // Boxed: its many options make it much larger than the other variants.
+    Simulate(Box<super::simulate::SimulateArgs>),
     /// Render a recording to PNG frames or an animated GIF.
     Render(super::render::RenderArgs),
     /// Layout profiles of positional XML files (`layout guess FILE`).
     Layout(super::layout::LayoutArgs),
+    /// Controller traces (`trace extract REC -o t.csv`: a recording's controllers).
+    Trace(super::trace::TraceArgs),
+    /// List every manipulation sequence of the state graph (path and grasp codes).
+    Graph(super::graph::GraphArgs),
+    /// Check that each released interval reached its intended label (footprint, outline,
+    /// aspect, layers against the label signatures); exit code 1 if one did not.
+    Check(super::check::CheckArgs),
 }
 
 /// How to read the input files.

@@ -2,15 +2,18 @@
 //! and prints through pure `render_*` functions.
 
 pub mod args;
+mod check;
 mod convert;
 mod demo;
 mod dgli;
 mod extract_dgli;
+mod graph;
 mod info;
 mod layout;
 mod limits;
 mod render;
 mod simulate;
+mod trace;
 mod validate;
 
 use std::io::{IsTerminal, Write};
@@ -68,9 +71,12 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::ExtractDgli(a) => extract_dgli::run(&ctx, a),
         Command::Dgli(a) => dgli::run(&ctx, a),
         Command::Convert(a) => convert::run(&ctx, a),
-        Command::Simulate(a) => simulate::run(&ctx, a),
+        Command::Simulate(a) => simulate::run(&ctx, *a),
         Command::Render(a) => render::run(&ctx, a),
         Command::Layout(a) => layout::run(&ctx, a),
+        Command::Trace(a) => trace::run(&ctx, a),
+        Command::Graph(a) => graph::run(&ctx, a),
+        Command::Check(a) => check::run(&ctx, a),
     }
 }
 

@@ -31,6 +31,7 @@ mod identity;
 mod mcap;
 mod model;
 mod recording;
+mod registry;
 mod segment;
 mod xml;
 
@@ -51,7 +52,13 @@ pub use model::{
     GraspPointState, Header, Holder, LEFT, Opaque, RIGHT, SCHEMA_VERSION, TaskInfo, UpAxis,
     grid_grasp_points, seconds_to_ns, writer_version,
 };
-pub use recording::{Format, FrameSource, Recording, open, read, special_file_kind, write};
+pub use recording::{
+    Format, FrameSource, Recording, RecordingWriter, open, read, special_file_kind, write,
+};
+pub use registry::{
+    Edge, GraspType, GraspTypes, Label, Labels, Registry, RegistryFiles, Sequence, Signature,
+    StateGraph,
+};
 pub use segment::{Interval, Segmenter};
 pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};
 /// Layout profiles for positional XML (`docs/format-xml.md`, "Layout profiles").
