@@ -95,7 +95,7 @@ def test_schemas_channels_and_counts(recording):
         identity = metadata[1].metadata
         assert identity["frames"] == str(frames) and len(identity["blake3"]) == 64
         meta = metadata[0].metadata
-        assert meta["schema_version"] == "1" and meta["layout_version"] == "2"
+        assert meta["schema_version"] == "1" and meta["layout_version"] == "3"
         h = json.loads(meta["header_json"])
         assert h["cloth"]["particle_count"] == 400
         # The triangles travel compressed beside the JSON (docs/format-mcap.md).
@@ -141,7 +141,7 @@ def test_messages_decode_and_agree(recording):
     # the first frame of a chunk is a full frame (flags 0).
     assert first_frame[:4] == b"CTFR"
     version, flags, index, t_ns, n = struct.unpack_from("<HHIQI", first_frame, 4)
-    assert (version, flags, index, t_ns, n) == (2, 0, 0, t0, 400)
+    assert (version, flags, index, t_ns, n) == (3, 0, 0, t0, 400)
     planes = first_frame[24 : 24 + 12 * n]
     x0 = struct.unpack("<f", bytes(planes[b * n] for b in range(4)))[0]
     assert abs(tri.points[0].x - x0) <= 2.0**-11, "display points are within half a grid step"
