@@ -189,22 +189,27 @@ impl<R: BufRead> XmlReader<R> {
             }
         }
 
-        // Grasp-point poses.
-        if let Some(g) = &layout.grasp_points {
-            let list = walk(node, &g.child).map_err(|(n, m)| err(n, "grasp_points.child", m))?;
-            let it = items(list, &g.item);
+        // The list of one item per grasp point that `key` names.
+        let per_point = |path: &ChildPath, item: &str, key: &str| -> Result<Vec<&Node>> {
+            let list = walk(node, path).map_err(|(n, m)| err(n, &format!("{key}.child"), m))?;
+            let it = items(list, item);
             if it.len() != GRASP_POINTS {
                 return Err(err(
                     list,
-                    "grasp_points.item",
+                    &format!("{key}.item"),
                     format!(
-                        "{} items {:?} in <{}> (expected {GRASP_POINTS})",
+                        "{} items {item:?} in <{}> (expected {GRASP_POINTS})",
                         it.len(),
-                        g.item,
                         list.name
                     ),
                 ));
             }
+            Ok(it)
+        };
+
+        // Grasp-point poses.
+        if let Some(g) = &layout.grasp_points {
+            let it = per_point(&g.child, &g.item, "grasp_points")?;
             for (k, n) in it.into_iter().enumerate() {
                 let gp = &mut frame.grasp_points[k];
                 if let Some(v) = &g.position {
@@ -221,20 +226,7 @@ impl<R: BufRead> XmlReader<R> {
 
         // Grasped flags.
         if let Some(g) = &layout.grasped {
-            let list = walk(node, &g.child).map_err(|(n, m)| err(n, "grasped.child", m))?;
-            let it = items(list, &g.item);
-            if it.len() != GRASP_POINTS {
-                return Err(err(
-                    list,
-                    "grasped.item",
-                    format!(
-                        "{} items {:?} in <{}> (expected {GRASP_POINTS})",
-                        it.len(),
-                        g.item,
-                        list.name
-                    ),
-                ));
-            }
+            let it = per_point(&g.child, &g.item, "grasped")?;
             for (k, n) in it.into_iter().enumerate() {
                 let v = text(n, g.attr.as_deref(), "grasped.attr")?;
                 let holder = if g.true_words.contains(&v) {
