@@ -8,8 +8,14 @@
 //! ```
 //!
 //! Parameter trials (each changes every scenario's scene before it runs):
-//! `--refine N` (`SimParams::refine`), `--crease-reach M|none` (`contact.crease_reach`, m),
-//! `--substeps N`, `--untangle on|off` (`contact.untangle`).
+//! `--refine N` (`SimParams::refine`), `--crease-reach M|auto|off` (`contact.crease_reach`,
+//! m; `off` skips every near-neighbour pair, as before the crease work),
+//! `--substeps N`, `--untangle on|off` (`contact.untangle`), `--sleep-radius M`
+//! (`sleep_radius`, m), `--self-friction MU` (`contact.self_friction`), `--max-compression F`
+//! (`material.max_compression`), `--fold-shortening on|off` (`material.fold_shortening`),
+//! `--save-traces DIR` (writes `DIR/<scenario>.jsonl`, what
+//! the hands did: `clothtool simulate --trace DIR/<scenario>.jsonl --scene napkin` replays
+//! it for `clothtool render`).
 //!
 //! Exit code 0 whatever the verdicts: this reports, the tests in `tests/scenarios.rs`
 //! assert.
@@ -24,6 +30,11 @@ fn main() {
     let mut crease_reach: Option<Option<f32>> = None;
     let mut substeps: Option<u32> = None;
     let mut untangle: Option<bool> = None;
+    let mut sleep_radius: Option<f32> = None;
+    let mut self_friction: Option<f32> = None;
+    let mut max_compression: Option<f32> = None;
+    let mut fold_shortening: Option<bool> = None;
+    let mut save_traces: Option<std::path::PathBuf> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = |name: &str| {
@@ -34,10 +45,33 @@ fn main() {
             "--refine" => refine = Some(value("--refine").parse().expect("--refine N")),
             "--crease-reach" => {
                 let v = value("--crease-reach");
-                crease_reach = Some((v != "none").then(|| v.parse().expect("--crease-reach M")));
+                crease_reach = Some(match v.as_str() {
+                    "auto" => None,
+                    "off" => Some(1e3),
+                    m => Some(m.parse().expect("--crease-reach M|auto|off")),
+                });
             }
             "--untangle" => untangle = Some(value("--untangle") == "on"),
             "--substeps" => substeps = Some(value("--substeps").parse().expect("--substeps N")),
+            "--sleep-radius" => {
+                sleep_radius = Some(value("--sleep-radius").parse().expect("--sleep-radius M"))
+            }
+            "--self-friction" => {
+                self_friction = Some(
+                    value("--self-friction")
+                        .parse()
+                        .expect("--self-friction MU"),
+                )
+            }
+            "--max-compression" => {
+                max_compression = Some(
+                    value("--max-compression")
+                        .parse()
+                        .expect("--max-compression F"),
+                )
+            }
+            "--fold-shortening" => fold_shortening = Some(value("--fold-shortening") == "on"),
+            "--save-traces" => save_traces = Some(value("--save-traces").into()),
             _ => words.push(a),
         }
     }
@@ -54,6 +88,18 @@ fn main() {
         if let Some(s) = substeps {
             scene.params.substeps = s;
         }
+        if let Some(r) = sleep_radius {
+            scene.params.sleep_radius = r;
+        }
+        if let Some(f) = max_compression {
+            scene.params.material.max_compression = f;
+        }
+        if let Some(mu) = self_friction {
+            scene.params.contact.self_friction = mu;
+        }
+        if let Some(f) = fold_shortening {
+            scene.params.material.fold_shortening = f;
+        }
     };
     let started = Instant::now();
     let rows: Vec<_> = scenarios::all()
@@ -63,6 +109,16 @@ fn main() {
             let t = Instant::now();
             let r = scenarios::run_with(&s, tweak);
             eprintln!("{}: {:.1} s", s.name, t.elapsed().as_secs_f64());
+            if let (Some(dir), Ok(o)) = (&save_traces, &r) {
+                std::fs::create_dir_all(dir).expect("--save-traces: create the directory");
+                let path = dir.join(format!("{}.jsonl", s.name));
+                let file = std::fs::File::create(&path).expect("--save-traces: create a file");
+                let mut out = std::io::BufWriter::new(file);
+                o.played
+                    .write(&mut out)
+                    .expect("--save-traces: write the trace");
+                std::io::Write::flush(&mut out).expect("--save-traces: write the trace");
+            }
             (s, r)
         })
         .collect();

@@ -1196,6 +1196,10 @@ pub struct Outcome {
     pub flat_area_m2: f32,
     /// One entry per expected hold of each manipulation.
     pub holds: Vec<HoldCheck>,
+    /// What the hands did, one sample per step (time = end of the step), from the
+    /// initial state: `clothtool simulate --trace` on it with the scenario's scene
+    /// replays the scenario (the lead-in with both hands open at the origin).
+    pub played: Trace,
 }
 
 impl Outcome {
@@ -1236,6 +1240,20 @@ pub fn run(scenario: &Scenario) -> Result<Outcome, PipelineError> {
 /// # Errors
 /// As [`run`].
 pub fn run_with(scenario: &Scenario, tweak: impl Fn(&mut Scene)) -> Result<Outcome, PipelineError> {
+    run_observed(scenario, tweak, |_, _| {})
+}
+
+/// [`run_with`], calling `observe` with the state after every step of the manipulations
+/// (and of the settling that ends each one), for diagnostics such as which particle is
+/// still moving.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_observed(
+    scenario: &Scenario,
+    tweak: impl Fn(&mut Scene),
+    mut observe: impl FnMut(&cloth_sim::ClothState, &cloth_sim::StepReport),
+) -> Result<Outcome, PipelineError> {
     let mut scene = (scenario.scene)();
     tweak(&mut scene);
     let mut solver = Solver::new(&scene)?;
@@ -1251,7 +1269,21 @@ pub fn run_with(scenario: &Scenario, tweak: impl Fn(&mut Scene)) -> Result<Outco
     let mut last_held: Option<usize> = None;
     let mut holds = Vec::new();
     let mut crossings = 0;
-    for _ in 0..(scenario.lead_in_s / dt).round() as u64 {
+    let open = HandSample {
+        trigger: 0.0,
+        tracked: true,
+        ..HandSample::default()
+    };
+    let mut played = vec![TraceSample {
+        t_ns: 0,
+        hands: [open, open],
+    }];
+    let lead_in = (scenario.lead_in_s / dt).round() as u64;
+    for k in 1..=lead_in {
+        played.push(TraceSample {
+            t_ns: seconds_to_ns(k as f64 * dt),
+            hands: [open, open],
+        });
         let report = solver.step(&mut state, &Drive::idle());
         if let Some(particle) = report.first_non_finite {
             return Err(PipelineError::Diverged {
@@ -1265,7 +1297,12 @@ pub fn run_with(scenario: &Scenario, tweak: impl Fn(&mut Scene)) -> Result<Outco
         let mut seen = vec![false; plan.holds.len()];
         let steps = (plan.trace.duration_s() / dt).ceil() as u64;
         for n in 1..=steps {
-            let drive = drive_of(&plan.trace.at(n as f64 * dt));
+            let hands = plan.trace.at(n as f64 * dt);
+            let drive = drive_of(&hands);
+            played.push(TraceSample {
+                t_ns: seconds_to_ns((played.len()) as f64 * dt),
+                hands,
+            });
             let report = solver.step(&mut state, &drive);
             if let Some(particle) = report.first_non_finite {
                 return Err(PipelineError::Diverged {
@@ -1273,6 +1310,7 @@ pub fn run_with(scenario: &Scenario, tweak: impl Fn(&mut Scene)) -> Result<Outco
                     particle,
                 });
             }
+            observe(&state, &report);
             let x = state.positions();
             crossings = counter.count(mesh, x).count;
             peak_crossings = peak_crossings.max(crossings);
@@ -1334,6 +1372,7 @@ pub fn run_with(scenario: &Scenario, tweak: impl Fn(&mut Scene)) -> Result<Outco
         footprint: footprint(mesh, state.positions(), &FootprintParams::default()),
         flat_area_m2,
         holds,
+        played: Trace::new(played)?,
     })
 }
 

@@ -94,7 +94,6 @@ fn fo_1c_to_fo_2c_pp_c() {
 }
 
 #[test]
-#[ignore = "issue 10: 3 crossings at rest (peak 10)"]
 fn fo_2c_to_fo_3c_pp_c() {
     assert_scenario("fo_2c_to_fo_3c_pp_c");
 }
@@ -105,55 +104,54 @@ fn fo_3c_to_fo_s_pp_c() {
 }
 
 #[test]
-#[ignore = "issue 10: at rest 2.18 s after the last release (limit 2 s)"]
 fn fl_to_fo_h_pp_cc() {
     assert_scenario("fl_to_fo_h_pp_cc");
 }
 
 #[test]
-#[ignore = "issue 10: 38 crossings at rest (peak 64); 3 layers, FO_H has 2"]
+#[ignore = "issue 10: 2 crossings at rest (peak 4); 3 layers, FO_H has 2"]
 fn fl_to_fo_h_ll_m() {
     assert_scenario("fl_to_fo_h_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 147 crossings at rest (peak 160); still moving at 47.3 mm/s 4.00 s after the last release; footprint 0.285 of flat, FO_H is 0.5 (±0.08)"]
+#[ignore = "issue 10: still moving at 298.8 mm/s 4.00 s after the last release; footprint 0.241 of flat, FO_H is 0.5 (±0.08); 6 layers, FO_H has 2; aspect 3.91, FO_H is 2 (±25 %)"]
 fn fl_to_fo_h_pp_mm() {
     assert_scenario("fl_to_fo_h_pp_mm");
 }
 
 #[test]
-#[ignore = "issue 10: 154 crossings at rest (peak 190); still moving at 184.0 mm/s 4.00 s after the last release; peak strain 174.9 % (limit 10 %); 6 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 7 crossings at rest (peak 11)"]
 fn fo_h_to_fo_h2_pp_cm() {
     assert_scenario("fo_h_to_fo_h2_pp_cm");
 }
 
 #[test]
-#[ignore = "issue 10: 166 crossings at rest (peak 245); peak strain 10.1 % (limit 10 %); 6 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 42 crossings at rest (peak 69); at rest 3.28 s after the last release (limit 2 s); peak strain 11.4 % (limit 10 %); 5 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_ll_m() {
     assert_scenario("fo_h_to_fo_h2_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 81 crossings at rest (peak 117); still moving at 296.0 mm/s 4.00 s after the last release; 6 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 4 crossings at rest (peak 5); 6 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_pp_c() {
     assert_scenario("fo_h_to_fo_h2_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: 26 crossings at rest (peak 28); at rest 2.93 s after the last release (limit 2 s); peak strain 10.4 % (limit 10 %); 5 layers, FO_H_A has 4"]
+#[ignore = "issue 10: 38 crossings at rest (peak 46); still moving at 10.4 mm/s 4.00 s after the last release; 5 layers, FO_H_A has 4"]
 fn fo_h_to_fo_h_a_pp_cc() {
     assert_scenario("fo_h_to_fo_h_a_pp_cc");
 }
 
 #[test]
-#[ignore = "issue 10: 241 crossings at rest (peak 303); still moving at 66.4 mm/s 4.00 s after the last release; peak strain 16.4 % (limit 10 %); 6 layers, FO_H_A has 4"]
+#[ignore = "issue 10: 17 crossings at rest (peak 40); peak strain 10.5 % (limit 10 %); 5 layers, FO_H_A has 4; aspect 2.38, FO_H_A is 4 (±25 %)"]
 fn fo_h_to_fo_h_a_ll_m() {
     assert_scenario("fo_h_to_fo_h_a_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 85 crossings at rest (peak 108); still moving at 211.9 mm/s 3.98 s after the last release; 6 layers, FO_H_A has 4"]
+#[ignore = "issue 10: 51 crossings at rest (peak 89); at rest 3.90 s after the last release (limit 2 s); 6 layers, FO_H_A has 4"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }
@@ -169,19 +167,18 @@ fn fast_sloppy_half_fold() {
 }
 
 #[test]
-#[ignore = "issue 10: 419 crossings at rest (peak 427); still moving at 296.9 mm/s 3.98 s after the last release; peak strain 20.2 % (limit 10 %)"]
+#[ignore = "issue 10: 170 crossings at rest (peak 187); peak strain 20.3 % (limit 10 %)"]
 fn lift_and_drop() {
     assert_scenario("lift_and_drop");
 }
 
 #[test]
-#[ignore = "issue 10: at rest 2.18 s after the last release (limit 2 s)"]
 fn pinch_off_corner() {
     assert_scenario("pinch_off_corner");
 }
 
 #[test]
-#[ignore = "issue 10: 84 crossings at rest (peak 128); peak strain 23.4 % (limit 10 %); footprint 0.776 of flat, spread needs at least 0.8"]
+#[ignore = "issue 10: 27 crossings at rest (peak 36); still moving at 166.9 mm/s 4.50 s after the last release; peak strain 21.0 % (limit 10 %); footprint 0.730 of flat, spread needs at least 0.8"]
 fn tablecloth_off_the_bar() {
     assert_scenario("tablecloth_off_the_bar");
 }

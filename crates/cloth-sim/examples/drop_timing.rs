@@ -1,5 +1,5 @@
 //! Quick frames/s of the drop scene without criterion, for profiling:
-//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles] [sleep_radius_m] [refine] [crease_reach_m|none]`.
+//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles] [sleep_radius_m] [refine] [crease_reach_m|auto|off] [fold_shortening 0|1]`.
 
 use std::time::Instant;
 
@@ -38,7 +38,13 @@ fn main() {
         s.params.refine = r;
     }
     if let Some(c) = args.get(7) {
-        s.params.contact.crease_reach = c.parse().ok();
+        s.params.contact.crease_reach = match c.as_str() {
+            "off" => Some(1e3),
+            m => m.parse().ok(),
+        };
+    }
+    if let Some(f) = args.get(8) {
+        s.params.material.fold_shortening = f != "0";
     }
     let mut best = f64::INFINITY;
     let mut last = None;
@@ -58,9 +64,10 @@ fn main() {
         format!("{n}x{n}")
     };
     println!(
-        "{name} refine={} crease_reach={:?} self_collision={sc}: {fps:.0} frames/s, {:.1}x real time, {:.2} us/substep; last {:?}",
+        "{name} refine={} crease_reach={:?} fold_shortening={} self_collision={sc}: {fps:.0} frames/s, {:.1}x real time, {:.2} us/substep; last {:?}",
         s.params.refine,
         s.params.contact.crease_reach,
+        s.params.material.fold_shortening,
         fps / 60.0,
         best / 600.0 / s.params.substeps as f64 * 1e6,
         last.map(|r| (r.max_strain, r.self_contact_count, r.contact_count))

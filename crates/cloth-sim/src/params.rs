@@ -27,7 +27,8 @@ pub struct SimParams {
     /// resting layers that jitter in place. 0 disables.
     pub sleep_radius: f32,
     /// Frames a particle must stay within `sleep_radius` before it sleeps (at 60 Hz,
-    /// 15 frames is 0.25 s, a mean speed under 2 mm/s).
+    /// 15 frames is 0.25 s: with the default 1 mm radius, a mean speed under 4 mm/s,
+    /// below the 5 mm/s the scenario suite calls resting).
     pub sleep_frames: u32,
     /// Cloth material.
     pub material: Material,
@@ -66,7 +67,7 @@ impl Default for SimParams {
             gravity: [0.0, 0.0, -9.81],
             damping: 0.2,
             sleep_threshold: 0.002,
-            sleep_radius: 0.0005,
+            sleep_radius: 0.001,
             sleep_frames: 15,
             material: Material::default(),
             aero: Aero::default(),
@@ -112,6 +113,14 @@ pub struct Material {
     /// quads are far coarser than a real crease. Lower values prop a diagonal crease open
     /// into a loop: at 0.1 a folded corner's crease stands 3 cm high.
     pub diagonal_compression: f32,
+    /// Fold-dependent shortening of warp and weft edges: an edge whose line through its
+    /// collinear neighbours turns by `phi` may shorten to `cos(phi / 2)` of its rest
+    /// length (never below one thickness), the chord of an edge folded about its middle.
+    /// A fold whose crease falls between two particle rows then lies flat instead of
+    /// standing the strip between them up as a wall one edge (26 mm) high, while a flat
+    /// or gently curved cloth keeps `max_compression` (docs/physics.md, "Creases between
+    /// particle rows"). Default true.
+    pub fold_shortening: bool,
     /// Long-range attachments to kinematic particles: a particle may be at most
     /// `tether_scale` times its rest distance from its nearest kinematic particle.
     /// `None` disables them.
@@ -135,6 +144,7 @@ impl Default for Material {
             bend_creep: 4.0,
             max_compression: 0.02,
             diagonal_compression: 1.0,
+            fold_shortening: true,
             tether_scale: Some(1.0),
             strain_limit: Some(0.01),
         }
@@ -199,16 +209,16 @@ pub struct ContactParams {
     /// Crease-aware exclusion of near-neighbour self-contacts. A particle-triangle pair
     /// whose particle shares a mesh edge with a vertex of the triangle, or an edge pair
     /// with an end of one next to an end of the other, is a pair across a tight fold of
-    /// the cloth itself. `None` skips every such pair (before: a thickness push between
-    /// them props a crease open). `Some(r)` skips only those whose closest points lie
-    /// within `r` (m) of each other at rest, that is along the surface: a crease cannot
-    /// be sharper than one mesh edge, so pairs closer than about one edge are the
+    /// the cloth itself. Such a pair is skipped only when its closest points lie within
+    /// this distance (m) of each other at rest, that is along the surface: a crease
+    /// cannot be sharper than one mesh edge, so pairs closer than about one edge are the
     /// crease's own apex and are left to bending and stretch, while a flap folded back
-    /// onto its neighbours further along is kept a thickness off them. Default `None`:
-    /// on the napkin, `Some(0.026)` (just under its 26.3 mm spacing) passes two more
-    /// scenarios of issue 10 and cuts their crossings at rest by about 3.5 times, but
-    /// props the crease of a two-hand half fold into a 26 mm tent held by cloth-cloth
-    /// friction (docs/physics.md, "Crease-aware self-contact").
+    /// onto its neighbours further along is kept a thickness off them (frictionless: on a
+    /// mesh whose crease loop is one edge wide, friction there holds the loop open as a
+    /// wall). `None` (default): 0.99 of the shortest mesh edge (26.0 mm on the napkin).
+    /// A distance larger than the cloth skips every near pair (the behaviour before
+    /// issue 10's crease work: on the scenario suite, about twice the crossings at rest;
+    /// docs/physics.md, "Crease-aware self-contact").
     pub crease_reach: Option<f32>,
 }
 

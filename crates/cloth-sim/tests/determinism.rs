@@ -11,9 +11,9 @@ use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
 /// The napkin with default parameters.
-const GOLDEN: u64 = 0x89c2_6eda_c7e4_9706;
+const GOLDEN: u64 = 0xf1fa_85ec_0dad_c64e;
 /// The napkin in blocks of 100 particles.
-const GOLDEN_BLOCKS: u64 = 0xc607_596f_f8d4_e2de;
+const GOLDEN_BLOCKS: u64 = 0x2c4b_966f_044a_63a7;
 
 fn run(block_particles: Option<u32>) -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);

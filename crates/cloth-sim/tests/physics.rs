@@ -573,7 +573,6 @@ fn napkin_on_a_table_tilted_above_the_friction_angle_slides() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): the base still slides 4.5 cm (5.0 cm with velocity friction), also without self-collision"]
 fn two_hand_half_fold_does_not_drag_the_bottom_layer() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
@@ -786,7 +785,7 @@ fn fast_half_fold_ends_layered_and_at_rest() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): 179 crossings at rest (719 before edge-edge contacts)"]
+#[ignore = "known failure (issue 10): 22 crossings at rest (179 before crease-aware contacts and fold shortening, 719 before edge-edge contacts)"]
 fn half_then_quarter_fold_ends_layered_and_at_rest() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
@@ -812,7 +811,7 @@ fn half_then_quarter_fold_ends_layered_and_at_rest() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): 282 crossings at rest (845 before edge-edge contacts)"]
+#[ignore = "known failure (issue 10): 127 crossings at rest (282 before crease-aware contacts and fold shortening, 845 before edge-edge contacts)"]
 fn napkin_lifted_by_two_corners_and_dropped_piles_without_crossings() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");

@@ -23,6 +23,11 @@ pub(crate) struct Candidate {
     /// The side was reversed by the intersection analysis: the particle went through
     /// the triangle's layer and is pushed back (at most `untangle_step` per pass).
     reverse: bool,
+    /// A pair across a tight fold of the cloth itself (the particle shares a mesh edge
+    /// with a vertex of the triangle; kept only with `contact.crease_reach`): pushed
+    /// apart but frictionless. On a mesh whose crease loop is one edge wide, friction
+    /// there holds the loop open as a wall instead of letting the layers settle.
+    frictionless: bool,
 }
 
 #[derive(Debug, Default)]
@@ -279,7 +284,8 @@ impl SelfCollision {
                         norm2(sub(rest[p as usize], qr)) < r * r
                     })
                 };
-                if !reverse && near() && close_at_rest() {
+                let near = near();
+                if !reverse && near && close_at_rest() {
                     return;
                 }
                 let side = if d.abs() > 1e-12 {
@@ -297,6 +303,7 @@ impl SelfCollision {
                     t: *t,
                     side,
                     reverse,
+                    frictionless: near,
                 });
             });
         }
@@ -484,7 +491,7 @@ impl SelfCollision {
             axpy(&mut x[ia], -wa * bu * k, n);
             axpy(&mut x[ib], -wb * bv * k, n);
             axpy(&mut x[ic], -wc * bw * k, n);
-            if c.reverse {
+            if c.reverse || c.frictionless {
                 continue;
             }
             self.contacts.push(SelfContact {

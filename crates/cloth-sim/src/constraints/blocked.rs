@@ -134,6 +134,16 @@ impl Blocked<super::bend::Bend> {
 }
 
 impl Blocked<super::stretch::Distance> {
+    /// Updates every edge's fold-dependent minimum length from the global positions `x`
+    /// (see [`super::stretch::Distance::fold_min`]).
+    pub fn fold_min(&mut self, x: &[V3], floor: f32) {
+        for b in &mut self.blocks {
+            for c in &mut b.c.items {
+                c.fold_min(x, b.lo, floor);
+            }
+        }
+    }
+
     /// Up to `sweeps` strain-limiting sweeps (see [`super::stretch::Distance::limit`]),
     /// block by block in sweep order, stopping after the first sweep that moves nothing.
     /// Returns the sweeps run.

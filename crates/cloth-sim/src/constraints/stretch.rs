@@ -16,6 +16,12 @@ pub(crate) struct Distance {
     /// skip a satisfied edge): `rest²·(1 + TOLERANCE)` and `min_len²·(1 - TOLERANCE)`.
     hi2: f32,
     lo2: f32,
+    /// For a warp or weft edge, its collinear mesh neighbours at rest (global indices):
+    /// the particle before `p[0]` and the one after `p[1]` along the edge's line, or
+    /// `u32::MAX` (see [`Distance::fold_min`]).
+    line: [u32; 2],
+    /// The shortest length the edge keeps when it is not folded.
+    base_min: f32,
 }
 
 /// Relative squared-length tolerance (a strain of 5e-7) under which an edge counts as
@@ -31,6 +37,45 @@ impl Distance {
             compliance,
             hi2: rest * rest * (1.0 + TOLERANCE),
             lo2: min_len * min_len * (1.0 - TOLERANCE),
+            line: [u32::MAX; 2],
+            base_min: min_len,
+        }
+    }
+
+    /// The same edge with collinear neighbours `before` `p[0]` and `after` `p[1]`.
+    pub fn with_line(self, before: u32, after: u32) -> Self {
+        Self {
+            line: [before, after],
+            ..self
+        }
+    }
+
+    /// Lets the edge shorten as far as a crease inside it needs. The polyline
+    /// `before, a, b, after` turns by `phi` over the edge; an edge that spans a fold
+    /// (`phi` near 180°, a crease between two particle rows: the strip between them
+    /// would otherwise stand as a wall one edge high) may shorten to `rest * cos(phi / 2)`
+    /// (the chord of an edge folded in two about its middle), never below `floor` (one
+    /// cloth thickness) and never above the unfolded minimum. `x` are the global
+    /// positions, `base` the block's first particle. No-op for an edge without a line.
+    #[inline]
+    pub fn fold_min(&mut self, x: &[V3], base: usize, floor: f32) {
+        if self.line[0] == u32::MAX || self.line[1] == u32::MAX {
+            return;
+        }
+        let (a, b) = (self.p[0] as usize + base, self.p[1] as usize + base);
+        let u = sub(x[a], x[self.line[0] as usize]);
+        let v = sub(x[self.line[1] as usize], x[b]);
+        let (lu, lv) = (norm2(u), norm2(v));
+        let min = if lu > 0.0 && lv > 0.0 {
+            let cos_phi = (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) / (lu * lv).sqrt();
+            let half = (0.5 * (1.0 + cos_phi)).max(0.0).sqrt();
+            (self.rest * half).max(floor).min(self.base_min)
+        } else {
+            self.base_min
+        };
+        if min.is_finite() && min != self.min_len {
+            self.min_len = min;
+            self.lo2 = min * min * (1.0 - TOLERANCE);
         }
     }
 }

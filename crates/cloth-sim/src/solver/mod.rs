@@ -15,7 +15,7 @@ use crate::constraints::stretch::Distance;
 use crate::drive::{Drive, Hand};
 use crate::error::Result;
 use crate::grasp::{self, GraspRegistry};
-use crate::math::{V3, norm, norm2, sub};
+use crate::math::{V3, dot, norm, norm2, scale, sub};
 use crate::mesh::ClothMesh;
 use crate::params::SimParams;
 use crate::scene::Scene;
@@ -112,6 +112,11 @@ pub struct Solver {
 /// parallel blocks only; chunks never change a result).
 pub(crate) const PARTICLE_CHUNK: usize = 1024;
 
+/// `contact.crease_reach = None`: near-neighbour self-contacts are skipped when their
+/// closest points lie within this fraction of the shortest mesh edge at rest (just under
+/// one edge: the crease's own apex).
+const AUTO_CREASE_REACH: f32 = 0.99;
+
 /// Steps between two plastic-creep updates of the bending rest values.
 const CREEP_EVERY: u64 = 4;
 
@@ -165,6 +170,23 @@ impl Solver {
             .collect();
         let mut distance = Vec::new();
         let mut edge_rest = Vec::with_capacity(mesh.edges().len());
+        let mut adjacent: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for e in mesh.edges() {
+            adjacent[e[0] as usize].push(e[1]);
+            adjacent[e[1] as usize].push(e[0]);
+        }
+        // The neighbour `k` of `from` with `from - k` along `dir` at rest, if any.
+        let collinear = |from: u32, dir: V3| {
+            let from = from as usize;
+            adjacent[from]
+                .iter()
+                .copied()
+                .find(|&k| {
+                    let d = sub(rest[from], rest[k as usize]);
+                    dot(d, dir) > 0.99 * norm(d) * norm(dir)
+                })
+                .unwrap_or(u32::MAX)
+        };
         for (e, &diag) in mesh.edges().iter().zip(&is_diag) {
             let l = norm(sub(rest[e[0] as usize], rest[e[1] as usize]));
             edge_rest.push((e[0], e[1], l));
@@ -173,7 +195,14 @@ impl Solver {
             } else {
                 l * (1.0 - m.max_compression)
             };
-            distance.push(Distance::new(e[0], e[1], l, min, m.stretch_compliance));
+            let mut c = Distance::new(e[0], e[1], l, min, m.stretch_compliance);
+            if !diag && m.fold_shortening {
+                let dir = sub(rest[e[1] as usize], rest[e[0] as usize]);
+                let before = collinear(e[0], dir);
+                let after = collinear(e[1], scale(dir, -1.0));
+                c = c.with_line(before, after);
+            }
+            distance.push(c);
         }
         let mut bend = Vec::new();
         for (e, o) in mesh.edges().iter().zip(mesh.edge_opposite()) {
@@ -245,9 +274,13 @@ impl Solver {
             params,
         };
         solver.self_collision.set_edges(n, solver.mesh.edges());
-        if let Some(r) = solver.params.contact.crease_reach {
-            solver.self_collision.set_crease(solver.mesh.positions(), r);
-        }
+        let reach = solver.params.contact.crease_reach.unwrap_or_else(|| {
+            let shortest = edge_rest.iter().map(|e| e.2).fold(f32::INFINITY, f32::min);
+            AUTO_CREASE_REACH * shortest
+        });
+        solver
+            .self_collision
+            .set_crease(solver.mesh.positions(), reach);
         solver.rebuild_attachments(&[]);
         if scene.params.refine >= 2 {
             solver.refined = refine::Refined::new(scene)?.map(Box::new);
@@ -406,6 +439,9 @@ impl Solver {
             );
         }
 
+        if p.material.fold_shortening {
+            self.distance.fold_min(&state.x, p.contact.thickness);
+        }
         for s in 0..substeps {
             let t = (s + 1) as f32 / substeps as f32;
             predict::run(
