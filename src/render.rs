@@ -1,7 +1,7 @@
 //! A small software renderer for recordings: flat-shaded cloth from an oblique camera and
 //! from the top, the table plane, controllers with their trigger values, the 8 grasp
-//! points (grasped ones highlighted) and the frame time, into PNG frames or an animated
-//! GIF.
+//! points (grasped ones highlighted) and the frame time, into PNG frames, an animated
+//! GIF, or one PNG contact sheet of frames spread evenly over the recording.
 //!
 //! The cameras are fixed for the whole recording (fitted to every frame's cloth and
 //! tracked controllers in a first pass), so the animation does not jump. Output is
@@ -84,6 +84,11 @@ pub struct RenderOptions {
     pub every: u32,
     /// Panels.
     pub view: View,
+    /// Contact sheets (`out` ends in `.png`): frames on the sheet, spread evenly from the
+    /// first to the last of the recording (with [`RenderOptions::every`] applied first).
+    pub sheet_frames: u32,
+    /// Contact sheets: tiles per row.
+    pub sheet_columns: u32,
 }
 
 impl Default for RenderOptions {
@@ -93,6 +98,8 @@ impl Default for RenderOptions {
             height: 360,
             every: 1,
             view: View::Both,
+            sheet_frames: 8,
+            sheet_columns: 4,
         }
     }
 }
@@ -106,10 +113,12 @@ pub struct RenderSummary {
     pub recording_frames: u64,
     /// Image size, px.
     pub size: [u32; 2],
-    /// GIF file or PNG directory.
+    /// GIF file, contact sheet or PNG directory.
     pub output: PathBuf,
-    /// True for an animated GIF, false for PNG frames.
+    /// True for an animated GIF.
     pub gif: bool,
+    /// True for a contact sheet (one PNG).
+    pub sheet: bool,
     /// Bytes written.
     pub bytes: u64,
 }
@@ -704,19 +713,47 @@ fn draw_text(
     }
 }
 
-/// True when `out` names an animated GIF (`.gif`); anything else is a PNG directory.
+/// True when `out` names an animated GIF (`.gif`).
 pub fn is_gif(out: &Path) -> bool {
+    has_extension(out, "gif")
+}
+
+/// True when `out` names a contact sheet (`.png`).
+pub fn is_sheet(out: &Path) -> bool {
+    has_extension(out, "png")
+}
+
+fn has_extension(out: &Path, ext: &str) -> bool {
     out.extension()
         .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("gif"))
+        .is_some_and(|e| e.eq_ignore_ascii_case(ext))
 }
+
+/// The ordinals (among `total` frames) of a contact sheet of `k` frames: the first, the
+/// last, and the others evenly in between (fewer if the recording is shorter).
+pub fn sheet_picks(total: u64, k: u32) -> Vec<u64> {
+    let k = u64::from(k).min(total);
+    if k <= 1 {
+        return (0..k).collect();
+    }
+    let mut picks: Vec<u64> = (0..k)
+        .map(|i| ((i * (total - 1)) as f64 / (k - 1) as f64).round() as u64)
+        .collect();
+    picks.dedup();
+    picks
+}
+
+/// Largest side of a contact sheet, px.
+const MAX_SHEET_SIDE: u64 = 16_384;
 
 /// Frames rendered in one parallel batch (bounds memory on long recordings).
 const BATCH: usize = 32;
 
 /// Renders a recording (any format `dataset::open` reads) to an animated GIF (`out`
-/// ends in `.gif`) or to `out/frame_NNNNN.png` (created if missing; NNNNN is the frame
-/// index). Every output file is written atomically. `progress(done, total)` counts
+/// ends in `.gif`), to one contact sheet (`out` ends in `.png`: `sheet_frames` frames
+/// spread evenly, `sheet_columns` per row, in reading order) or to
+/// `out/frame_NNNNN.png` (created if missing; NNNNN is the frame index). Every output
+/// file is written atomically. `progress(done, total)` counts
 /// rendered frames.
 ///
 /// # Errors
@@ -746,10 +783,33 @@ pub fn render_recording(
     let header = src.header().clone();
     drop(src);
     let renderer = Renderer::new(&header, bounds, opts)?;
-    let total = count.div_ceil(u64::from(opts.every));
+    let kept = count.div_ceil(u64::from(opts.every));
     let gif = is_gif(out);
+    let sheet = is_sheet(out);
+    // For a sheet, which of the kept frames go on it (ordinals among the kept ones).
+    let picks = sheet.then(|| sheet_picks(kept, opts.sheet_frames));
+    let total = picks.as_ref().map_or(kept, |p| p.len() as u64);
     let (w, h) = (opts.width, opts.height);
-    let mut sink: Box<dyn FrameSink> = if gif {
+    let mut sink: Box<dyn FrameSink> = if let Some(picks) = &picks {
+        let columns = opts.sheet_columns.max(1).min(picks.len().max(1) as u32);
+        let rows = (picks.len() as u32).div_ceil(columns);
+        let (sw, sh) = (u64::from(columns * w), u64::from(rows * h));
+        if sw > MAX_SHEET_SIDE || sh > MAX_SHEET_SIDE {
+            return Err(RenderError::Options(format!(
+                "a contact sheet of {} frames, {columns} per row, at {w}x{h} would be \
+                 {sw}x{sh} px (at most {MAX_SHEET_SIDE} per side): lower --size, \
+                 --sheet-frames or --sheet-columns",
+                picks.len()
+            )));
+        }
+        Box::new(SheetSink {
+            file: out.to_owned(),
+            tiles: Vec::with_capacity(picks.len()),
+            tile: (w, h),
+            columns,
+            rows,
+        })
+    } else if gif {
         let rate = if header.sample_rate_hz > 0.0 {
             header.sample_rate_hz
         } else {
@@ -771,12 +831,19 @@ pub fn render_recording(
     let mut src = dataset::open(input, &read)?;
     let mut done = 0u64;
     let mut ordinal = 0u64;
+    let mut kept_ordinal = 0u64;
     loop {
         let mut batch = Vec::with_capacity(BATCH);
         for f in src.by_ref() {
             let f = f?;
-            let keep = ordinal.is_multiple_of(u64::from(opts.every));
+            let mut keep = ordinal.is_multiple_of(u64::from(opts.every));
             ordinal += 1;
+            if keep {
+                if let Some(picks) = &picks {
+                    keep = picks.binary_search(&kept_ordinal).is_ok();
+                }
+                kept_ordinal += 1;
+            }
             if keep {
                 batch.push(f);
                 if batch.len() == BATCH {
@@ -804,14 +871,16 @@ pub fn render_recording(
         size: [w, h],
         output: out.to_owned(),
         gif,
+        sheet,
         bytes,
     })
 }
 
-/// A frame ready to write: GIF frame or PNG bytes.
+/// A frame ready to write: GIF frame, PNG bytes, or a contact sheet's tile.
 enum Encoded {
     Gif(gif::Frame<'static>),
     Png(u32, Vec<u8>),
+    Tile(Pixmap),
 }
 
 trait FrameSink: Send + Sync {
@@ -931,12 +1000,70 @@ impl FrameSink for PngSink {
     }
 }
 
+/// One PNG of tiles, `columns` per row, composed when every tile is in.
+struct SheetSink {
+    file: PathBuf,
+    tiles: Vec<Pixmap>,
+    tile: (u32, u32),
+    columns: u32,
+    rows: u32,
+}
+
+impl FrameSink for SheetSink {
+    fn encode(&self, _index: u32, image: Pixmap) -> Result<Encoded, RenderError> {
+        Ok(Encoded::Tile(image))
+    }
+
+    fn write(&mut self, e: Encoded) -> Result<(), RenderError> {
+        if let Encoded::Tile(p) = e {
+            self.tiles.push(p);
+        }
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<u64, RenderError> {
+        let (w, h) = self.tile;
+        let too_big = || RenderError::Options("contact sheet too large".into());
+        let mut sheet = Pixmap::new(self.columns * w, self.rows * h).ok_or_else(too_big)?;
+        sheet.fill(Color::WHITE);
+        for (i, t) in self.tiles.iter().enumerate() {
+            let (c, r) = (i as u32 % self.columns, i as u32 / self.columns);
+            sheet.draw_pixmap(
+                (c * w) as i32,
+                (r * h) as i32,
+                t.as_ref(),
+                &PixmapPaint::default(),
+                Transform::identity(),
+                None,
+            );
+        }
+        let bytes = sheet.encode_png().map_err(|e| RenderError::Encode {
+            file: self.file.clone(),
+            msg: e.to_string(),
+        })?;
+        let io = |source| RenderError::Io {
+            file: self.file.clone(),
+            source,
+        };
+        let mut f = AtomicFile::create(&self.file).map_err(io)?;
+        f.write_all(&bytes).map_err(io)?;
+        f.commit().map_err(io)?;
+        Ok(bytes.len() as u64)
+    }
+}
+
 /// Text summary of a render (for the CLI).
 pub fn render_summary(s: &RenderSummary) -> String {
     format!(
         "wrote {} {} of {} frames at {}x{} to {} ({} bytes)\n",
         s.frames,
-        if s.gif { "GIF frames" } else { "PNG frames" },
+        if s.gif {
+            "GIF frames"
+        } else if s.sheet {
+            "frames on a contact sheet"
+        } else {
+            "PNG frames"
+        },
         s.recording_frames,
         s.size[0],
         s.size[1],
@@ -948,6 +1075,14 @@ pub fn render_summary(s: &RenderSummary) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sheet_picks_spread_from_first_to_last() {
+        assert_eq!(sheet_picks(76, 4), vec![0, 25, 50, 75]);
+        assert_eq!(sheet_picks(3, 8), vec![0, 1, 2]);
+        assert_eq!(sheet_picks(10, 1), vec![0]);
+        assert_eq!(sheet_picks(0, 8), Vec::<u64>::new());
+    }
 
     #[test]
     fn font_covers_the_time_label() {

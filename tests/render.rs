@@ -132,6 +132,78 @@ fn png_frames_have_the_requested_size_and_draw_the_cloth() {
 }
 
 #[test]
+fn a_png_out_is_one_contact_sheet_of_evenly_spread_frames() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rec = recording(dir.path());
+    let sheet = dir.path().join("sheet.png");
+    let o = clothtool(&[
+        "render",
+        path_str(&rec),
+        "--out",
+        path_str(&sheet),
+        "--size",
+        "200x120",
+        "--view",
+        "top",
+        "--sheet-frames",
+        "5",
+        "--sheet-columns",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("5 frames on a contact sheet of 13"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let bytes = std::fs::read(&sheet).expect("sheet written");
+    // 5 tiles, 3 per row: 2 rows.
+    assert_eq!(png_size(&bytes), (600, 240));
+    let img = tiny_skia::Pixmap::load_png(&sheet).expect("decodes");
+    // Each of the 5 tiles shows cloth at its centre (top view); the sixth slot is blank.
+    for k in 0..6u32 {
+        let (x, y) = ((k % 3) * 200 + 100, (k / 3) * 120 + 60);
+        let p = img.pixel(x, y).expect("inside");
+        if k < 5 {
+            assert!(p.blue() > p.red() + 40, "tile {k}: {p:?}");
+        } else {
+            assert_eq!(
+                (p.red(), p.green(), p.blue()),
+                (255, 255, 255),
+                "empty slot"
+            );
+        }
+    }
+    // The first and the last frame are on it: frames 0 and 12 differ (the fold moved),
+    // so the first and fifth tiles differ; rendering again gives the same bytes.
+    let tile = |k: u32| {
+        let (x0, y0) = ((k % 3) * 200, (k / 3) * 120);
+        (0..120)
+            .flat_map(|y| (0..200).map(move |x| (x0 + x, y0 + y)))
+            .map(|(x, y)| img.pixel(x, y).expect("inside").blue())
+            .collect::<Vec<u8>>()
+    };
+    assert_ne!(tile(0), tile(4));
+    let again = dir.path().join("again.png");
+    let o = clothtool(&[
+        "render",
+        path_str(&rec),
+        "--out",
+        path_str(&again),
+        "--size",
+        "200x120",
+        "--view",
+        "top",
+        "--sheet-frames",
+        "5",
+        "--sheet-columns",
+        "3",
+    ]);
+    assert!(o.status.success());
+    assert_eq!(bytes, std::fs::read(&again).expect("read"));
+}
+
+#[test]
 fn bad_sizes_and_inputs_are_clear_errors() {
     let dir = tempfile::tempdir().expect("tempdir");
     let rec = recording(dir.path());

@@ -23,7 +23,9 @@ pub enum ViewArg {
 pub struct RenderArgs {
     /// Recording (.xml or .mcap).
     pub input: PathBuf,
-    /// Output: `NAME.gif` for an animated GIF, anything else is a directory of PNG frames.
+    /// Output: `NAME.gif` for an animated GIF, `NAME.png` for one contact sheet of
+    /// `--sheet-frames` frames spread evenly over the recording, anything else is a
+    /// directory of PNG frames.
     #[arg(long)]
     pub out: PathBuf,
     /// Image size WIDTHxHEIGHT in pixels.
@@ -35,6 +37,13 @@ pub struct RenderArgs {
     /// Panels to draw.
     #[arg(long, value_enum, default_value = "both")]
     pub view: ViewArg,
+    /// Contact sheet (`--out NAME.png`): frames on it, the first, the last and the others
+    /// evenly in between.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub sheet_frames: u32,
+    /// Contact sheet: frames per row.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub sheet_columns: u32,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -71,6 +80,8 @@ pub fn run(ctx: &Context, args: RenderArgs) -> anyhow::Result<Outcome> {
             ViewArg::Oblique => View::Oblique,
             ViewArg::Top => View::Top,
         },
+        sheet_frames: args.sheet_frames,
+        sheet_columns: args.sheet_columns,
     };
     let pb = bar(ctx, 1000, "rendering");
     let mut progress = |done: u64, total: u64| {
