@@ -153,3 +153,100 @@ impl Constraint for Distance {
         axpy(&mut x[b], 1.0, d[1]);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Particles 0-1-2-3 on a line along x, 1 cm apart; the edge 1-2 with its line.
+    fn edge() -> Distance {
+        Distance::new(1, 2, 0.01, 0.0098, 0.0).with_line(0, 3)
+    }
+
+    #[test]
+    fn a_straight_or_gently_bent_edge_keeps_its_minimum() {
+        let mut d = edge();
+        let straight = [
+            [0.0, 0.0, 0.0],
+            [0.01, 0.0, 0.0],
+            [0.02, 0.0, 0.0],
+            [0.03, 0.0, 0.0],
+        ];
+        d.fold_min(&straight, 0, 0.003);
+        assert_eq!(d.min_len, 0.0098);
+        // 10° over the edge: cos 5° = 0.996 of the rest length, above the minimum; 30°:
+        // cos 15° = 0.966, below it (3.4 % of shortening allowed).
+        let bent = |deg: f32| {
+            let (c, s) = (deg.to_radians().cos(), deg.to_radians().sin());
+            [
+                [0.0, 0.0, 0.0],
+                [0.01, 0.0, 0.0],
+                [0.02, 0.0, 0.0],
+                [0.02 + 0.01 * c, 0.0, 0.01 * s],
+            ]
+        };
+        d.fold_min(&bent(10.0), 0, 0.003);
+        assert_eq!(d.min_len, 0.0098);
+        d.fold_min(&bent(30.0), 0, 0.003);
+        assert!((d.min_len - 0.01 * 15f32.to_radians().cos()).abs() < 1e-7);
+    }
+
+    #[test]
+    fn an_edge_folded_back_on_itself_may_shorten_to_the_floor_and_recovers() {
+        let mut d = edge();
+        // The line turns 180° over the edge (a crease inside it): 0 -> 1 along +x, 2 -> 3
+        // along -x, 3 mm above.
+        let folded = [
+            [0.0, 0.0, 0.0],
+            [0.01, 0.0, 0.0],
+            [0.012, 0.0, 0.003],
+            [0.002, 0.0, 0.003],
+        ];
+        d.fold_min(&folded, 0, 0.003);
+        assert!((d.min_len - 0.003).abs() < 1e-7, "{}", d.min_len);
+        // A right angle over the edge: cos 45° of the rest length.
+        let square = [
+            [0.0, 0.0, 0.0],
+            [0.01, 0.0, 0.0],
+            [0.015, 0.0, 0.005],
+            [0.015, 0.0, 0.015],
+        ];
+        d.fold_min(&square, 0, 0.003);
+        assert!(
+            (d.min_len - 0.01 * 0.5f32.sqrt()).abs() < 1e-6,
+            "{}",
+            d.min_len
+        );
+        let straight = [
+            [0.0, 0.0, 0.0],
+            [0.01, 0.0, 0.0],
+            [0.02, 0.0, 0.0],
+            [0.03, 0.0, 0.0],
+        ];
+        d.fold_min(&straight, 0, 0.003);
+        assert_eq!(d.min_len, 0.0098);
+        // The constraint then pushes a shortened edge back out to the minimum.
+        let mut lambda = 0.0;
+        let x = [
+            [0.0; 3],
+            [0.01, 0.0, 0.0],
+            [0.015, 0.0, 0.0],
+            [0.03, 0.0, 0.0],
+        ];
+        let dx = d.solve(&mut lambda, &x, &[1.0; 4], 0.0).expect("active");
+        assert!(dx[0][0] < 0.0 && dx[1][0] > 0.0, "{dx:?}");
+    }
+
+    #[test]
+    fn an_edge_without_a_line_is_left_alone() {
+        let mut d = Distance::new(1, 2, 0.01, 0.0098, 0.0);
+        let folded = [
+            [0.0; 3],
+            [0.01, 0.0, 0.0],
+            [0.012, 0.0, 0.003],
+            [0.002, 0.0, 0.003],
+        ];
+        d.fold_min(&folded, 0, 0.003);
+        assert_eq!(d.min_len, 0.0098);
+    }
+}
