@@ -134,13 +134,26 @@ impl Blocked<super::bend::Bend> {
 }
 
 impl Blocked<super::stretch::Distance> {
-    /// Updates every edge's fold-dependent minimum length from the global positions `x`
-    /// (see [`super::stretch::Distance::fold_min`]).
-    pub fn fold_min(&mut self, x: &[V3], floor: f32) {
-        for b in &mut self.blocks {
-            for c in &mut b.c.items {
-                c.fold_min(x, b.lo, floor);
+    /// `(block, item)` of every edge with a line (the ones [`Blocked::fold_min`] updates).
+    pub fn fold_list(&self) -> Vec<(u32, u32)> {
+        let mut list = Vec::new();
+        for (k, b) in self.blocks.iter().enumerate() {
+            for (i, c) in b.c.items.iter().enumerate() {
+                if c.has_line() {
+                    list.push((k as u32, i as u32));
+                }
             }
+        }
+        list
+    }
+
+    /// Updates the fold-dependent minimum length of the edges of `list` (from
+    /// [`Blocked::fold_list`]) from the global positions `x` (see
+    /// [`super::stretch::Distance::fold_min`]).
+    pub fn fold_min(&mut self, list: &[(u32, u32)], x: &[V3], floor: f32) {
+        for &(k, i) in list {
+            let b = &mut self.blocks[k as usize];
+            b.c.items[i as usize].fold_min(x, b.lo, floor);
         }
     }
 

@@ -22,6 +22,9 @@ pub(crate) struct Distance {
     line: [u32; 2],
     /// The shortest length the edge keeps when it is not folded.
     base_min: f32,
+    /// `cos(phi)` of the turn at which folding starts to allow more than `base_min`:
+    /// `2 (base_min / rest)² - 1`.
+    straight_cos: f32,
 }
 
 /// Relative squared-length tolerance (a strain of 5e-7) under which an edge counts as
@@ -39,6 +42,11 @@ impl Distance {
             lo2: min_len * min_len * (1.0 - TOLERANCE),
             line: [u32::MAX; 2],
             base_min: min_len,
+            straight_cos: if rest > 0.0 {
+                2.0 * (min_len / rest).powi(2) - 1.0
+            } else {
+                1.0
+            },
         }
     }
 
@@ -48,6 +56,11 @@ impl Distance {
             line: [before, after],
             ..self
         }
+    }
+
+    /// True if the edge has collinear neighbours at both ends.
+    pub fn has_line(&self) -> bool {
+        self.line[0] != u32::MAX && self.line[1] != u32::MAX
     }
 
     /// Lets the edge shorten as far as a crease inside it needs. The polyline
@@ -66,8 +79,14 @@ impl Distance {
         let u = sub(x[a], x[self.line[0] as usize]);
         let v = sub(x[self.line[1] as usize], x[b]);
         let (lu, lv) = (norm2(u), norm2(v));
-        let min = if lu > 0.0 && lv > 0.0 {
-            let cos_phi = (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) / (lu * lv).sqrt();
+        let d = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        // Fast path, no square root: bent by less than the unfolded minimum allows
+        // (`cos(phi / 2) >= base_min / rest`, that is `cos(phi) >= straight_cos`).
+        let c0 = self.straight_cos;
+        let min = if c0 >= 0.0 && d > 0.0 && d * d >= c0 * c0 * lu * lv {
+            self.base_min
+        } else if lu > 0.0 && lv > 0.0 {
+            let cos_phi = d / (lu * lv).sqrt();
             let half = (0.5 * (1.0 + cos_phi)).max(0.0).sqrt();
             (self.rest * half).max(floor).min(self.base_min)
         } else {

@@ -106,6 +106,8 @@ pub struct Solver {
     sleep: crate::sleep::Sleep,
     /// `params.refine == 2` on a grid: the fine solver that does the work.
     refined: Option<Box<refine::Refined>>,
+    /// The warp and weft edges with fold shortening (`material.fold_shortening`).
+    fold_list: Vec<(u32, u32)>,
 }
 
 /// Particles per chunk of the per-particle passes run in parallel (solvers with
@@ -237,6 +239,7 @@ impl Solver {
         let distance = Blocked::new(distance, n, params.block_particles as usize);
         let bend = Blocked::new(bend, n, params.block_particles as usize);
         let parallel_blocks = distance.has_parallel_work() || bend.has_parallel_work();
+        let fold_list = distance.fold_list();
         let mut solver = Self {
             tallies: Vec::new(),
             aero_gather: (cfg!(feature = "parallel") && parallel_blocks)
@@ -259,6 +262,7 @@ impl Solver {
             relax: false,
             sleep: Default::default(),
             refined: None,
+            fold_list,
             has_capsule: scene
                 .colliders
                 .iter()
@@ -439,8 +443,9 @@ impl Solver {
             );
         }
 
-        if p.material.fold_shortening {
-            self.distance.fold_min(&state.x, p.contact.thickness);
+        if !self.fold_list.is_empty() {
+            self.distance
+                .fold_min(&self.fold_list, &state.x, p.contact.thickness);
         }
         for s in 0..substeps {
             let t = (s + 1) as f32 / substeps as f32;
