@@ -552,24 +552,31 @@ fn half_fold_ll_m(l: &Landmarks) -> Plan {
 }
 
 /// `PP_mm` in the air: both hands pinch the midpoints `a`, `b` of two opposite edges,
-/// lift until the halves (hanging `hang` m below the grasp line) clear the table by
-/// 10 cm, hold 0.4 s for the swing to damp, then move `hang / 2` sideways (toward
-/// `toward`) while descending, so one half lies down first and the other drapes over,
-/// and release on the fold line. Peak hand speed stays under 0.3 m/s.
+/// lift until the halves (hanging `hang` m below the grasp line, face to face: a half
+/// fold hanging from its fold line) clear the table by 10 cm, hold 0.4 s for the swing
+/// to damp, lower until the free edges are 1 cm over the table, then move `hang`
+/// sideways (toward `toward`) while descending to the table, laying the hanging fold
+/// down behind the hands like a carpet, and release on the fold line. Peak hand speed
+/// stays under 0.3 m/s. (domain.md §7.5 moves only `hang / 2` sideways while descending
+/// from the top: the 2 x `hang` of hanging cloth then lands on half that length and
+/// bunches into a strip of 5-6 layers, which is what `fl_to_fo_h_pp_mm` measured.)
 fn in_air(l: &Landmarks, a: [f32; 3], b: [f32; 3], hang: f32, toward: [f32; 3]) -> Vec<Grip> {
     let line = mid(a, b);
     let d = [toward[0] - line[0], toward[1] - line[1]];
     let len = d[0].hypot(d[1]).max(1e-9);
-    let shift = [0.5 * hang * d[0] / len, 0.5 * hang * d[1] / len];
+    let shift = [hang * d[0] / len, hang * d[1] / len];
     let lift = hang + 0.10;
+    let touch = hang + 0.01;
     let down = 2.0 * l.thickness;
     // Minimum jerk peaks at 1.875 x the mean speed: mean 0.15 m/s keeps under 0.3.
     let lift_s = f64::from(lift / 0.15).max(1.0);
-    let lay_s = f64::from(shift[0].hypot(shift[1]).hypot(lift) / 0.15).max(1.0);
+    let lower_s = f64::from((lift - touch) / 0.15).max(0.5);
+    let lay_s = f64::from(hang.hypot(touch - down) / 0.15).max(1.0);
     [(Hand::Left, a), (Hand::Right, b)]
         .into_iter()
         .map(|(hand, p)| {
             let up = [p[0], p[1], lift];
+            let low = [p[0], p[1], touch];
             let lay = [p[0] + shift[0], p[1] + shift[1], down];
             Grip {
                 hand,
@@ -586,6 +593,12 @@ fn in_air(l: &Landmarks, a: [f32; 3], b: [f32; 3], hang: f32, toward: [f32; 3]) 
                     Move {
                         dur: 0.4,
                         to: up,
+                        arc: 0.0,
+                        trigger: 1.0,
+                    },
+                    Move {
+                        dur: lower_s,
+                        to: low,
                         arc: 0.0,
                         trigger: 1.0,
                     },

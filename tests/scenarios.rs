@@ -115,7 +115,6 @@ fn fl_to_fo_h_ll_m() {
 }
 
 #[test]
-#[ignore = "issue 10: still moving at 298.8 mm/s 4.00 s after the last release; footprint 0.241 of flat, FO_H is 0.5 (±0.08); 6 layers, FO_H has 2; aspect 3.91, FO_H is 2 (±25 %)"]
 fn fl_to_fo_h_pp_mm() {
     assert_scenario("fl_to_fo_h_pp_mm");
 }
@@ -151,7 +150,7 @@ fn fo_h_to_fo_h_a_ll_m() {
 }
 
 #[test]
-#[ignore = "issue 10: 51 crossings at rest (peak 89); at rest 3.90 s after the last release (limit 2 s); 6 layers, FO_H_A has 4"]
+#[ignore = "issue 10: 15 crossings at rest (peak 29); at rest 3.38 s after the last release (limit 2 s); peak strain 13.3 % (limit 10 %); 5 layers, FO_H_A has 4"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }
