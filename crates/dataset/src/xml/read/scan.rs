@@ -73,7 +73,7 @@ impl FrameScan {
     pub(super) fn feed(&mut self, max_depth: usize) -> Scan {
         let b = &self.bytes[..];
         loop {
-            let Some(lt) = memchr::memchr(b'<', &b[self.pos..]) else {
+            let Some(lt) = find_short(b'<', &b[self.pos..]) else {
                 self.pos = b.len();
                 return Scan::More;
             };
@@ -84,7 +84,7 @@ impl FrameScan {
             };
             match next {
                 b'/' => {
-                    let Some(gt) = memchr::memchr(b'>', &b[at..]) else {
+                    let Some(gt) = find_short(b'>', &b[at..]) else {
                         self.pos = at;
                         return Scan::More;
                     };
@@ -141,8 +141,13 @@ impl FrameScan {
                     let name_end = i;
                     // Jump between quotes and `>` with memchr rather than byte by byte:
                     // most of a frame's bytes are attribute values.
+                    // Attribute names and values are a few bytes each: plain loops beat
+                    // `memchr` calls on spans this short.
                     let gt = loop {
-                        let Some(k) = memchr::memchr3(b'>', b'"', b'\'', &b[i..]) else {
+                        let Some(k) = b[i..]
+                            .iter()
+                            .position(|&c| matches!(c, b'>' | b'"' | b'\''))
+                        else {
                             break None;
                         };
                         i += k;
@@ -151,7 +156,8 @@ impl FrameScan {
                             break Some(i);
                         }
                         // Inside a value up to its closing quote; a `<` there is odd.
-                        let Some(q) = memchr::memchr2(quote, b'<', &b[i + 1..]) else {
+                        let Some(q) = b[i + 1..].iter().position(|&c| c == quote || c == b'<')
+                        else {
                             break None;
                         };
                         i += 1 + q;
@@ -294,6 +300,19 @@ impl FrameScan {
     }
 }
 
+/// `memchr(needle, b)` for spans that are usually short (the indentation between two
+/// tags, a closing tag): a plain loop over the first bytes, `memchr` past them.
+#[inline]
+fn find_short(needle: u8, b: &[u8]) -> Option<usize> {
+    const SHORT: usize = 24;
+    let head = &b[..b.len().min(SHORT)];
+    match head.iter().position(|&c| c == needle) {
+        Some(k) => Some(k),
+        None if b.len() > SHORT => memchr::memchr(needle, &b[SHORT..]).map(|k| k + SHORT),
+        None => None,
+    }
+}
+
 /// A coordinate value, correctly rounded; `None` for anything the tree path's parser
 /// might treat differently (it then decides).
 fn parse(v: &[u8]) -> Option<f32> {
@@ -376,13 +395,18 @@ fn each_attr<'b>(b: &'b [u8], mut f: impl FnMut(&'b [u8], &'b [u8]) -> Option<()
             return None;
         }
         let start = k + 2;
-        let len = memchr::memchr(quote, &b[start..])?;
-        let value = &b[start..start + len];
-        if memchr::memchr(b'<', value).is_some() {
-            return None;
+        // Values are a few bytes: a plain loop beats two `memchr` calls (quote, then a
+        // `<` inside the value) on spans this short.
+        let mut end = start;
+        loop {
+            match *b.get(end)? {
+                c if c == quote => break,
+                b'<' => return None,
+                _ => end += 1,
+            }
         }
-        f(&b[j..k], value)?;
-        i = start + len + 1;
+        f(&b[j..k], &b[start..end])?;
+        i = end + 1;
     }
 }
 
