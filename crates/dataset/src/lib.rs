@@ -1,5 +1,6 @@
 //! Recordings of cloth manipulation: the data model, streaming XML IO (MCAP arrives
-//! with its own module), segmentation into grasp intervals.
+//! with its own module), segmentation into grasp intervals, cleaning and ground-truth
+//! labels ([`ground_truth`]).
 //!
 //! A recording is a [`Header`] (cloth, grasp points, task) plus a stream of [`Frame`]s
 //! (particle positions, two controllers, the 8 grasp points and who holds them).
@@ -27,6 +28,7 @@
 mod atomic;
 mod check;
 mod error;
+mod ground_truth;
 mod identity;
 mod mcap;
 mod model;
@@ -59,7 +61,14 @@ pub use registry::{
     Edge, GraspType, GraspTypes, Label, Labels, Registry, RegistryFiles, Sequence, Signature,
     StateGraph,
 };
-pub use segment::{Interval, Segmenter};
+pub use ground_truth::{
+    Exclusion, GroundTruth, GroundTruthOptions, IntendedPath, LabelledFrame, LabelledInterval,
+    ObservedManipulation, PathSource, file_name_codes, ground_truth, ground_truth_frames,
+    intended_path,
+};
+pub use segment::{
+    Cleaned, CleaningOptions, Correction, CorrectionReason, Interval, Manipulation, Segmenter,
+};
 pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};
 /// Layout profiles for positional XML (`docs/format-xml.md`, "Layout profiles").
 pub mod layout {
