@@ -50,6 +50,12 @@ pub enum Command {
     /// Check that each released interval reached its intended label (footprint, outline,
     /// aspect, layers against the label signatures); exit code 1 if one did not.
     Check(super::check::CheckArgs),
+    /// Released intervals and manipulations after removing corrections, with times, grasp
+    /// codes and the ground-truth label of each interval.
+    Segment(super::segment::SegmentArgs),
+    /// Ground-truth labels of every kept frame of the recordings that follow their path,
+    /// as a table joining extract-dgli's by (recording, frame).
+    Label(super::label::LabelArgs),
 }
 
 /// How to read the input files.

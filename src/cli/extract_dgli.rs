@@ -187,7 +187,7 @@ pub fn run(ctx: &Context, args: ExtractDgliArgs) -> anyhow::Result<Outcome> {
 }
 
 /// `OUT.files.txt` beside `OUT`.
-fn files_list_path(out: &Path) -> PathBuf {
+pub(super) fn files_list_path(out: &Path) -> PathBuf {
     let mut name = out.file_name().unwrap_or_default().to_os_string();
     name.push(".files.txt");
     out.with_file_name(name)
@@ -205,15 +205,25 @@ fn write_outputs(
     opts: &ExtractOptions,
     files: &[PathBuf],
 ) -> anyhow::Result<()> {
+    write_table_and_list(out, list, files, |w| match format {
+        OutputFormat::Npy => features::write_npy_to(w, table),
+        OutputFormat::Csv => features::write_csv_to(w, table, opts),
+    })
+}
+
+/// [`write_outputs`] for any table `write` produces (`clothtool label` shares it, so its
+/// list has the same form and recording ids).
+pub(super) fn write_table_and_list(
+    out: &Path,
+    list: &Path,
+    files: &[PathBuf],
+    write: impl FnOnce(&mut Fnv64<&mut dataset::AtomicFile>) -> std::io::Result<()>,
+) -> anyhow::Result<()> {
     use std::io::Write as _;
     let mut table_file =
         dataset::AtomicFile::create(out).with_context(|| format!("writing {}", out.display()))?;
     let mut hashed = Fnv64::new(&mut table_file);
-    match format {
-        OutputFormat::Npy => features::write_npy_to(&mut hashed, table),
-        OutputFormat::Csv => features::write_csv_to(&mut hashed, table, opts),
-    }
-    .with_context(|| format!("writing {}", out.display()))?;
+    write(&mut hashed).with_context(|| format!("writing {}", out.display()))?;
     let (bytes, hash) = (hashed.bytes, hashed.hash);
     let mut list_file =
         dataset::AtomicFile::create(list).with_context(|| format!("writing {}", list.display()))?;
@@ -273,7 +283,7 @@ fn escape_name(bytes: &[u8]) -> String {
 }
 
 /// A writer that passes bytes through and keeps their count and FNV-1a 64-bit hash.
-struct Fnv64<W> {
+pub(super) struct Fnv64<W> {
     inner: W,
     bytes: u64,
     hash: u64,

@@ -9,9 +9,11 @@ mod dgli;
 mod extract_dgli;
 mod graph;
 mod info;
+mod label;
 mod layout;
 mod limits;
 mod render;
+mod segment;
 mod simulate;
 mod trace;
 mod validate;
@@ -31,7 +33,6 @@ pub enum Outcome {
     /// The command ran but found invalid input (exit 1).
     Invalid,
     /// Finished, with warnings (exit 3).
-    #[allow(dead_code)] // used by commands that skip diverged episodes
     Warnings,
 }
 
@@ -77,6 +78,8 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Trace(a) => trace::run(&ctx, a),
         Command::Graph(a) => graph::run(&ctx, a),
         Command::Check(a) => check::run(&ctx, a),
+        Command::Segment(a) => segment::run(&ctx, a),
+        Command::Label(a) => label::run(&ctx, a),
     }
 }
 
