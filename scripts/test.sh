@@ -23,7 +23,7 @@ fi
 export PATH="$PWD/.venv/bin:$PATH"
 python -m pip install -q --upgrade pip
 # The test extra (pyproject.toml): pytest, maturin, matplotlib, dask[bag], distributed, mcap,
-# mcap-protobuf-support,
+# mcap-protobuf-support, scikit-learn,
 # rerun-sdk (Python 3.10+).
 test_deps=$(python - <<'PY'
 import tomllib

@@ -138,6 +138,7 @@ def graph_sequences(
     grasp_types: Optional[_Path] = None,
     graph: Optional[_Path] = None,
 ) -> List[Dict[str, Any]]: ...
+def label_names(labels: Optional[_Path] = None) -> List[str]: ...
 def gli(
     a: Sequence[float],
     b: Sequence[float],
@@ -188,6 +189,23 @@ def extract_dgli(
     """Keys: recording (R,) uint32, frame (R,) uint32, time (R,) float64, grasp_state (R,)
     int8, features (R, W) float64, columns list[str], files list[str], failures
     list[tuple[str, str]]."""
+
+def label_frames(
+    paths: Union[_Path, Sequence[_Path]],
+    *,
+    min_grasp: Optional[float] = None,
+    min_travel: Optional[float] = None,
+    still: Optional[float] = None,
+    flat_frames: Optional[int] = None,
+    labels: Optional[_Path] = None,
+    grasp_types: Optional[_Path] = None,
+    graph: Optional[_Path] = None,
+    errors: str = "raise",
+    all_formats: bool = False,
+) -> dict[str, Any]:
+    """Keys: recording (R,) uint32, frame (R,) uint32, interval (R,) uint32, label
+    list[str], files list[str], label_names list[str], excluded list[tuple[str, str]],
+    failures list[tuple[str, str]], summary dict[str, int]."""
 
 class Trace:
     """A controller trace: S samples of both controllers (0 left, 1 right)."""

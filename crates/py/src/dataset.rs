@@ -701,3 +701,20 @@ pub fn graph_sequences(
         })
         .collect()
 }
+
+/// The registry's label names in their fixed order (the class order of confusion
+/// matrices), from `labels` or the built-in `data/labels.json`.
+///
+/// Raises `DatasetError` naming the file and entry of a problem in the file.
+#[pyfunction]
+#[pyo3(signature = (labels=None))]
+pub fn label_names(py: Python<'_>, labels: Option<PathBuf>) -> PyResult<Vec<String>> {
+    let files = dataset::RegistryFiles {
+        labels,
+        ..dataset::RegistryFiles::default()
+    };
+    let reg = py
+        .detach(|| dataset::Registry::load(&files))
+        .map_err(to_py)?;
+    Ok(reg.labels.names().into_iter().map(str::to_owned).collect())
+}

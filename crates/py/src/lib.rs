@@ -17,7 +17,8 @@ mod sim;
 mod _clothtool {
     #[pymodule_export]
     use crate::dataset::{
-        PyFrame, PyFrameIterator, PyRecording, graph_sequences, iter_frames, read, write,
+        PyFrame, PyFrameIterator, PyRecording, graph_sequences, iter_frames, label_names, read,
+        write,
     };
     #[pymodule_export]
     use crate::dgli::{border, border_image, dgli, gli, normalized_border, pairs, segments};
@@ -26,7 +27,7 @@ mod _clothtool {
         ClothtoolError, DatasetError, DgliError, FeatureError, SimError, TraceError,
     };
     #[pymodule_export]
-    use crate::pipeline::{collect_recordings, extract_dgli};
+    use crate::pipeline::{collect_recordings, extract_dgli, label_frames};
     #[pymodule_export]
     use crate::sim::{PyTrace, simulate};
     use pyo3::prelude::*;

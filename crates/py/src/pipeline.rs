@@ -174,3 +174,135 @@ pub fn extract_dgli<'py>(
     out.set_item("failures", failures)?;
     Ok(out)
 }
+
+/// Ground-truth labels of every kept frame of many recordings (the same code and rows as
+/// `clothtool label`): corrections removed, recordings that do not follow their intended
+/// path excluded, the k-th released interval labelled with the k-th label of the path.
+///
+/// - `paths`: a path or a sequence of paths (see `collect_recordings`); the recording
+///   ids are the same as `extract_dgli` gives the same paths.
+/// - `min_grasp` (s, default 1.0), `min_travel` (fraction of the cloth's shorter side,
+///   default 0.1): grasps below either are corrections. `still` (m, default 0.001): a
+///   released frame moving less than this from the previous kept one is dropped.
+///   `flat_frames` (default 7): frames kept in the flat interval.
+/// - `labels`, `grasp_types`, `graph`: registry files (default: the built-in ones).
+/// - `errors`: "raise" (default) raises `DatasetError` naming every unreadable file;
+///   "skip" lists them under "failures".
+///
+/// Returns a dict of R rows: "recording" (R,) uint32 index into "files", "frame" (R,)
+/// uint32, "interval" (R,) uint32, "label" (list of R str), "files" (list of str),
+/// "label_names" (the registry's labels in their fixed order), "excluded" (list of
+/// (file, reason)), "failures" (list of (file, message)), "summary" (dict: recordings,
+/// following, intervals, frames, corrections).
+#[pyfunction]
+#[pyo3(signature = (paths, *, min_grasp=None, min_travel=None, still=None, flat_frames=None,
+    labels=None, grasp_types=None, graph=None, errors="raise", all_formats=false))]
+#[allow(clippy::too_many_arguments)]
+pub fn label_frames<'py>(
+    py: Python<'py>,
+    paths: &Bound<'py, PyAny>,
+    min_grasp: Option<f64>,
+    min_travel: Option<f64>,
+    still: Option<f64>,
+    flat_frames: Option<usize>,
+    labels: Option<PathBuf>,
+    grasp_types: Option<PathBuf>,
+    graph: Option<PathBuf>,
+    errors: &str,
+    all_formats: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    use clothtool::labels::{Summary, label_recordings};
+    let raise = match errors {
+        "raise" => true,
+        "skip" => false,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "errors must be \"raise\" or \"skip\", got {other:?}"
+            )));
+        }
+    };
+    let mut opts = dataset::GroundTruthOptions::default();
+    for (name, given, slot) in [
+        ("min_grasp", min_grasp, &mut opts.cleaning.min_grasp_s),
+        ("min_travel", min_travel, &mut opts.cleaning.min_travel),
+        ("still", still, &mut opts.still_m),
+    ] {
+        if let Some(v) = given {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(PyValueError::new_err(format!(
+                    "{name} must be a non-negative number, got {v}"
+                )));
+            }
+            *slot = v;
+        }
+    }
+    if let Some(n) = flat_frames {
+        opts.flat_frames = n;
+    }
+    let files = dataset::RegistryFiles {
+        labels,
+        grasp_types,
+        graph,
+    };
+    let registry = py
+        .detach(|| dataset::Registry::load(&files))
+        .map_err(to_py)?;
+    let inputs = path_list(paths)?;
+    let found = expand(py, inputs, all_formats)?;
+    let read = dataset::ReadOptions::default();
+    let (results, summary) = py.detach(|| {
+        let results = label_recordings(&found, &read, &registry, &opts, || {});
+        let summary = Summary::of(&found, &results);
+        (results, summary)
+    });
+    if raise && !summary.failed.is_empty() {
+        let lines: Vec<String> = summary.failed.iter().map(|(_, e)| e.clone()).collect();
+        return Err(crate::errors::DatasetError::new_err(format!(
+            "{} of {} files failed:\n{}",
+            summary.failed.len(),
+            summary.recordings,
+            lines.join("\n")
+        )));
+    }
+    let (mut recording, mut frame, mut interval, mut label) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::<String>::new());
+    for (id, r) in results.iter().enumerate() {
+        let Ok(gt) = r else { continue };
+        let id = u32::try_from(id).expect("fewer than 2^32 input files");
+        for f in &gt.frames {
+            recording.push(id);
+            frame.push(f.frame);
+            interval.push(f.interval);
+            label.push(f.label.clone());
+        }
+    }
+    let out = PyDict::new(py);
+    out.set_item("recording", recording.into_pyarray(py))?;
+    out.set_item("frame", frame.into_pyarray(py))?;
+    out.set_item("interval", interval.into_pyarray(py))?;
+    out.set_item("label", label)?;
+    let names: Vec<String> = found.iter().map(|p| p.display().to_string()).collect();
+    out.set_item("files", names)?;
+    let label_names: Vec<String> = registry
+        .labels
+        .names()
+        .into_iter()
+        .map(str::to_owned)
+        .collect();
+    out.set_item("label_names", label_names)?;
+    let excluded: Vec<(String, String)> = summary
+        .excluded
+        .iter()
+        .map(|(f, e)| (f.clone(), e.to_string()))
+        .collect();
+    out.set_item("excluded", excluded)?;
+    out.set_item("failures", summary.failed.clone())?;
+    let s = PyDict::new(py);
+    s.set_item("recordings", summary.recordings)?;
+    s.set_item("following", summary.following)?;
+    s.set_item("intervals", summary.intervals)?;
+    s.set_item("frames", summary.frames)?;
+    s.set_item("corrections", summary.corrections)?;
+    out.set_item("summary", s)?;
+    Ok(out)
+}
