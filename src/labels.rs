@@ -87,6 +87,55 @@ impl Summary {
     }
 }
 
+/// The signature labeller's label for every labelled frame of `gt` (the recording at
+/// `path`), in `gt.frames` order: the registry label whose geometric signature is nearest
+/// to the frame's measured footprint, outline, aspect and layers
+/// ([`crate::state_check::nearest_label`]). No training.
+///
+/// # Errors
+/// As [`crate::state_check::measure_frames`].
+pub fn signature_labels(
+    path: &std::path::Path,
+    gt: &GroundTruth,
+    read: &ReadOptions,
+    registry: &Registry,
+    opts: &crate::state_check::StateCheckOptions,
+) -> crate::episode::Result<Vec<String>> {
+    let frames: Vec<u32> = gt.frames.iter().map(|f| f.frame).collect();
+    let measured = crate::state_check::measure_frames(path, read, &frames, opts)?;
+    Ok(measured
+        .iter()
+        .map(|(_, m)| {
+            crate::state_check::nearest_label(m, &registry.labels, opts)
+                .map(|(l, _)| l.name.clone())
+                .unwrap_or_default()
+        })
+        .collect())
+}
+
+/// [`signature_labels`] of every recording that [`label_recordings`] labelled (in
+/// parallel; an empty list for the others), in input order.
+///
+/// # Errors
+/// The first file whose frames could not be measured, named.
+pub fn signature_labels_all(
+    paths: &[PathBuf],
+    results: &[Result<GroundTruth, DatasetError>],
+    read: &ReadOptions,
+    registry: &Registry,
+    opts: &crate::state_check::StateCheckOptions,
+) -> Result<Vec<Vec<String>>, String> {
+    paths
+        .par_iter()
+        .zip(results)
+        .map(|(p, r)| match r {
+            Ok(gt) => signature_labels(p, gt, read, registry, opts)
+                .map_err(|e| format!("{}: {e}", p.display())),
+            Err(_) => Ok(Vec::new()),
+        })
+        .collect()
+}
+
 /// The CSV header of [`write_csv_to`].
 pub const CSV_HEADER: &str = "recording,frame,interval,label";
 

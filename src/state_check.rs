@@ -146,6 +146,83 @@ pub fn matches(m: &Measured, label: &Label, opts: &StateCheckOptions) -> Result<
         .unwrap_or_else(|| "no signatures".into()))
 }
 
+/// How far `m` is from signature `s`, in tolerances: the squared sum of the footprint
+/// difference over `footprint_tolerance`, the outline difference over
+/// `outline_slack + 1`, the relative aspect difference over `aspect_tolerance` (when the
+/// signature has an aspect; a degenerate measured aspect counts as 10 tolerances) and the
+/// layer difference.
+pub fn signature_distance(m: &Measured, s: &dataset::Signature, opts: &StateCheckOptions) -> f64 {
+    let sq = |x: f64| x * x;
+    let mut d = sq((f64::from(m.footprint) - s.footprint) / f64::from(opts.footprint_tolerance));
+    d += sq(
+        f64::from(m.outline_vertices.abs_diff(s.outline_vertices))
+            / f64::from(opts.outline_slack + 1),
+    );
+    if let Some(a) = s.aspect {
+        d += if m.aspect.is_finite() {
+            sq((f64::from(m.aspect) - a) / (f64::from(opts.aspect_tolerance) * a))
+        } else {
+            100.0
+        };
+    }
+    d + sq(f64::from(m.max_layers.abs_diff(s.max_layers)))
+}
+
+/// The label of `labels` with a signature nearest to `m` ([`signature_distance`]; the
+/// first in file order on a tie), and that distance: the labeller that needs no
+/// training. `None` only for an empty registry.
+pub fn nearest_label<'a>(
+    m: &Measured,
+    labels: &'a dataset::Labels,
+    opts: &StateCheckOptions,
+) -> Option<(&'a Label, f64)> {
+    let mut best: Option<(&Label, f64)> = None;
+    for l in &labels.labels {
+        for s in &l.signatures {
+            let d = signature_distance(m, s, opts);
+            if best.is_none_or(|(_, b)| d < b) {
+                best = Some((l, d));
+            }
+        }
+    }
+    best
+}
+
+/// The signatures of frames `frames` (stored indices, any order) of the recording at
+/// `path`, streamed, in the order asked; a frame the file does not have is missing from
+/// the result.
+///
+/// # Errors
+/// As [`dataset::open`], or a frame read error.
+pub fn measure_frames(
+    path: &Path,
+    read: &ReadOptions,
+    frames: &[u32],
+    opts: &StateCheckOptions,
+) -> Result<Vec<(u32, Measured)>> {
+    let mut src = dataset::open(path, read)?;
+    let header = src.header().clone();
+    let mesh = mesh_of(&header)?;
+    let area = (header.cloth.size_m[0] * header.cloth.size_m[1]) as f32;
+    let wanted: std::collections::HashSet<u32> = frames.iter().copied().collect();
+    let mut measured = std::collections::HashMap::new();
+    for f in src.by_ref() {
+        let f = f?;
+        if wanted.contains(&f.index) {
+            let positions: Vec<[f32; 3]> = if header.up_axis == dataset::UpAxis::Y {
+                f.positions.iter().map(|p| [p[0], p[2], p[1]]).collect()
+            } else {
+                f.positions
+            };
+            measured.insert(f.index, measure(&mesh, &positions, area, opts));
+        }
+    }
+    Ok(frames
+        .iter()
+        .filter_map(|i| measured.get(i).map(|m| (*i, *m)))
+        .collect())
+}
+
 /// Checks every released interval of `frames` (of a recording with `header`) against the
 /// header's intended path, with the signatures of `registry`.
 ///
@@ -264,6 +341,21 @@ mod tests {
             &StateCheckOptions::default(),
         )
         .expect("checks")
+    }
+
+    /// The labeller without training: a flat cloth is FL, a half fold FO_H.
+    #[test]
+    fn nearest_signatures_name_flat_and_half_folds() {
+        let reg = Registry::builtin().expect("shipped registry");
+        let opts = StateCheckOptions::default();
+        let (h, frames) = recording(&["FL", "FO_H"], true);
+        let mesh = mesh_of(&h).expect("mesh");
+        let area = 0.25;
+        let flat = measure(&mesh, &frames[0].positions, area, &opts);
+        let half = measure(&mesh, &frames[7].positions, area, &opts);
+        let name = |m: &Measured| nearest_label(m, &reg.labels, &opts).map(|(l, _)| l.name.clone());
+        assert_eq!(name(&flat).as_deref(), Some("FL"));
+        assert_eq!(name(&half).as_deref(), Some("FO_H"));
     }
 
     #[test]

@@ -202,10 +202,12 @@ def label_frames(
     graph: Optional[_Path] = None,
     errors: str = "raise",
     all_formats: bool = False,
+    signatures: bool = False,
 ) -> dict[str, Any]:
     """Keys: recording (R,) uint32, frame (R,) uint32, interval (R,) uint32, label
     list[str], files list[str], label_names list[str], excluded list[tuple[str, str]],
-    failures list[tuple[str, str]], summary dict[str, int]."""
+    failures list[tuple[str, str]], summary dict[str, int]; signature list[str] with
+    signatures=True."""
 
 class Trace:
     """A controller trace: S samples of both controllers (0 left, 1 right)."""

@@ -29,6 +29,7 @@ from clothtool import _clothtool as _native
 __all__ = [
     "REPRESENTATIONS",
     "dataset",
+    "signature_labels",
     "fit",
     "predict",
     "make_estimator",
@@ -129,6 +130,39 @@ def dataset(
         for k in ("summary", "excluded", "label_names", "files"):
             info[k] = lab[k]
     return X, y, groups
+
+
+def signature_labels(
+    dirs: Union[_Path, Sequence[_Path]],
+    *,
+    min_grasp: Optional[float] = None,
+    min_travel: Optional[float] = None,
+    still: Optional[float] = None,
+    flat_frames: Optional[int] = None,
+    labels: Optional[_Path] = None,
+    grasp_types: Optional[_Path] = None,
+    graph: Optional[_Path] = None,
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The labeller that needs no training, on the labelled frames of ``dirs``: returns
+    ``y, y_signature, groups``, the ground truth, the label whose registry signature
+    (footprint, outline, aspect, layers) is nearest to each frame's measured one, and the
+    recording of each frame. The rows are those of :func:`dataset` with the same
+    arguments, in the same order."""
+    lab = _native.label_frames(
+        _paths(dirs),
+        min_grasp=min_grasp,
+        min_travel=min_travel,
+        still=still,
+        flat_frames=flat_frames,
+        labels=labels,
+        grasp_types=grasp_types,
+        graph=graph,
+        signatures=True,
+    )
+    files = np.asarray(lab["files"], dtype=object)
+    y = np.asarray(lab["label"], dtype=str)
+    groups = files[lab["recording"].astype(np.int64)].astype(str) if len(y) else np.array([], dtype=str)
+    return y, np.asarray(lab["signature"], dtype=str), groups
 
 
 def make_estimator(spec: Union[str, Any, None] = None, **params: Any) -> Any:

@@ -106,6 +106,17 @@ def test_fit_predict_and_estimators(data):
         learn.make_estimator("sklearn.nothing.Here")
 
 
+def test_the_signature_labeller_needs_no_training(data):
+    y, y_sig, groups = learn.signature_labels(data["train"])
+    _, y_again, groups_again = learn.dataset(data["train"])
+    np.testing.assert_array_equal(y, y_again)
+    np.testing.assert_array_equal(groups, groups_again)
+    assert set(y_sig) <= set(clothtool.label_names())
+    flat = y == "FL"
+    # A cloth lying flat has the FL signature (footprint 1, 4 corners, aspect 1, 1 layer).
+    assert (y_sig[flat] == "FL").mean() >= 0.9, list(zip(y[flat], y_sig[flat]))
+
+
 def test_label_all_writes_a_csv_beside_each_recording(data, tmp_path):
     X, y, _ = learn.dataset(data["train"])
     model = learn.fit(X, y, random_state=0)
@@ -156,9 +167,13 @@ def test_table2_runs_end_to_end(data, tmp_path):
     md = (out / "table2.md").read_text()
     assert md == proc.stdout
     assert "## random 67/33 frame split" in md and "## split by demonstration" in md
-    assert "| | dGLI | normalised border | image |" in md
+    assert "| | dGLI | normalised border | image | signatures (no training) |" in md
     assert md.count("| test split |") == 2 and md.count("| randomised P&R set |") == 2
+    assert "[signatures] frame split: test " in proc.stderr
     res = json.loads((out / "table2.json").read_text())
+    for by in ("frame", "demonstration"):
+        sig = res["runs"][by]["signatures"]
+        assert len(sig["test"]) == 2 and all(0.0 <= a <= 1.0 for a in sig["test"] + sig["randomized"])
     assert res["label_names"] == clothtool.label_names()
     assert res["datasets"]["train"]["summary"]["following"] == 4
     for by in ("frame", "demonstration"):

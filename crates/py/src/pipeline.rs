@@ -188,6 +188,9 @@ pub fn extract_dgli<'py>(
 /// - `labels`, `grasp_types`, `graph`: registry files (default: the built-in ones).
 /// - `errors`: "raise" (default) raises `DatasetError` naming every unreadable file;
 ///   "skip" lists them under "failures".
+/// - `signatures`: also label every row with the signature labeller (no training: the
+///   registry label whose footprint, outline, aspect and layers are nearest to the
+///   frame's), under "signature".
 ///
 /// Returns a dict of R rows: "recording" (R,) uint32 index into "files", "frame" (R,)
 /// uint32, "interval" (R,) uint32, "label" (list of R str), "files" (list of str),
@@ -196,7 +199,8 @@ pub fn extract_dgli<'py>(
 /// following, intervals, frames, corrections).
 #[pyfunction]
 #[pyo3(signature = (paths, *, min_grasp=None, min_travel=None, still=None, flat_frames=None,
-    labels=None, grasp_types=None, graph=None, errors="raise", all_formats=false))]
+    labels=None, grasp_types=None, graph=None, errors="raise", all_formats=false,
+    signatures=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn label_frames<'py>(
     py: Python<'py>,
@@ -210,8 +214,9 @@ pub fn label_frames<'py>(
     graph: Option<PathBuf>,
     errors: &str,
     all_formats: bool,
+    signatures: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use clothtool::labels::{Summary, label_recordings};
+    use clothtool::labels::{Summary, label_recordings, signature_labels_all};
     let raise = match errors {
         "raise" => true,
         "skip" => false,
@@ -250,10 +255,14 @@ pub fn label_frames<'py>(
     let inputs = path_list(paths)?;
     let found = expand(py, inputs, all_formats)?;
     let read = dataset::ReadOptions::default();
-    let (results, summary) = py.detach(|| {
+    let (results, summary, signature) = py.detach(|| {
         let results = label_recordings(&found, &read, &registry, &opts, || {});
         let summary = Summary::of(&found, &results);
-        (results, summary)
+        let signature = signatures.then(|| {
+            let check = clothtool::state_check::StateCheckOptions::default();
+            signature_labels_all(&found, &results, &read, &registry, &check)
+        });
+        (results, summary, signature)
     });
     if raise && !summary.failed.is_empty() {
         let lines: Vec<String> = summary.failed.iter().map(|(_, e)| e.clone()).collect();
@@ -281,6 +290,11 @@ pub fn label_frames<'py>(
     out.set_item("frame", frame.into_pyarray(py))?;
     out.set_item("interval", interval.into_pyarray(py))?;
     out.set_item("label", label)?;
+    if let Some(sig) = signature {
+        let sig = sig.map_err(|e| to_py(Failure::Feature(e)))?;
+        let flat: Vec<String> = sig.into_iter().flatten().collect();
+        out.set_item("signature", flat)?;
+    }
     let names: Vec<String> = found.iter().map(|p| p.display().to_string()).collect();
     out.set_item("files", names)?;
     let label_names: Vec<String> = registry

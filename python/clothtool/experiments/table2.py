@@ -34,6 +34,9 @@ from clothtool import learn
 
 #: Representations in the paper's column order, with their table titles.
 TITLES = {"dgli": "dGLI", "border": "normalised border", "image": "image"}
+#: The comparison column: the signature labeller, which needs no training.
+SIGNATURES = "signatures"
+SIGNATURE_TITLE = "signatures (no training)"
 #: Split kinds: random frames (the paper's) and by demonstration.
 SPLITS = {"frame": "random 67/33 frame split", "demonstration": "split by demonstration"}
 
@@ -111,6 +114,43 @@ def run_protocol(
     return out
 
 
+def signature_protocol(
+    y: np.ndarray,
+    y_sig: np.ndarray,
+    groups: np.ndarray,
+    y_rand: Optional[np.ndarray],
+    y_rand_sig: Optional[np.ndarray],
+    *,
+    label_names: Sequence[str],
+    by: str = "frame",
+    repetitions: int = 30,
+    test_size: float = 0.33,
+    seed: int = 0,
+) -> Dict[str, Any]:
+    """The signature labeller scored like :func:`run_protocol` (same splits for the same
+    seeds): accuracy on each repetition's test part, and on the randomised set (the same
+    every repetition, as nothing is trained)."""
+    from sklearn.metrics import confusion_matrix
+
+    names = list(label_names)
+    k = len(names)
+    out: Dict[str, Any] = {
+        "test": [],
+        "randomized": [],
+        "confusion_test": np.zeros((k, k), dtype=np.int64),
+        "confusion_randomized": np.zeros((k, k), dtype=np.int64),
+    }
+    has_rand = y_rand is not None and y_rand_sig is not None and len(y_rand) > 0
+    for rep in range(repetitions):
+        _, test = split_indices(y, groups, by, test_size, seed + rep)
+        out["test"].append(float(np.mean(y_sig[test] == y[test])))
+        out["confusion_test"] += confusion_matrix(y[test], y_sig[test], labels=names)
+        if has_rand:
+            out["randomized"].append(float(np.mean(y_rand_sig == y_rand)))
+            out["confusion_randomized"] += confusion_matrix(y_rand, y_rand_sig, labels=names)
+    return out
+
+
 def mean_std(values: Sequence[float]) -> Optional[Dict[str, float]]:
     """Mean and (population) standard deviation, in [0, 1]; None for no values."""
     if len(values) == 0:
@@ -128,7 +168,11 @@ def _cell(stat: Optional[Dict[str, float]]) -> str:
 def render_markdown(results: Dict[str, Any]) -> str:
     """The two tables (frame split, by demonstration), rows test split / randomised set,
     one column per representation, plus the dataset sizes."""
-    reprs = results["representations"]
+    reprs = list(results["representations"])
+    titles = dict(TITLES)
+    if results["settings"].get("signatures"):
+        reprs.append(SIGNATURES)
+        titles[SIGNATURES] = SIGNATURE_TITLE
     lines: List[str] = ["# Table II protocol", ""]
     s = results["settings"]
     lines.append(
@@ -139,7 +183,7 @@ def render_markdown(results: Dict[str, Any]) -> str:
     for by, title in SPLITS.items():
         lines.append(f"## {title}")
         lines.append("")
-        lines.append("| | " + " | ".join(TITLES[r] for r in reprs) + " |")
+        lines.append("| | " + " | ".join(titles[r] for r in reprs) + " |")
         lines.append("|---|" + "---|" * len(reprs))
         for row, name in (("test", "test split"), ("randomized", "randomised P&R set")):
             cells = [_cell(results["table"][by][r][row]) for r in reprs]
@@ -213,6 +257,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     p.add_argument("--classifier-params", default="{}", metavar="JSON",
                    help="constructor arguments of the classifier, as a JSON object")
     p.add_argument("--image-size", type=int, default=64, help="border image side, pixels")
+    p.add_argument("--no-signatures", dest="signatures", action="store_false",
+                   help="leave out the signature labeller's column (no training)")
     p.add_argument("--labels", help="label registry file (default: built in)")
     p.add_argument("--grasp-types", help="grasp-type registry file (default: built in)")
     p.add_argument("--graph", help="state graph file (default: built in)")
@@ -265,6 +311,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             "image_size": args.image_size,
             "train": args.train,
             "randomized": args.randomized,
+            "signatures": args.signatures,
         },
         "label_names": names,
         "representations": args.reprs,
@@ -324,6 +371,27 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     f"{TITLES[r]}, {SPLITS[by]}, {which} (sum of {args.repetitions})",
                     os.path.join(args.out, f"confusion_{by}_{which}_{r}.png"),
                 )
+    if args.signatures:
+        y, y_sig, groups = learn.signature_labels(args.train, **registry)
+        y_rand = y_rand_sig = None
+        if args.randomized:
+            y_rand, y_rand_sig, _ = learn.signature_labels(args.randomized, **registry)
+        for by in SPLITS:
+            if by not in args.splits:
+                results["table"][by][SIGNATURES] = {"test": None, "randomized": None}
+                continue
+            run = signature_protocol(
+                y, y_sig, groups, y_rand, y_rand_sig, label_names=names, by=by,
+                repetitions=args.repetitions, test_size=args.test_size, seed=args.seed,
+            )
+            results["table"][by][SIGNATURES] = {
+                "test": mean_std(run["test"]),
+                "randomized": mean_std(run["randomized"]),
+            }
+            results["runs"][by][SIGNATURES] = {
+                k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in run.items()
+            }
+            print(f"[{SIGNATURES}] {by} split: test {np.mean(run['test']):.3f}", file=sys.stderr)
     md = render_markdown(results)
     learn._write_atomically(os.path.join(args.out, "table2.md"), md)
     learn._write_atomically(os.path.join(args.out, "table2.json"), json.dumps(results, indent=1) + "\n")
