@@ -152,7 +152,13 @@ pub fn write_csv_to(
     for (id, r) in results.iter().enumerate() {
         let Ok(gt) = r else { continue };
         for f in &gt.frames {
-            writeln!(out, "{id},{},{},{}", f.frame, f.interval, csv_field(&f.label))?;
+            writeln!(
+                out,
+                "{id},{},{},{}",
+                f.frame,
+                f.interval,
+                csv_field(&f.label)
+            )?;
         }
     }
     Ok(())

@@ -154,10 +154,8 @@ pub fn matches(m: &Measured, label: &Label, opts: &StateCheckOptions) -> Result<
 pub fn signature_distance(m: &Measured, s: &dataset::Signature, opts: &StateCheckOptions) -> f64 {
     let sq = |x: f64| x * x;
     let mut d = sq((f64::from(m.footprint) - s.footprint) / f64::from(opts.footprint_tolerance));
-    d += sq(
-        f64::from(m.outline_vertices.abs_diff(s.outline_vertices))
-            / f64::from(opts.outline_slack + 1),
-    );
+    d += sq(f64::from(m.outline_vertices.abs_diff(s.outline_vertices))
+        / f64::from(opts.outline_slack + 1));
     if let Some(a) = s.aspect {
         d += if m.aspect.is_finite() {
             sq((f64::from(m.aspect) - a) / (f64::from(opts.aspect_tolerance) * a))

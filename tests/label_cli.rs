@@ -134,11 +134,7 @@ fn two_folds_corrected() -> Vec<Part> {
 fn dataset(dir: &Path) {
     write(&dir.join("01_2PM_2PCM_00.xml"), &[], &two_folds());
     write(&dir.join("02_2PM_2PCM_00.xml"), &[], &two_folds_corrected());
-    write(
-        &dir.join("03_2PM_2PCM_00.xml"),
-        &[],
-        &two_folds()[..3],
-    );
+    write(&dir.join("03_2PM_2PCM_00.xml"), &[], &two_folds()[..3]);
     write(
         &dir.join("corner.mcap"),
         &["FL", "FO_1C"],
@@ -163,7 +159,10 @@ fn segment_removes_the_corrections_and_labels_each_interval() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     let r = &v[0];
     assert_eq!(r["follows_path"], true, "{r}");
-    assert_eq!(r["intended"]["path"], serde_json::json!(["FL", "FO_H", "FO_H2"]));
+    assert_eq!(
+        r["intended"]["path"],
+        serde_json::json!(["FL", "FO_H", "FO_H2"])
+    );
     assert_eq!(r["intended"]["source"], "file_name");
     let spans: Vec<(u64, u64, &str)> = r["released"]
         .as_array()
@@ -191,9 +190,15 @@ fn segment_removes_the_corrections_and_labels_each_interval() {
     assert_eq!(codes, ["2PM", "2PCM"]);
     let corrections = r["corrections"].as_array().expect("corrections");
     assert_eq!(corrections.len(), 2);
-    assert_eq!(corrections[0]["manipulation"]["interval"]["start_frame"], 30);
+    assert_eq!(
+        corrections[0]["manipulation"]["interval"]["start_frame"],
+        30
+    );
     assert_eq!(corrections[0]["reason"]["kind"], "short");
-    assert_eq!(corrections[1]["manipulation"]["interval"]["start_frame"], 60);
+    assert_eq!(
+        corrections[1]["manipulation"]["interval"]["start_frame"],
+        60
+    );
     assert_eq!(corrections[1]["reason"]["kind"], "still");
     assert_eq!(
         corrections[1]["message"],
@@ -318,7 +323,14 @@ fn label_refuses_to_overwrite_an_input() {
         &labels,
     )
     .expect("copy");
-    let o = clothtool(&["label", s(dir.path()), "--labels", s(&labels), "-o", s(&labels)]);
+    let o = clothtool(&[
+        "label",
+        s(dir.path()),
+        "--labels",
+        s(&labels),
+        "-o",
+        s(&labels),
+    ]);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("is also --labels"), "{err}");

@@ -97,7 +97,11 @@ pub fn run(ctx: &Context, args: SegmentArgs) -> anyhow::Result<Outcome> {
 }
 
 fn span(start: u32, end: u32, start_ns: u64, end_ns: u64) -> String {
-    let times = format!("{:.2}..{:.2} s", start_ns as f64 * 1e-9, end_ns as f64 * 1e-9);
+    let times = format!(
+        "{:.2}..{:.2} s",
+        start_ns as f64 * 1e-9,
+        end_ns as f64 * 1e-9
+    );
     format!("frames {start:>5}..{end:<5}  {times:<17}")
 }
 

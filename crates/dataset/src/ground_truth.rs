@@ -320,11 +320,7 @@ pub fn intended_path(
         let codes = file_name_codes(file_stem).ok_or(Exclusion::NoPath)?;
         walk_codes(&codes, PathSource::FileName, registry)?
     };
-    if let Some(label) = found
-        .path
-        .iter()
-        .find(|l| registry.labels.get(l).is_none())
-    {
+    if let Some(label) = found.path.iter().find(|l| registry.labels.get(l).is_none()) {
         return Err(Exclusion::UnknownLabel {
             label: label.clone(),
         });
@@ -404,7 +400,11 @@ fn walk_codes(
 /// The grasp code a manipulation's holders spell: hands = distinct controllers, each
 /// hand's location = corner if it held a corner, else edge midpoint; the code of the one
 /// registry grasp type with those hands and locations.
-fn observed_code(holders: &[Holder; GRASP_POINTS], header: &Header, reg: &Registry) -> Option<String> {
+fn observed_code(
+    holders: &[Holder; GRASP_POINTS],
+    header: &Header,
+    reg: &Registry,
+) -> Option<String> {
     let kind = |g: usize| {
         header
             .grasp_points
@@ -447,10 +447,10 @@ fn held_names(holders: &[Holder; GRASP_POINTS], header: &Header) -> Vec<String> 
     (0..GRASP_POINTS)
         .filter(|&g| holders[g] != Holder::None)
         .map(|g| {
-            let name = header
-                .grasp_points
-                .get(g)
-                .map_or_else(|| crate::model::GRASP_POINT_NAMES[g].to_owned(), |d| d.name.clone());
+            let name = header.grasp_points.get(g).map_or_else(
+                || crate::model::GRASP_POINT_NAMES[g].to_owned(),
+                |d| d.name.clone(),
+            );
             format!("{name}:{}", holders[g].as_str())
         })
         .collect()
@@ -472,13 +472,7 @@ pub fn ground_truth(
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    ground_truth_frames(
-        &header,
-        &stem,
-        || open(path, read),
-        registry,
-        opts,
-    )
+    ground_truth_frames(&header, &stem, || open(path, read), registry, opts)
 }
 
 /// The ground truth of a recording with `header` whose frames `frames()` yields (called
@@ -581,9 +575,10 @@ fn pick_frames(
         if !f.is_released() {
             continue;
         }
-        let Some(k) = released.iter().position(|r| {
-            r.interval.start_frame <= f.index && f.index <= r.interval.end_frame
-        }) else {
+        let Some(k) = released
+            .iter()
+            .position(|r| r.interval.start_frame <= f.index && f.index <= r.interval.end_frame)
+        else {
             continue;
         };
         if released[k].label.as_deref() == Some(flat) {
@@ -616,7 +611,11 @@ fn pick_frames(
         if !all.is_empty() && kept.len() < opts.flat_frames {
             let n = opts.flat_frames.min(all.len());
             kept.extend((0..n).map(|i| {
-                let at = if n == 1 { 0 } else { i * (all.len() - 1) / (n - 1) };
+                let at = if n == 1 {
+                    0
+                } else {
+                    i * (all.len() - 1) / (n - 1)
+                };
                 all[at]
             }));
             kept.sort_unstable();
@@ -664,7 +663,10 @@ mod tests {
         assert_eq!(p.path, ["FL", "FO_1C", "FO_2C", "FO_3C"]);
         // LL_m makes both FO_H -> FO_H2 and FO_H -> FO_H_A.
         let e = intended_path(&h, "01_1LM_1LM_00", &reg).expect_err("ambiguous");
-        assert!(matches!(&e, Exclusion::Ambiguous { paths, .. } if paths.len() == 2), "{e}");
+        assert!(
+            matches!(&e, Exclusion::Ambiguous { paths, .. } if paths.len() == 2),
+            "{e}"
+        );
         assert!(e.to_string().contains("FL -> FO_H -> FO_H_A"), "{e}");
         let e = intended_path(&h, "01_2PCM_00", &reg).expect_err("not from FL");
         assert!(matches!(e, Exclusion::NotOnGraph { .. }), "{e}");

@@ -46,6 +46,11 @@ pub use atomic::{
 };
 pub use check::MAX_EXTRA_BYTES;
 pub use error::{DatasetError, Location, Result};
+pub use ground_truth::{
+    Exclusion, GroundTruth, GroundTruthOptions, IntendedPath, LabelledFrame, LabelledInterval,
+    ObservedManipulation, PathSource, file_name_codes, ground_truth, ground_truth_frames,
+    intended_path,
+};
 pub use identity::{
     IDENTITY_METADATA, IdentityHasher, RecordingId, compute_identity, identity, stored_identity,
 };
@@ -60,11 +65,6 @@ pub use recording::{
 pub use registry::{
     Edge, GraspType, GraspTypes, Label, Labels, Registry, RegistryFiles, Sequence, Signature,
     StateGraph,
-};
-pub use ground_truth::{
-    Exclusion, GroundTruth, GroundTruthOptions, IntendedPath, LabelledFrame, LabelledInterval,
-    ObservedManipulation, PathSource, file_name_codes, ground_truth, ground_truth_frames,
-    intended_path,
 };
 pub use segment::{
     Cleaned, CleaningOptions, Correction, CorrectionReason, Interval, Manipulation, Segmenter,

@@ -190,7 +190,10 @@ impl Segmenter {
         if starts {
             self.travel.push(0.0);
         }
-        let travel = self.travel.last_mut().expect("pushed when the grasp started");
+        let travel = self
+            .travel
+            .last_mut()
+            .expect("pushed when the grasp started");
         for (g, state) in frame.grasp_points.iter().enumerate() {
             if state.holder == Holder::None {
                 continue;
@@ -266,8 +269,7 @@ impl Segmenter {
                 .last()
                 .is_some_and(|r| r.end_frame + 1 == m.interval.start_frame);
             if before_is_adjacent
-                && let Some(after) =
-                    released.next_if(|r| r.start_frame == m.interval.end_frame + 1)
+                && let Some(after) = released.next_if(|r| r.start_frame == m.interval.end_frame + 1)
             {
                 let last = out.released.last_mut().expect("checked above");
                 last.end_frame = after.end_frame;
@@ -394,7 +396,7 @@ mod tests {
     fn corrections_at_the_ends_drop_without_merging() {
         let mut s = Segmenter::new();
         for i in 0..12u32 {
-            let held = if i < 2 || i >= 10 {
+            let held = if !(2..10).contains(&i) {
                 vec![(3, Holder::Right)]
             } else {
                 vec![]
