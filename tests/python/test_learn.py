@@ -164,6 +164,9 @@ def test_table2_runs_end_to_end(data, tmp_path):
     for r in ("dgli", "border", "image"):
         for by in ("frame", "demonstration"):
             assert f"[{r}] {by} split 2/2: test " in proc.stderr
+    for by in ("frame", "demonstration"):
+        for which in ("test", "randomized"):
+            assert (out / f"confusion_{by}_{which}_signatures.png").is_file()
     md = (out / "table2.md").read_text()
     assert md == proc.stdout
     assert "## random 67/33 frame split" in md and "## split by demonstration" in md

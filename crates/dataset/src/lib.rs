@@ -1,6 +1,6 @@
 //! Recordings of cloth manipulation: the data model, streaming XML IO (MCAP arrives
 //! with its own module), segmentation into grasp intervals, cleaning and ground-truth
-//! labels ([`ground_truth`]).
+//! labels ([`ground_truth()`]).
 //!
 //! A recording is a [`Header`] (cloth, grasp points, task) plus a stream of [`Frame`]s
 //! (particle positions, two controllers, the 8 grasp points and who holds them).

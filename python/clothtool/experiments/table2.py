@@ -15,7 +15,8 @@ recordings), which measures generalisation to unseen demonstrations.
 
 Outputs in ``--out``: ``table2.md`` (both tables), ``table2.json`` (every repetition's
 accuracies, dataset sizes, settings), and ``confusion_<split>_<set>_<repr>.png`` (summed
-over repetitions, rows = true label, in the registry's fixed label order).
+over repetitions, rows = true label, in the registry's fixed label order; ``<repr>`` is
+also ``signatures`` for the signature labeller, which needs no training).
 """
 
 from __future__ import annotations
@@ -392,6 +393,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in run.items()
             }
             print(f"[{SIGNATURES}] {by} split: test {np.mean(run['test']):.3f}", file=sys.stderr)
+            for which in ("test", "randomized"):
+                if which == "randomized" and y_rand is None:
+                    continue
+                plot_confusion(
+                    run[f"confusion_{which}"], names,
+                    f"{SIGNATURE_TITLE}, {SPLITS[by]}, {which} (sum of {args.repetitions})",
+                    os.path.join(args.out, f"confusion_{by}_{which}_{SIGNATURES}.png"),
+                )
     md = render_markdown(results)
     learn._write_atomically(os.path.join(args.out, "table2.md"), md)
     learn._write_atomically(os.path.join(args.out, "table2.json"), json.dumps(results, indent=1) + "\n")
