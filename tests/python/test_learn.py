@@ -198,3 +198,52 @@ def test_table2_rejects_bad_arguments(tmp_path):
         table2.parse_args(["--train", "x", "--out", str(tmp_path), "--reprs", "pixels"])
     with pytest.raises(ValueError, match="classifier"):
         table2._estimator_factory("nope.Nope", {})
+
+
+def _corner_fold_with_a_correction() -> "clothtool.Trace":
+    """The built-in corner fold, then the right hand reaches c2, pinches it for 0.4 s
+    while moving 1 cm, lets go and returns: a corrective grasp made by the (scripted)
+    demonstrator, through the solver."""
+    t = clothtool.Trace.builtin("corner_fold")
+    dt = 1 / 120
+    times, pos = list(t.times), list(t.positions)
+    ori, trig = list(t.orientations), list(t.triggers)
+    left, rest, o = t.positions[-1, 0], t.positions[-1, 1], t.orientations[-1]
+    c2 = np.array([0.25, 0.25, 0.01], dtype=np.float32)
+    nudge = np.array([0.01, 0.0, 0.0], dtype=np.float32)
+
+    def add(start, length, right, trigger):
+        for x in np.arange(start, start + length, dt):
+            s = (x - start) / length
+            times.append(x)
+            pos.append(np.stack([left, right(s)]))
+            ori.append(o)
+            trig.append([0.0, trigger])
+        return start + length
+
+    at = t.times[-1] + dt
+    at = add(at, 0.6, lambda s: rest + (c2 - rest) * s, 0.0)
+    at = add(at, 0.4, lambda s: c2 + nudge * s, 1.0)
+    at = add(at, 0.6, lambda s: c2 + nudge + (rest - c2 - nudge) * s, 0.0)
+    add(at, 2.0, lambda s: rest, 0.0)
+    return clothtool.Trace.from_arrays(
+        np.array(times), np.array(pos, dtype=np.float32),
+        orientations=np.array(ori, dtype=np.float32), triggers=np.array(trig, dtype=np.float32))
+
+
+def test_a_simulated_correction_is_removed(tmp_path):
+    rec = clothtool.simulate(_corner_fold_with_a_correction())
+    held = rec.grasped.any(axis=1)
+    starts = np.flatnonzero(held[1:] & ~held[:-1]) + 1
+    assert len(starts) == 2, "the fold and the correction"
+    path = tmp_path / "01_1PC_00.xml"  # the file name gives the path: FL -> FO_1C
+    clothtool.write(path, rec)
+    lab = clothtool.label_frames(path)
+    assert lab["summary"] == {"recordings": 1, "following": 1, "intervals": 2,
+                              "frames": len(lab["label"]), "corrections": 1}
+    assert set(lab["label"]) == {"FL", "FO_1C"}
+    assert not np.isin(lab["frame"], np.flatnonzero(held)).any(), "held frames are not labelled"
+    # Without cleaning, the correction counts as a second manipulation: excluded.
+    raw = clothtool.label_frames(path, min_grasp=0.0, min_travel=0.0)
+    (name, why), = raw["excluded"]
+    assert why == "2 manipulations after cleaning (0 corrections removed), the intended path has 1"
