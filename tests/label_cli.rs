@@ -67,12 +67,17 @@ fn write(file: &Path, path: &[&str], parts: &[Part]) {
                 Part::Grasp { .. } => z += step_z,
                 _ => {}
             }
-            let positions = rest.iter().map(|&[x, y, _]| [x, y, z]).collect();
+            let mut positions: Vec<[f32; 3]> = rest.iter().map(|&[x, y, _]| [x, y, z]).collect();
+            // The held points' particles travel along x (the rest of the cloth only lifts).
+            for &(g, _) in held {
+                for &p in &header.grasp_points[g].particles {
+                    positions[p as usize][0] += travel * j as f32;
+                }
+            }
             let mut f = Frame::new(index, u64::from(index) * 100_000_000, positions);
             f.update_grasp_positions(&header.grasp_points);
             for &(g, hand) in held {
                 f.grasp_points[g].holder = hand;
-                f.grasp_points[g].position[0] += travel * j as f32;
             }
             w.write_frame(&f).expect("frame");
             index += 1;

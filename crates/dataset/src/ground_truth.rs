@@ -19,8 +19,8 @@
 //!     .map(|i| {
 //!         let mut f = Frame::new(i, u64::from(i) * 100_000_000, rest.clone());
 //!         if (10..25).contains(&i) {
-//!             f.grasp_points[0].holder = Holder::Left;
-//!             f.grasp_points[0].position = [0.0, 0.0, 0.01 * (i - 10) as f32];
+//!             f.grasp_points[0].holder = Holder::Left; // c0, particle 0
+//!             f.positions[0][2] = 0.01 * (i - 10) as f32;
 //!         }
 //!         f
 //!     })
@@ -493,7 +493,12 @@ where
     let mut seg = Segmenter::new();
     let mut frames_read = 0u64;
     for f in frames()? {
-        seg.push(&f?);
+        // Travel is measured on the particles each grasp point maps to (the header's
+        // grasp-point map), not on the recorded grasp-point poses, which a positional
+        // layout may not map at all.
+        let mut f = f?;
+        f.update_grasp_positions(&header.grasp_points);
+        seg.push(&f);
         frames_read += 1;
     }
     let side = header.cloth.size_m[0].min(header.cloth.size_m[1]);

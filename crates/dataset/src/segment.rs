@@ -35,8 +35,9 @@ impl Interval {
 /// Streams frames into grasp-state intervals without keeping the frames.
 ///
 /// Besides the runs it measures, per manipulation, how far the grasped points travel
-/// (from the recorded grasp-point positions), which [`Segmenter::clean`] uses to tell
-/// corrections from manipulations.
+/// (from the frames' grasp-point positions; [`crate::ground_truth()`] first refreshes
+/// them from the particles), which [`Segmenter::clean`] uses to tell corrections from
+/// manipulations.
 #[derive(Debug, Default, Clone)]
 pub struct Segmenter {
     intervals: Vec<Interval>,
