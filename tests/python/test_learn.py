@@ -247,3 +247,20 @@ def test_a_simulated_correction_is_removed(tmp_path):
     raw = clothtool.label_frames(path, min_grasp=0.0, min_travel=0.0)
     (name, why), = raw["excluded"]
     assert why == "2 manipulations after cleaning (0 corrections removed), the intended path has 1"
+
+
+def test_table2_takes_another_classifier(data, tmp_path, capsys):
+    out = tmp_path / "knn"
+    code = table2.main([
+        "--train", str(data["train"]), "--out", str(out), "--repetitions", "1",
+        "--reprs", "dgli", "--splits", "demonstration", "--no-signatures",
+        "--classifier", "sklearn.neighbors.KNeighborsClassifier",
+        "--classifier-params", '{"n_neighbors": 1}'])
+    assert code == 0
+    res = json.loads((out / "table2.json").read_text())
+    assert res["settings"]["classifier"] == "sklearn.neighbors.KNeighborsClassifier"
+    assert res["table"]["frame"]["dgli"] == {"test": None, "randomized": None}
+    assert 0.0 <= res["table"]["demonstration"]["dgli"]["test"]["mean"] <= 1.0
+    assert res["table"]["demonstration"]["dgli"]["randomized"] is None
+    assert sorted(p.name for p in out.glob("*.png")) == ["confusion_demonstration_test_dgli.png"]
+    assert "[dgli] demonstration split 1/1: test " in capsys.readouterr().err
