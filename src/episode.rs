@@ -743,32 +743,9 @@ pub fn simulate_episode(
                     step: u64,
                     index: u64|
      -> Result<()> {
+        fill_frame(frame, &defs, positions, hands, holders);
         frame.index = index as u32;
         frame.t_ns = seconds_to_ns(step as f64 * step_s);
-        frame.positions.clear();
-        frame.positions.extend_from_slice(positions);
-        for (c, h) in frame.controllers.iter_mut().zip(hands) {
-            *c = Controller {
-                position: h.position,
-                orientation: h.orientation,
-                trigger: h.trigger,
-                grip: h.grip,
-                trackpad: h.trackpad,
-                trackpad_axis: [0.0; 2],
-                tracked: h.tracked,
-            };
-        }
-        frame.grasp_points = [GraspPointState::default(); GRASP_POINTS];
-        frame.update_grasp_positions(&defs);
-        for (g, holder) in frame.grasp_points.iter_mut().zip(holders) {
-            if let Some(hand) = holder {
-                g.holder = match hand {
-                    Hand::Left => Holder::Left,
-                    Hand::Right => Holder::Right,
-                };
-                g.orientation = frame.controllers[hand.index()].orientation;
-            }
-        }
         on_frame(frame)
     };
     emit(
@@ -784,15 +761,7 @@ pub fn simulate_episode(
     let mut drive = Drive::idle();
     for n in 1..=total_steps {
         let hands = hands_at(n as f64 * step_s);
-        for (c, h) in drive.controllers.iter_mut().zip(&hands) {
-            c.position = h.position;
-            c.orientation = h.orientation;
-            c.trigger = h.trigger;
-            c.mode = match h.mode {
-                PinchMode::Point => GraspMode::Point,
-                PinchMode::Line => GraspMode::Line,
-            };
-        }
+        set_drive(&mut drive, &hands);
         let report = solver.step(&mut state, &drive);
         if let Some(particle) = report.first_non_finite {
             return Err(PipelineError::Diverged {
@@ -821,6 +790,56 @@ pub fn simulate_episode(
     summary.sim_steps = total_steps;
     summary.wall_time_s = started.elapsed().as_secs_f64();
     Ok(summary)
+}
+
+/// Puts the controllers `hands` into `drive` (pose, trigger, pinch mode): the one place
+/// a trace sample becomes solver input (`simulate` and the live `serve` loop).
+pub fn set_drive(drive: &mut Drive, hands: &[HandSample; 2]) {
+    for (c, h) in drive.controllers.iter_mut().zip(hands) {
+        c.position = h.position;
+        c.orientation = h.orientation;
+        c.trigger = h.trigger;
+        c.mode = match h.mode {
+            PinchMode::Point => GraspMode::Point,
+            PinchMode::Line => GraspMode::Line,
+        };
+    }
+}
+
+/// Fills `frame` (all but `index` and `t_ns`) from the cloth `positions`, the controllers
+/// `hands` and the solver's `holders` of the grasp points `defs`: the one place a solver
+/// state becomes a recorded frame (`simulate` and the live `serve` loop).
+pub fn fill_frame(
+    frame: &mut Frame,
+    defs: &[GraspPointDef],
+    positions: &[[f32; 3]],
+    hands: &[HandSample; 2],
+    holders: [Option<Hand>; 8],
+) {
+    frame.positions.clear();
+    frame.positions.extend_from_slice(positions);
+    for (c, h) in frame.controllers.iter_mut().zip(hands) {
+        *c = Controller {
+            position: h.position,
+            orientation: h.orientation,
+            trigger: h.trigger,
+            grip: h.grip,
+            trackpad: h.trackpad,
+            trackpad_axis: [0.0; 2],
+            tracked: h.tracked,
+        };
+    }
+    frame.grasp_points = [GraspPointState::default(); GRASP_POINTS];
+    frame.update_grasp_positions(defs);
+    for (g, holder) in frame.grasp_points.iter_mut().zip(holders) {
+        if let Some(hand) = holder {
+            g.holder = match hand {
+                Hand::Left => Holder::Left,
+                Hand::Right => Holder::Right,
+            };
+            g.orientation = frame.controllers[hand.index()].orientation;
+        }
+    }
 }
 
 /// Text summary of an episode (for the CLI).

@@ -11,6 +11,8 @@
 //!   output, however the paths are spelled).
 //! - [`inspect`]: one streaming pass over a recording that validates every frame and
 //!   summarises it (frames, duration, grasp intervals).
+//! - [`live`]: the scene and solver behind `clothtool serve` (the `serve` crate's
+//!   `Simulation`), built from the same helpers as [`episode`].
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
 //! - [`vectors`]: dGLI test-vector files evaluated with this implementation (`clothtool dgli`).
@@ -34,6 +36,7 @@ pub mod features;
 pub mod files;
 pub mod guard;
 pub mod inspect;
+pub mod live;
 pub mod procedural;
 pub mod render;
 pub mod scenarios;

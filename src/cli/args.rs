@@ -50,6 +50,9 @@ pub enum Command {
     /// Check that each released interval reached its intended label (footprint, outline,
     /// aspect, layers against the label signatures); exit code 1 if one did not.
     Check(super::check::CheckArgs),
+    /// Live demonstrations in a browser (mouse or WebXR headset): the solver in real time,
+    /// takes recorded as trace + recording.
+    Serve(super::serve::ServeArgs),
 }
 
 /// How to read the input files.

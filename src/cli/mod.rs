@@ -12,6 +12,7 @@ mod info;
 mod layout;
 mod limits;
 mod render;
+mod serve;
 mod simulate;
 mod trace;
 mod validate;
@@ -77,6 +78,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Trace(a) => trace::run(&ctx, a),
         Command::Graph(a) => graph::run(&ctx, a),
         Command::Check(a) => check::run(&ctx, a),
+        Command::Serve(a) => serve::run(&ctx, a),
     }
 }
 

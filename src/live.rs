@@ -1,0 +1,151 @@
+//! The physics of `clothtool serve`: [`LiveScene`] implements [`serve::Simulation`] on a
+//! scene and the solver with the same helpers `simulate` uses
+//! ([`episode::set_drive`], [`episode::fill_frame`], [`episode::episode_header`]), so a
+//! live take and `clothtool simulate --trace` on its saved trace give the same frames.
+//!
+//! ```
+//! use clothtool::live::LiveScene;
+//! use serve::Simulation;
+//!
+//! let mut live = LiveScene::new(clothtool::episode::load_scene("napkin")?, dataset::Registry::builtin()?)?;
+//! let mut frame = dataset::Frame::default();
+//! live.step(&[vr_io::HandSample::default(); 2], &mut frame).expect("a finite step");
+//! assert_eq!(frame.positions.len(), 400);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use cloth_sim::{ClothState, Drive, Scene, Shape, Solver};
+use dataset::{Frame, GraspPointDef, Header, Registry, TaskInfo};
+use vr_io::HandSample;
+
+use crate::episode::{self, EpisodeConfig, NamedScene, PipelineError};
+use crate::state_check::{StateCheckOptions, check_frames};
+
+/// Largest x/y offset of a randomised cloth, m (`simulate --max-offset`'s default, so
+/// `simulate --seed S` places the cloth as the take did).
+pub const MAX_OFFSET_M: f32 = 0.15;
+
+/// A scene being simulated live.
+pub struct LiveScene {
+    base: NamedScene,
+    scene: Scene,
+    solver: Solver,
+    state: ClothState,
+    drive: Drive,
+    defs: Vec<GraspPointDef>,
+    registry: Registry,
+    check: StateCheckOptions,
+}
+
+impl LiveScene {
+    /// The scene at its initial pose, with the registry that the state check uses.
+    ///
+    /// # Errors
+    /// [`PipelineError::Sim`] if the solver rejects the scene.
+    pub fn new(base: NamedScene, registry: Registry) -> Result<Self, PipelineError> {
+        let scene = base.scene.clone();
+        let solver = Solver::new(&scene)?;
+        let state = scene.initial_state();
+        let defs = episode::episode_header(&scene, &EpisodeConfig::default()).grasp_points;
+        Ok(Self {
+            base,
+            scene,
+            solver,
+            state,
+            drive: Drive::idle(),
+            defs,
+            registry,
+            check: StateCheckOptions::default(),
+        })
+    }
+}
+
+impl serve::Simulation for LiveScene {
+    fn step_s(&self) -> f64 {
+        // As `simulate_episode` rounds it: 1/60 exactly for dt = 0.016666668.
+        let dt = f64::from(self.scene.params.dt);
+        let hz = (1.0 / dt).round();
+        if (1.0 / dt - hz).abs() < 1e-3 {
+            1.0 / hz
+        } else {
+            dt
+        }
+    }
+
+    fn header(&self, task: &TaskInfo) -> Header {
+        episode::episode_header(
+            &self.scene,
+            &EpisodeConfig {
+                rate_hz: serve::take::RATE_HZ,
+                cloth_name: self.base.name.clone(),
+                task: task.clone(),
+                ..EpisodeConfig::default()
+            },
+        )
+    }
+
+    fn restart(&mut self, seed: Option<u64>) -> Result<(), String> {
+        let scene = match seed {
+            Some(s) => self.base.scene.clone().randomized(s, MAX_OFFSET_M),
+            None => self.base.scene.clone(),
+        };
+        self.solver = Solver::new(&scene).map_err(|e| e.to_string())?;
+        self.state = scene.initial_state();
+        self.drive = Drive::idle();
+        self.scene = scene;
+        Ok(())
+    }
+
+    fn initial_frame(&mut self, hands: &[HandSample; 2], frame: &mut Frame) {
+        episode::fill_frame(frame, &self.defs, self.state.positions(), hands, [None; 8]);
+    }
+
+    fn step(&mut self, hands: &[HandSample; 2], frame: &mut Frame) -> Result<(), String> {
+        episode::set_drive(&mut self.drive, hands);
+        let report = self.solver.step(&mut self.state, &self.drive);
+        if let Some(p) = report.first_non_finite {
+            return Err(format!(
+                "the simulation diverged at step {} (particle {p} is not finite)",
+                report.step
+            ));
+        }
+        episode::fill_frame(
+            frame,
+            &self.defs,
+            self.state.positions(),
+            hands,
+            report.grasp.holders,
+        );
+        Ok(())
+    }
+
+    fn check(&self, header: &Header, frames: &[Frame]) -> serde_json::Value {
+        match check_frames(
+            header,
+            frames.iter().cloned().map(Ok),
+            &self.registry,
+            &self.check,
+        ) {
+            Ok(c) => serde_json::to_value(c).unwrap_or(serde_json::Value::Null),
+            Err(e) => serde_json::json!({ "error": e.to_string() }),
+        }
+    }
+
+    fn table(&self) -> [f32; 3] {
+        self.scene
+            .colliders
+            .iter()
+            .find_map(|c| match c.shape {
+                Shape::Box {
+                    center,
+                    half_extents,
+                } => Some([
+                    half_extents[0],
+                    half_extents[1],
+                    center[2] + half_extents[2],
+                ]),
+                _ => None,
+            })
+            .unwrap_or([0.6, 0.6, 0.0])
+    }
+}
