@@ -235,7 +235,7 @@ canvas.addEventListener('pointermove', (e) => {
 canvas.addEventListener('pointerup', () => {
   if (drag && drag.kind === 'hand') {
     const h = hands[drag.hand];
-    if (keys.space && h.mode === 'held') h.mode = 'pinned';
+    if (keys.space && ['held', 'closing'].includes(h.mode)) h.mode = 'pinned';
     else letGo(h);
   }
   drag = null;
@@ -270,14 +270,22 @@ function updateHands(dt) {
       case 'approach': {
         h.target = state.grasp[h.gp].slice();
         h.trigger = 0;
-        if (M.length(M.sub(h.pos, h.target)) < 0.003) { h.mode = 'held'; h.baseZ = h.target[2]; }
+        if (M.length(M.sub(h.pos, h.target)) < 0.003) Object.assign(h, { mode: 'closing', baseZ: h.target[2], since: now });
+        break;
+      }
+      case 'closing': {
+        // Close the trigger on the point and stay there a moment, so the solver pinches
+        // before the hand moves off, however slowly the page runs.
+        h.trigger = 1;
+        if (now - h.since > 100) h.mode = 'held';
         break;
       }
       case 'held': {
         h.trigger = 1;
         if (drag && drag.kind === 'hand' && drag.hand === i) {
-          const p = rayAtHeight(mouse.x, mouse.y, h.baseZ + h.lift);
-          if (p) h.target = p;
+          // Under the cursor on the table plane through the point, lifted by `lift`.
+          const p = rayAtHeight(mouse.x, mouse.y, h.baseZ);
+          if (p) h.target = [p[0], p[1], h.baseZ + h.lift];
         }
         break;
       }
@@ -343,18 +351,26 @@ function drawScene(vp, eyePos, viewport, clear, world = null) {
   }
 }
 
+// Input at 60 Hz on a timer, drawing on animation frames: a page that draws slowly
+// (software WebGL) still moves its hands smoothly.
 let last = performance.now();
-function frame(now) {
-  const dt = Math.min(0.1, (now - last) / 1000);
+setInterval(() => {
+  const now = performance.now();
+  const dt = Math.min(0.05, (now - last) / 1000);
   last = now;
+  if (state.xr || !viewProj) return;
+  updateHands(dt);
+  if (state.hello) sendHands(desktopInput());
+}, 1000 / 60);
+
+function frame() {
   if (!state.xr) {
     updateCamera();
-    updateHands(dt);
-    if (state.hello) sendHands(desktopInput());
     drawScene(viewProj, eye, [0, 0, canvas.width, canvas.height], true);
   }
   requestAnimationFrame(frame);
 }
+updateCamera();
 requestAnimationFrame(frame);
 
 // ---------------------------------------------------------------------------------------
