@@ -110,8 +110,12 @@ def start_recording(page, sequence="1"):
     wait(page, "__clothtool.state.status.recording === true")
 
 
-def stop_recording(page):
-    page.click("#record")
+def stop_recording(page, by_script=False):
+    if by_script:
+        # After an emulated XR session, the emulator's overlay covers the page.
+        js(page, "document.getElementById('record').click()")
+    else:
+        page.click("#record")
     wait(page, "__clothtool.state.saved.length > 0", timeout=20000)
     return js(page, "__clothtool.state.saved[__clothtool.state.saved.length - 1]")
 
@@ -188,14 +192,27 @@ def test_xr_mode_under_webxr_emulation_pinches_and_moves_a_point(server, browser
     start_recording(page)
     page.click("#xr")
     wait(page, "window.__clothtoolXR && __clothtool.state.xr === true")
-    # Put the right controller's grip on corner c1 (grasp point 1), in XR coordinates.
+    # Put the right controller's grip on corner c1 (grasp point 1). The emulated
+    # controller's grip space sits at a fixed offset from the position we set: measure
+    # it once (in the table frame, as the page reports the grip) and aim with it.
+    offset = [0.0, 0.0, 0.0]
+
     def move_right(table_point):
-        xr = js(page, f"__clothtoolXR.xrFromTable({json.dumps(table_point)})")
+        aim = [table_point[k] - offset[k] for k in range(3)]
+        xr = js(page, f"__clothtoolXR.xrFromTable({json.dumps(aim)})")
         js(page, f"(() => {{ const c = __xrdev.controllers.right; c.position.set({xr[0]}, {xr[1]}, {xr[2]}); c.quaternion.set(0, 0, 0, 1); }})()")
 
+    def grip_near(point, tol=0.005):
+        wait(page, f"Math.hypot(...__clothtool.state.controllers[1].pos.map((v, k) => v - {json.dumps(point)}[k])) < {tol}")
+
     start = js(page, "__clothtool.state.grasp[1]")
+    probe = [start[0], start[1], start[2] + 0.2]
+    move_right(probe)
+    page.wait_for_timeout(500)
+    grip = js(page, "__clothtool.state.controllers[1].pos")
+    offset = [grip[k] - probe[k] for k in range(3)]
     move_right(start)
-    wait(page, f"Math.hypot(...__clothtool.state.controllers[1].pos.map((v, k) => v - {json.dumps(start)}[k])) < 0.01")
+    grip_near(start)
     js(page, "__xrdev.controllers.right.updateButtonValue('trigger', 1)")
     wait(page, "__clothtool.state.holders[1] === 2")
     # Lift and carry it 10 cm towards the centre, in small steps.
@@ -209,7 +226,7 @@ def test_xr_mode_under_webxr_emulation_pinches_and_moves_a_point(server, browser
     page.wait_for_timeout(500)
     js(page, "__clothtoolXR.session.end()")
     wait(page, "__clothtool.state.xr === false")
-    saved = stop_recording(page)
+    saved = stop_recording(page, by_script=True)
     assert saved["complete"] is True
     assert not errors, errors
     assert ((moved[0] - start[0]) ** 2 + (moved[1] - start[1]) ** 2) ** 0.5 > 0.08, (start, moved)
