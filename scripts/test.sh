@@ -24,7 +24,7 @@ export PATH="$PWD/.venv/bin:$PATH"
 python -m pip install -q --upgrade pip
 # The test extra (pyproject.toml): pytest, maturin, matplotlib, dask[bag], distributed, mcap,
 # mcap-protobuf-support,
-# rerun-sdk (Python 3.10+).
+# rerun-sdk (Python 3.10+), playwright (drives /usr/bin/chromium for the serve page).
 test_deps=$(python - <<'PY'
 import tomllib
 with open("pyproject.toml", "rb") as f:
@@ -43,6 +43,31 @@ fi
 echo "== pip install . (maturin, release build)"
 # --no-build-isolation reuses the venv's maturin and keeps the Rust build incremental.
 python -m pip install -q --no-build-isolation --force-reinstall --no-deps .
+
+echo "== browser test dependencies (tests/python/test_serve_browser.py)"
+# Debian's Chromium for Playwright (a Playwright browser download does not work here), and
+# the iwer WebXR emulator from npm into the gitignored .test-deps/.
+if [ ! -x /usr/bin/chromium ]; then
+    if [ "$(id -u)" -eq 0 ]; then
+        { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; } \
+            || echo "warning: apt-get could not install chromium; the browser tests will skip"
+    elif command -v sudo >/dev/null && sudo -n true 2>/dev/null; then
+        { sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; } \
+            || echo "warning: apt-get could not install chromium; the browser tests will skip"
+    else
+        echo "warning: /usr/bin/chromium is missing and this user cannot install it (run as root," \
+            "or 'apt-get install chromium'); the browser tests will skip"
+    fi
+fi
+if [ ! -f .test-deps/node_modules/iwer/build/iwer.min.js ]; then
+    if command -v npm >/dev/null; then
+        mkdir -p .test-deps
+        npm install --silent --no-audit --no-fund --prefix .test-deps iwer@2.5.0 \
+            || echo "warning: npm could not install iwer; the XR browser test will skip"
+    else
+        echo "warning: npm is missing; the XR browser test will skip"
+    fi
+fi
 
 echo "== pytest"
 suites=(crates/py/tests)

@@ -26,9 +26,10 @@ ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = Path("/usr/bin/chromium")
 IWER = Path(os.environ.get("CLOTHTOOL_IWER", ROOT / ".test-deps/node_modules/iwer/build/iwer.min.js"))
 
-playwright_sync = pytest.importorskip(
-    "playwright.sync_api", reason="Python Playwright is not installed (scripts/test.sh installs it)"
-)
+# Not an importorskip: the test extra (pyproject.toml) installs Playwright, so a missing
+# one is a broken setup, not a reason to skip. Only a Chromium that could not be
+# installed skips.
+import playwright.sync_api as playwright_sync  # noqa: E402
 if not CHROMIUM.exists():
     pytest.skip(
         "/usr/bin/chromium is missing and could not be installed (scripts/test.sh runs "
