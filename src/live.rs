@@ -168,7 +168,8 @@ mod tests {
     #[test]
     fn a_closed_hand_on_a_resting_corner_holds_it() {
         let scene = episode::load_scene("napkin").expect("built in");
-        let mut live = LiveScene::new(scene, Registry::builtin().expect("registry")).expect("builds");
+        let mut live =
+            LiveScene::new(scene, Registry::builtin().expect("registry")).expect("builds");
         let mut frame = Frame::default();
         let away = hand([0.4, -0.5, 0.25], 0.0);
         for _ in 0..240 {
@@ -176,14 +177,21 @@ mod tests {
         }
         let c0 = frame.grasp_points[0].position;
         for _ in 0..5 {
-            live.step(&[hand(c0, 0.0), away], &mut frame).expect("finite");
+            live.step(&[hand(c0, 0.0), away], &mut frame)
+                .expect("finite");
         }
-        live.step(&[hand(c0, 1.0), away], &mut frame).expect("finite");
+        live.step(&[hand(c0, 1.0), away], &mut frame)
+            .expect("finite");
         assert_eq!(frame.grasp_points[0].holder, dataset::Holder::Left);
         let up = [c0[0], c0[1], c0[2] + 0.05];
         for _ in 0..30 {
-            live.step(&[hand(up, 1.0), away], &mut frame).expect("finite");
+            live.step(&[hand(up, 1.0), away], &mut frame)
+                .expect("finite");
         }
-        assert!(frame.grasp_points[0].position[2] > 0.04, "{:?}", frame.grasp_points[0]);
+        assert!(
+            frame.grasp_points[0].position[2] > 0.04,
+            "{:?}",
+            frame.grasp_points[0]
+        );
     }
 }

@@ -56,13 +56,23 @@ fn bad_messages_are_answered_and_dropped() {
         assert_eq!(hello["particles"], 400);
         let good = input(1, [[0.0, 0.0, 0.3], [0.1, 0.0, 0.3]], [0.0, 0.0]).to_string();
         let cases: Vec<(String, &str)> = vec![
-            (format!("{{\"type\":\"reset\",\"pad\":\"{}\"}}", "x".repeat(6000)), "too_large"),
+            (
+                format!("{{\"type\":\"reset\",\"pad\":\"{}\"}}", "x".repeat(6000)),
+                "too_large",
+            ),
             (good.replace("0.3", "NaN"), "json"),
             (good.replace("0.3", "1e999"), "json"),
             (r#"{"type":"teleport"}"#.to_owned(), "json"),
             (good.replace("[0,0,0,1]", "[0,0,0,3]"), "invalid"),
-            (good.replace("\"trigger\":0.0", "\"trigger\":-1.0"), "invalid"),
-            (r#"{"type":"input","seq":2,"hands":[{"pos":[0,0,0],"rot":[0,0,0,1],"trigger":0}]}"#.to_owned(), "json"),
+            (
+                good.replace("\"trigger\":0.0", "\"trigger\":-1.0"),
+                "invalid",
+            ),
+            (
+                r#"{"type":"input","seq":2,"hands":[{"pos":[0,0,0],"rot":[0,0,0,1],"trigger":0}]}"#
+                    .to_owned(),
+                "json",
+            ),
             ("{".to_owned(), "json"),
         ];
         for (text, code) in &cases {
@@ -79,7 +89,11 @@ fn bad_messages_are_answered_and_dropped() {
         c.send_json(input(77, [[0.05, 0.0, 0.3], [0.1, 0.0, 0.3]], [0.0, 0.0]))
             .await;
         let s = c.state_reflecting(77, T).await;
-        assert!((s.controllers[0][0] - 0.05).abs() < 1e-6, "{:?}", s.controllers);
+        assert!(
+            (s.controllers[0][0] - 0.05).abs() < 1e-6,
+            "{:?}",
+            s.controllers
+        );
         c.close().await;
     });
     server.shutdown();
@@ -156,15 +170,19 @@ fn a_non_local_bind_needs_the_token() {
     let dir = temp_dir("token");
     let server = start_server(&dir, "0.0.0.0");
     let addr = server.addr();
-    let token = server.token().expect("a non-local bind has a token").to_owned();
+    let token = server
+        .token()
+        .expect("a non-local bind has a token")
+        .to_owned();
     assert_eq!(token.len(), 32);
     assert!(server.url("host").contains(&format!("?token={token}")));
     runtime().block_on(async {
-        let refused = |r: Result<serve_client::Client, tokio_tungstenite::tungstenite::Error>| match r {
-            Err(tokio_tungstenite::tungstenite::Error::Http(resp)) => resp.status().as_u16(),
-            Err(e) => panic!("expected an HTTP refusal, got {e}"),
-            Ok(_) => panic!("connected without the right token"),
-        };
+        let refused =
+            |r: Result<serve_client::Client, tokio_tungstenite::tungstenite::Error>| match r {
+                Err(tokio_tungstenite::tungstenite::Error::Http(resp)) => resp.status().as_u16(),
+                Err(e) => panic!("expected an HTTP refusal, got {e}"),
+                Ok(_) => panic!("connected without the right token"),
+            };
         assert_eq!(refused(connect(addr, "").await), 403);
         assert_eq!(refused(connect(addr, "token=0123").await), 403);
         let wrong = format!("token={}", "f".repeat(32));
@@ -217,7 +235,11 @@ fn a_dropped_connection_leaves_a_valid_take_marked_incomplete() {
         .arg(&rec)
         .output()
         .expect("runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     server.shutdown();
 }
 
@@ -228,7 +250,9 @@ fn a_take_re_simulates_to_the_same_recording() {
     let dir = temp_dir("resim");
     let server = start_server(&dir, "127.0.0.1");
     let addr = server.addr();
-    let scene = clothtool::episode::load_scene("napkin").expect("scene").scene;
+    let scene = clothtool::episode::load_scene("napkin")
+        .expect("scene")
+        .scene;
     let script = clothtool::episode::corner_fold_trace(&scene);
     runtime().block_on(async {
         let mut c = connect(addr, "").await.expect("connects");
@@ -286,7 +310,11 @@ fn a_take_re_simulates_to_the_same_recording() {
         assert_eq!(a, b, "frame {}", a.index);
     }
     // It was a fold: c0 was held, and the state check after it says FO_1C.
-    assert!(live.frames.iter().any(|f| f.grasp_points[0].holder != dataset::Holder::None));
+    assert!(
+        live.frames
+            .iter()
+            .any(|f| f.grasp_points[0].holder != dataset::Holder::None)
+    );
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_clothtool"))
         .arg("check")
         .arg(&rec)

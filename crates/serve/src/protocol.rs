@@ -62,22 +62,13 @@ fn yes() -> bool {
 #[derive(Debug, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 enum WireMessage {
-    Input {
-        seq: u32,
-        hands: [WireHand; 2],
-    },
+    Input { seq: u32, hands: [WireHand; 2] },
     Control,
-    Record {
-        on: bool,
-    },
+    Record { on: bool },
     Reset,
     Randomize,
-    Sequence {
-        number: Option<u32>,
-    },
-    Ping {
-        id: u32,
-    },
+    Sequence { number: Option<u32> },
+    Ping { id: u32 },
 }
 
 /// A validated client message.
@@ -133,7 +124,8 @@ pub fn parse_client_message(text: &str) -> Result<ClientMessage, MessageError> {
         WireMessage::Input { seq, hands } => {
             let mut out = [HandSample::default(); 2];
             for (k, (w, h)) in hands.iter().zip(&mut out).enumerate() {
-                *h = hand(w).map_err(|m| MessageError::new("invalid", format!("hands[{k}].{m}")))?;
+                *h =
+                    hand(w).map_err(|m| MessageError::new("invalid", format!("hands[{k}].{m}")))?;
             }
             ClientMessage::Input { seq, hands: out }
         }
@@ -152,7 +144,9 @@ fn hand(w: &WireHand) -> Result<HandSample, String> {
         return Err("pos: not finite".into());
     }
     if w.pos.iter().any(|x| x.abs() > f64::from(MAX_POSITION_M)) {
-        return Err(format!("pos: further than {MAX_POSITION_M} m from the table"));
+        return Err(format!(
+            "pos: further than {MAX_POSITION_M} m from the table"
+        ));
     }
     if w.rot.iter().any(|x| !x.is_finite()) {
         return Err("rot: not finite".into());
@@ -463,9 +457,8 @@ pub fn decode_state(b: &[u8]) -> Result<DecodedState, String> {
         .map(|i| std::array::from_fn(|k| f32_at(STATE_HEADER_BYTES + 12 * i + 4 * k)))
         .collect();
     let c0 = STATE_HEADER_BYTES + 12 * n;
-    let controllers = std::array::from_fn(|h| {
-        std::array::from_fn(|k| f32_at(c0 + h * CONTROLLER_BYTES + 4 * k))
-    });
+    let controllers =
+        std::array::from_fn(|h| std::array::from_fn(|k| f32_at(c0 + h * CONTROLLER_BYTES + 4 * k)));
     let g0 = c0 + 2 * CONTROLLER_BYTES;
     let holders = std::array::from_fn(|g| u32_at(g0 + g * GRASP_POINT_BYTES + 12));
     Ok(DecodedState {
@@ -521,8 +514,8 @@ mod tests {
             parse_client_message(&big).expect_err("big").code,
             "too_large"
         );
-        let e = parse_client_message(&GOOD.replace("[0,0,0,1]", "[0,0,0,0.5]"))
-            .expect_err("not unit");
+        let e =
+            parse_client_message(&GOOD.replace("[0,0,0,1]", "[0,0,0,0.5]")).expect_err("not unit");
         assert!(e.msg.starts_with("hands[0].rot"), "{e}");
     }
 

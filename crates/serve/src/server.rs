@@ -507,7 +507,10 @@ async fn send_text(socket: &mut WebSocket, text: String) -> bool {
 }
 
 fn try_take_control(app: &App, id: u64) -> bool {
-    let mut c = app.controller.lock().expect("controller lock (no panics inside)");
+    let mut c = app
+        .controller
+        .lock()
+        .expect("controller lock (no panics inside)");
     match *c {
         None => {
             *c = Some(id);
@@ -519,7 +522,10 @@ fn try_take_control(app: &App, id: u64) -> bool {
 
 /// The controller left: its hands open and untracked, a take in progress is saved.
 fn release_control(app: &App, id: u64) {
-    let mut c = app.controller.lock().expect("controller lock (no panics inside)");
+    let mut c = app
+        .controller
+        .lock()
+        .expect("controller lock (no panics inside)");
     if *c == Some(id) {
         *c = None;
         let mut input = app
@@ -559,9 +565,7 @@ fn handle(
         ClientMessage::Control => {
             if try_take_control(app, id) {
                 *controlling = true;
-                return Ok(Some(ServerMessage::Role {
-                    role: role(true),
-                }));
+                return Ok(Some(ServerMessage::Role { role: role(true) }));
             }
             return Err(MessageError::new(
                 "busy",

@@ -517,7 +517,10 @@ impl Loop {
                     ..TaskInfo::default()
                 };
                 let header = self.sim.header(&task);
-                (None, self.sim.check(&header, std::slice::from_ref(&self.frame)))
+                (
+                    None,
+                    self.sim.check(&header, std::slice::from_ref(&self.frame)),
+                )
             }
         };
         let _ = self
