@@ -1,5 +1,5 @@
 //! `clothtool serve`: live demonstrations in a browser. One process runs the cloth solver
-//! in real time on its own thread ([`session`]: a fixed-rate loop, decoupled from the
+//! in real time on its own thread ([`Simulation`] behind a fixed-rate loop, decoupled from the
 //! network), takes controller input from one controlling page over a WebSocket, streams
 //! the cloth state to every page as binary frames ([`protocol`], `docs/serve.md`), and
 //! records takes (trace + recording, [`take`]). The page, embedded in the binary

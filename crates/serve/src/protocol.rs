@@ -58,17 +58,48 @@ fn yes() -> bool {
     true
 }
 
-/// A client message as it arrives (before the values are checked).
+/// A client message as it arrives (before the values are checked). Each variant is a
+/// struct of its own with `deny_unknown_fields`: on an internally tagged enum the
+/// container's `deny_unknown_fields` does not reach the variants.
 #[derive(Debug, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(tag = "type", rename_all = "snake_case")]
 enum WireMessage {
-    Input { seq: u32, hands: [WireHand; 2] },
-    Control,
-    Record { on: bool },
-    Reset,
-    Randomize,
-    Sequence { number: Option<u32> },
-    Ping { id: u32 },
+    Input(WireInput),
+    Control(Empty),
+    Record(WireRecord),
+    Reset(Empty),
+    Randomize(Empty),
+    Sequence(WireSequence),
+    Ping(WirePing),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireInput {
+    seq: u32,
+    hands: [WireHand; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Empty {}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireRecord {
+    on: bool,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireSequence {
+    number: Option<u32>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WirePing {
+    id: u32,
 }
 
 /// A validated client message.
@@ -121,7 +152,7 @@ pub fn parse_client_message(text: &str) -> Result<ClientMessage, MessageError> {
     let wire: WireMessage =
         serde_json::from_str(text).map_err(|e| MessageError::new("json", e.to_string()))?;
     Ok(match wire {
-        WireMessage::Input { seq, hands } => {
+        WireMessage::Input(WireInput { seq, hands }) => {
             let mut out = [HandSample::default(); 2];
             for (k, (w, h)) in hands.iter().zip(&mut out).enumerate() {
                 *h =
@@ -129,12 +160,12 @@ pub fn parse_client_message(text: &str) -> Result<ClientMessage, MessageError> {
             }
             ClientMessage::Input { seq, hands: out }
         }
-        WireMessage::Control => ClientMessage::Control,
-        WireMessage::Record { on } => ClientMessage::Record(on),
-        WireMessage::Reset => ClientMessage::Reset,
-        WireMessage::Randomize => ClientMessage::Randomize,
-        WireMessage::Sequence { number } => ClientMessage::Sequence(number),
-        WireMessage::Ping { id } => ClientMessage::Ping(id),
+        WireMessage::Control(Empty {}) => ClientMessage::Control,
+        WireMessage::Record(WireRecord { on }) => ClientMessage::Record(on),
+        WireMessage::Reset(Empty {}) => ClientMessage::Reset,
+        WireMessage::Randomize(Empty {}) => ClientMessage::Randomize,
+        WireMessage::Sequence(WireSequence { number }) => ClientMessage::Sequence(number),
+        WireMessage::Ping(WirePing { id }) => ClientMessage::Ping(id),
     })
 }
 
@@ -498,6 +529,11 @@ mod tests {
         let cases = [
             (r#"{"type":"warp"}"#, "json"),
             (r#"{"type":"reset","x":1}"#, "json"),
+            (&GOOD.replace("\"seq\":7", "\"seq\":7,\"extra\":0"), "json"),
+            (
+                &GOOD.replace("\"trigger\":1", "\"trigger\":1,\"spin\":2"),
+                "json",
+            ),
             ("not json", "json"),
             (r#"{"type":"input","seq":1,"hands":[]}"#, "json"),
             (&GOOD.replace("0.3]", "1e999]"), "json"),
