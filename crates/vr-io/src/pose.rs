@@ -135,6 +135,32 @@ pub enum TrackingUp {
     /// y up, left-handed (Unity / SteamVR through Unity): `(x, y, z) -> (x, z, y)` and
     /// `q -> (w, -x, -z, -y)`, the conversion of the IRI exporter (domain notes §4.3).
     UnityY,
+    /// y up, right-handed (OpenVR/SteamVR and OpenXR tracking spaces, WebXR): a rotation
+    /// of +90° about x, `(x, y, z) -> (x, -z, y)`; an orientation is rotated the same way
+    /// (`q -> r * q`, the controller's own axes stay as the runtime defines them).
+    OpenVrY,
+}
+
+/// +90° about x: y-up right-handed tracking axes to the table's z-up axes.
+fn y_up_to_z_up() -> UnitQuaternion<f32> {
+    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f32::consts::FRAC_PI_2)
+}
+
+/// An OpenVR pose (`HmdMatrix34_t`: 3 x 4, row major, rotation in the first three
+/// columns, translation in the fourth, metres) as a position and a unit quaternion
+/// `[x, y, z, w]`, both still in the tracking frame.
+///
+/// The rotation part is orthonormalised first (the runtime's matrices carry float
+/// noise), so the quaternion is unit even for a slightly skewed matrix.
+pub fn from_pose_matrix(m: [[f32; 4]; 3]) -> ([f32; 3], [f32; 4]) {
+    let r = nalgebra::Matrix3::new(
+        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
+    );
+    let q = UnitQuaternion::from_matrix(&r);
+    (
+        [m[0][3], m[1][3], m[2][3]],
+        from_quaternion(&q.into_inner()),
+    )
 }
 
 /// The VR-to-table calibration: the axis change of the tracking system, then a rigid
@@ -153,6 +179,7 @@ impl Calibration {
         let p = match self.up {
             TrackingUp::Z => p,
             TrackingUp::UnityY => [p[0], p[2], p[1]],
+            TrackingUp::OpenVrY => [p[0], -p[2], p[1]],
         };
         self.to_table.apply_point(p)
     }
@@ -164,6 +191,10 @@ impl Calibration {
             // Unity (x, y, z, w) -> (-x, -z, -y, w): swapping y and z flips handedness,
             // which negates the rotation's sense.
             TrackingUp::UnityY => [-q[0], -q[2], -q[1], q[3]],
+            TrackingUp::OpenVrY => from_quaternion(
+                &(y_up_to_z_up() * UnitQuaternion::from_quaternion(to_quaternion(normalize(q))))
+                    .into_inner(),
+            ),
         };
         self.to_table.apply_rotation(q)
     }
@@ -241,5 +272,64 @@ mod tests {
             close(yaw, axis_angle([0.0, 0.0, 1.0], -0.5), 1e-6),
             "{yaw:?}"
         );
+    }
+
+    /// OpenVR's y-up, right-handed frame: 1.0 m up (y) is z = 1.0; the user faces -z, so
+    /// 0.5 m ahead (z = -0.5) is y = +0.5 on the table.
+    #[test]
+    fn openvr_calibration_turns_y_up_into_z_up() {
+        let c = Calibration {
+            up: TrackingUp::OpenVrY,
+            to_table: RigidTransform::new([0.0, 0.0, -0.75], IDENTITY),
+        };
+        let p = c.position([0.1, 0.8, -0.5]);
+        assert!(
+            (p[0] - 0.1).abs() < 1e-6 && (p[1] - 0.5).abs() < 1e-6,
+            "{p:?}"
+        );
+        assert!((p[2] - 0.05).abs() < 1e-6, "{p:?}");
+        // A yaw about the tracking y axis (up) is a yaw about the table's z axis, same sense
+        // (both frames are right-handed).
+        let yaw = c.orientation(axis_angle([0.0, 1.0, 0.0], 0.5));
+        let expect = multiply(
+            axis_angle([0.0, 0.0, 1.0], 0.5),
+            axis_angle([1.0, 0.0, 0.0], std::f32::consts::FRAC_PI_2),
+        );
+        assert!(close(yaw, expect, 1e-6), "{yaw:?} vs {expect:?}");
+        // The identity pose (controller level, pointing along -z) points along +y.
+        let q = c.orientation(IDENTITY);
+        let fwd = RigidTransform::new([0.0; 3], q).apply_point([0.0, 0.0, -1.0]);
+        assert!((fwd[1] - 1.0).abs() < 1e-6, "{fwd:?}");
+    }
+
+    #[test]
+    fn pose_matrices_become_position_and_quaternion() {
+        // 90° about y, then 1, 2, 3 m: row-major 3 x 4 as OpenVR stores it.
+        let (s, c) = (1.0f32, 0.0f32);
+        let m = [[c, 0.0, s, 1.0], [0.0, 1.0, 0.0, 2.0], [-s, 0.0, c, 3.0]];
+        let (p, q) = from_pose_matrix(m);
+        assert_eq!(p, [1.0, 2.0, 3.0]);
+        assert!(
+            close(
+                q,
+                axis_angle([0.0, 1.0, 0.0], std::f32::consts::FRAC_PI_2),
+                1e-6
+            ),
+            "{q:?}"
+        );
+        // Round trip through a rotation matrix for an arbitrary rotation, and float noise.
+        let r = axis_angle([0.3, -0.5, 0.8], 2.1);
+        let t = RigidTransform::new([0.0; 3], r);
+        let cols = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]].map(|e| t.apply_point(e));
+        let mut m = [[0.0f32; 4]; 3];
+        for (row, mr) in m.iter_mut().enumerate() {
+            for col in 0..3 {
+                mr[col] = cols[col][row] * (1.0 + 1e-5 * (row + col) as f32);
+            }
+        }
+        let (_, q) = from_pose_matrix(m);
+        let n: f32 = q.iter().map(|x| x * x).sum();
+        assert!((n - 1.0).abs() < 1e-5);
+        assert!(close(q, r, 1e-4), "{q:?} vs {r:?}");
     }
 }
