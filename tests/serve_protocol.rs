@@ -154,9 +154,30 @@ fn one_client_controls_and_others_watch() {
         assert_eq!(s.flags & serve::protocol::flags::CONTROLLING, 0);
         // When the controller leaves, the watcher may take over.
         a.close().await;
-        tokio::time::sleep(Duration::from_millis(300)).await;
-        b.send_json(serde_json::json!({"type": "control"})).await;
-        assert_eq!(b.expect_type("role", T).await["role"], "control");
+        // The server notices the close on its own schedule: ask until it grants control.
+        let t0 = Instant::now();
+        loop {
+            tokio::time::sleep(Duration::from_millis(210)).await;
+            b.send_json(serde_json::json!({"type": "control"})).await;
+            let deadline = Instant::now() + Duration::from_millis(500);
+            let mut granted = false;
+            while let Some(m) = b
+                .recv(deadline.saturating_duration_since(Instant::now()))
+                .await
+            {
+                if let Received::Text(v) = m
+                    && v["type"] == "role"
+                {
+                    assert_eq!(v["role"], "control");
+                    granted = true;
+                    break;
+                }
+            }
+            if granted {
+                break;
+            }
+            assert!(t0.elapsed() < T, "control was not handed over");
+        }
         b.send_json(input(4, [[0.08, 0.0, 0.3], [0.1, 0.0, 0.3]], [0.0, 0.0]))
             .await;
         let s = b.state_reflecting(4, T).await;

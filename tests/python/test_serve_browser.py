@@ -18,6 +18,7 @@ import os
 import re
 import shutil
 import subprocess
+import threading
 from pathlib import Path
 
 import pytest
@@ -68,6 +69,8 @@ def server(tmp_path):
         if not line and proc.poll() is not None:
             break
     assert url, "clothtool serve did not print its URL"
+    # Keep reading its stderr, so a full pipe never blocks the server.
+    threading.Thread(target=proc.stderr.read, daemon=True).start()
     yield url, out
     proc.terminate()
     proc.wait(timeout=10)
