@@ -23,7 +23,7 @@ fi
 export PATH="$PWD/.venv/bin:$PATH"
 python -m pip install -q --upgrade pip
 # The test extra (pyproject.toml): pytest, maturin, matplotlib, dask[bag], distributed, mcap,
-# mcap-protobuf-support, scikit-learn,
+# mcap-protobuf-support, scikit-learn, playwright (drives /usr/bin/chromium for the serve page),
 # rerun-sdk (Python 3.10+).
 test_deps=$(python - <<'PY'
 import tomllib
@@ -43,6 +43,34 @@ fi
 echo "== pip install . (maturin, release build)"
 # --no-build-isolation reuses the venv's maturin and keeps the Rust build incremental.
 python -m pip install -q --no-build-isolation --force-reinstall --no-deps .
+
+echo "== browser test dependencies (tests/python/test_serve_browser.py)"
+# Debian's Chromium for Playwright (a Playwright browser download does not work here), and
+# the iwer WebXR emulator from npm into the gitignored .test-deps/.
+# Both are required: the test command runs the browser tests, it does not skip them.
+if [ ! -x /usr/bin/chromium ]; then
+    if [ "$(id -u)" -eq 0 ]; then
+        apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
+    elif command -v sudo >/dev/null && sudo -n true 2>/dev/null; then
+        sudo apt-get update -qq
+        sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
+    else
+        echo "error: /usr/bin/chromium is missing and this user cannot install it:" \
+            "run 'apt-get install chromium' as root, then this script again" >&2
+        exit 1
+    fi
+fi
+if [ ! -f .test-deps/node_modules/iwer/build/iwer.min.js ]; then
+    if ! command -v npm >/dev/null; then
+        echo "error: npm is missing; it installs the iwer WebXR emulator for the XR browser test" >&2
+        exit 1
+    fi
+    mkdir -p .test-deps
+    npm install --silent --no-audit --no-fund --prefix .test-deps iwer@2.5.0
+fi
+# Tell the browser tests not to skip when something above is missing.
+export CLOTHTOOL_REQUIRE_BROWSER=1
 
 echo "== pytest"
 suites=(crates/py/tests)

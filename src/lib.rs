@@ -13,6 +13,8 @@
 //!   summarises it (frames, duration, grasp intervals).
 //! - [`labels`]: ground-truth labels of many recordings and the labels table
 //!   (`clothtool label`).
+//! - [`live`]: the scene and solver behind `clothtool serve` (the `serve` crate's
+//!   `Simulation`), built from the same helpers as [`episode`].
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
 //! - [`vectors`]: dGLI test-vector files evaluated with this implementation (`clothtool dgli`).
@@ -37,6 +39,7 @@ pub mod files;
 pub mod guard;
 pub mod inspect;
 pub mod labels;
+pub mod live;
 pub mod procedural;
 pub mod render;
 pub mod scenarios;

@@ -56,6 +56,9 @@ pub enum Command {
     /// Ground-truth labels of every kept frame of the recordings that follow their path,
     /// as a table joining extract-dgli's by (recording, frame).
     Label(super::label::LabelArgs),
+    /// Live demonstrations in a browser (mouse or WebXR headset): the solver in real time,
+    /// takes recorded as trace + recording.
+    Serve(super::serve::ServeArgs),
 }
 
 /// How to read the input files.

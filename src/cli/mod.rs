@@ -14,6 +14,7 @@ mod layout;
 mod limits;
 mod render;
 mod segment;
+mod serve;
 mod simulate;
 mod trace;
 mod validate;
@@ -80,6 +81,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Check(a) => check::run(&ctx, a),
         Command::Segment(a) => segment::run(&ctx, a),
         Command::Label(a) => label::run(&ctx, a),
+        Command::Serve(a) => serve::run(&ctx, a),
     }
 }
 
