@@ -375,6 +375,11 @@ fn check_options(opts: &RenderOptions) -> Result<(), RenderError> {
     if opts.every == 0 {
         return Err(RenderError::Options("--every must be at least 1".into()));
     }
+    if opts.sheet_frames == 0 || opts.sheet_columns == 0 {
+        return Err(RenderError::Options(
+            "--sheet-frames and --sheet-columns must be at least 1".into(),
+        ));
+    }
     Ok(())
 }
 
@@ -791,7 +796,7 @@ pub fn render_recording(
     let total = picks.as_ref().map_or(kept, |p| p.len() as u64);
     let (w, h) = (opts.width, opts.height);
     let mut sink: Box<dyn FrameSink> = if let Some(picks) = &picks {
-        let columns = opts.sheet_columns.max(1).min(picks.len().max(1) as u32);
+        let columns = opts.sheet_columns.min(picks.len() as u32);
         let rows = (picks.len() as u32).div_ceil(columns);
         let (sw, sh) = (u64::from(columns * w), u64::from(rows * h));
         if sw > MAX_SHEET_SIDE || sh > MAX_SHEET_SIDE {
@@ -1082,6 +1087,11 @@ mod tests {
         assert_eq!(sheet_picks(3, 8), vec![0, 1, 2]);
         assert_eq!(sheet_picks(10, 1), vec![0]);
         assert_eq!(sheet_picks(0, 8), Vec::<u64>::new());
+        let none = RenderOptions {
+            sheet_frames: 0,
+            ..RenderOptions::default()
+        };
+        assert!(matches!(check_options(&none), Err(RenderError::Options(_))));
     }
 
     #[test]
