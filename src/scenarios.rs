@@ -14,10 +14,11 @@
 //! Trajectories follow the domain notes §7.5: rest, minimum-jerk approach to 5 cm above
 //! the grasp point, descend to 1 cm, trigger ramp, lift and carry on a half ellipse (apex
 //! 0.6 x the distance to the fold line, at least 5 cm), place, release, retract 10 cm,
-//! back to rest, settle. The wrist roll of §7.5 is left out: held particles move rigidly
-//! with the controller, so a roll would swing them about the tool point rather than turn
-//! a flap over. Everything is deterministic (no random draws; the "sloppy" fold has fixed
-//! errors).
+//! back to rest, settle. During a fold's carry the wrist rolls 150° about the fold line
+//! (§7.5: 90-150°), turning about the held point, so a pinched stack of layers turns
+//! over with its flap, and the hand places it on top of the layers already at the
+//! target (read from the particles under it), not into them. Everything is
+//! deterministic (no random draws; the "sloppy" fold has fixed errors).
 //!
 //! ```
 //! use clothtool::scenarios::{self, Intended};
@@ -64,8 +65,9 @@ const M23: usize = 6;
 const M30: usize = 7;
 
 /// Where the cloth is now: the 8 grasp points (mean of their particles), the mean of all
-/// particles, and the cloth's thickness. The input of every manipulation planner.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// particles, the particles themselves (to see how high the cloth is stacked under a
+/// point) and the cloth's thickness. The input of every manipulation planner.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Landmarks {
     /// `c0, c1, c2, c3, m01, m12, m23, m30`, m, world frame.
     pub points: [[f32; 3]; 8],
@@ -73,7 +75,13 @@ pub struct Landmarks {
     pub center: [f32; 3],
     /// Cloth thickness (one layer), m.
     pub thickness: f32,
+    /// Every particle's position, m.
+    pub cloth: Vec<[f32; 3]>,
 }
+
+/// Radius around a point within which [`Landmarks::column`] looks for layers: the pinch
+/// radius of the solver's grasp (2 cm), so it sees the layers a pinch there takes.
+const COLUMN_RADIUS: f32 = 0.02;
 
 impl Landmarks {
     /// Reads the landmarks of `mesh` at positions `x`. A mesh without 8 grasp points uses
@@ -98,7 +106,22 @@ impl Landmarks {
             points,
             center,
             thickness,
+            cloth: x.to_vec(),
         }
+    }
+
+    /// The lowest and highest particle height within [`COLUMN_RADIUS`] of `p` on the table
+    /// plane (the bottom and top of the layers stacked there), or `None` if no particle
+    /// is that close.
+    pub fn column(&self, p: [f32; 3]) -> Option<(f32, f32)> {
+        let r2 = COLUMN_RADIUS * COLUMN_RADIUS;
+        self.cloth
+            .iter()
+            .filter(|q| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) <= r2)
+            .fold(None, |acc, q| match acc {
+                None => Some((q[2], q[2])),
+                Some((lo, hi)) => Some((lo.min(q[2]), hi.max(q[2]))),
+            })
     }
 
     /// The highest of the given grasp points (the top of a stack of layers).
@@ -124,20 +147,30 @@ pub struct Move {
     pub arc: f32,
     /// Trigger at the end, 0..=1.
     pub trigger: f32,
+    /// Wrist roll at the end, rad, about the script's [`HandScript::roll_axis`], with the
+    /// same minimum-jerk profile.
+    pub roll: f32,
 }
 
-/// A hand's script: a start point (trigger open), a constant orientation, a pinch mode
-/// and moves.
+/// A hand's script: a start point (trigger open), an orientation, a pinch mode and
+/// moves. The wrist rolls about `roll_axis` by each move's `roll` while turning about the
+/// held point, `pivot` below the controller: the grasped cloth turns over with the
+/// hand instead of swinging about it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HandScript {
     /// Position at t = 0, m.
     pub start: [f32; 3],
-    /// Orientation `[x, y, z, w]` throughout.
+    /// Orientation `[x, y, z, w]` with no roll.
     pub orientation: [f32; 4],
     /// Pinch mode when the trigger closes.
     pub mode: PinchMode,
     /// The moves, in order.
     pub moves: Vec<Move>,
+    /// Axis of the wrist roll, world frame (unit, or zero for none).
+    pub roll_axis: [f32; 3],
+    /// From the held point to the controller with no roll, m: the controller turns
+    /// about `position - pivot`.
+    pub pivot: [f32; 3],
 }
 
 impl HandScript {
@@ -146,9 +179,10 @@ impl HandScript {
         self.moves.iter().map(|m| m.dur).sum()
     }
 
-    /// Position and trigger at `t` seconds (held at the end after the last move).
-    pub fn at(&self, t: f64) -> ([f32; 3], f32) {
-        let (mut from, mut trig, mut t0) = (self.start, 0.0f32, 0.0);
+    /// Position (before the roll's turn about the held point), trigger and roll at `t`
+    /// seconds (held at the end after the last move).
+    fn path_at(&self, t: f64) -> ([f32; 3], f32, f32) {
+        let (mut from, mut trig, mut roll, mut t0) = (self.start, 0.0f32, 0.0f32, 0.0);
         for m in &self.moves {
             if t <= t0 + m.dur {
                 let u = if m.dur > 0.0 {
@@ -159,13 +193,47 @@ impl HandScript {
                 let s = (u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)) as f32;
                 let mut p: [f32; 3] = std::array::from_fn(|k| from[k] + (m.to[k] - from[k]) * s);
                 p[2] += m.arc * (std::f32::consts::PI * s).sin();
-                return (p, trig + (m.trigger - trig) * u as f32);
+                return (
+                    p,
+                    trig + (m.trigger - trig) * u as f32,
+                    roll + (m.roll - roll) * s,
+                );
             }
             t0 += m.dur;
             from = m.to;
             trig = m.trigger;
+            roll = m.roll;
         }
-        (from, trig)
+        (from, trig, roll)
+    }
+
+    /// The wrist roll about the script's axis by `angle`, `[x, y, z, w]`.
+    fn roll_rotation(&self, angle: f32) -> [f32; 4] {
+        let n = self.roll_axis.iter().map(|c| c * c).sum::<f32>();
+        if angle == 0.0 || n <= 1e-12 {
+            return [0.0, 0.0, 0.0, 1.0];
+        }
+        vr_io::pose::axis_angle(self.roll_axis, angle)
+    }
+
+    /// Position and trigger at `t` seconds (held at the end after the last move).
+    pub fn at(&self, t: f64) -> ([f32; 3], f32) {
+        let (p, trigger, roll) = self.path_at(t);
+        if roll == 0.0 {
+            return (p, trigger);
+        }
+        let q = self.roll_rotation(roll);
+        let c = [-q[0], -q[1], -q[2], q[3]];
+        let v = [self.pivot[0], self.pivot[1], self.pivot[2], 0.0];
+        let r = vr_io::pose::multiply(vr_io::pose::multiply(q, v), c);
+        let p = std::array::from_fn(|k| p[k] + r[k] - self.pivot[k]);
+        (p, trigger)
+    }
+
+    /// Orientation `[x, y, z, w]` at `t` seconds: the roll, then the script's orientation.
+    pub fn orientation_at(&self, t: f64) -> [f32; 4] {
+        let (_, _, roll) = self.path_at(t);
+        vr_io::pose::multiply(self.roll_rotation(roll), self.orientation)
     }
 }
 
@@ -186,7 +254,7 @@ pub fn sample(scripts: [Option<&HandScript>; 2], idle: [[f32; 3]; 2], settle_s: 
                 let (position, trigger, orientation, mode) = match scripts[h] {
                     Some(s) => {
                         let (p, tr) = s.at(t);
-                        (p, tr, s.orientation, s.mode)
+                        (p, tr, s.orientation_at(t), s.mode)
                     }
                     None => (idle[h], 0.0, [0.0, 0.0, 0.0, 1.0], PinchMode::Point),
                 };
@@ -280,6 +348,9 @@ pub struct Grip {
     pub carry: Vec<Move>,
     /// Extra wait before this hand starts, s (bimanual onset lag).
     pub lag: f64,
+    /// Axis of the wrist roll during the carry, world frame (zero: none; see
+    /// [`HandScript`]).
+    pub roll_axis: [f32; 3],
 }
 
 /// The grasp points a hand must be recorded as holding during a manipulation; an empty
@@ -353,19 +424,47 @@ fn orientation(yaw: f32, mode: PinchMode) -> [f32; 4] {
 }
 
 /// Where a folded point lands: its mirror image, 1 cm short (a person aims at the edge,
-/// not past it), one layer up.
-fn landing(p: [f32; 3], mirrored: [f32; 3], thickness: f32) -> [f32; 3] {
+/// not past it), and high enough that every layer the hand holds there comes down on
+/// top of the layers already at the target (one layer above them on a flat cloth), not
+/// into them: a person places a folded corner on the stack, not through it.
+fn landing(p: [f32; 3], mirrored: [f32; 3], l: &Landmarks) -> [f32; 3] {
     let d = dist_xy(p, mirrored).max(1e-9);
     let s = (1.0 - 0.01 / d).max(0.0);
-    [
+    let to = [
         p[0] + (mirrored[0] - p[0]) * s,
         p[1] + (mirrored[1] - p[1]) * s,
-        p[2] + thickness,
-    ]
+        p[2],
+    ];
+    // The wrist roll of the carry turns the held layers over about the grasped point
+    // (the top of its stack), so that point ends at the bottom of what the hand holds.
+    let rise = match l.column(to) {
+        Some((_, target_top)) => (target_top + l.thickness - p[2]).max(l.thickness),
+        None => l.thickness,
+    };
+    [to[0], to[1], p[2] + rise]
+}
+
+/// Wrist roll of a fold's carry, rad (§7.5: 90-150°, undone after the release): the
+/// held layers turn over with the flap, so a pinched stack lands in the order the fold
+/// puts its layers in.
+const FOLD_ROLL: f32 = 150.0 * std::f32::consts::PI / 180.0;
+
+/// The axis a hand at `p` rolls about to turn a flap over the fold line `a`-`b`: along
+/// the line, oriented so that a positive roll tips the hand's up direction toward the
+/// line.
+fn roll_axis(p: [f32; 3], a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    let (m, d) = mirror(p, a, b);
+    if d <= 1e-6 {
+        return [0.0; 3];
+    }
+    // n: from the fold line toward p on the table plane; axis = n x z.
+    let n = [(p[0] - m[0]) / (2.0 * d), (p[1] - m[1]) / (2.0 * d)];
+    [n[1], -n[0], 0.0]
 }
 
 /// The carry of a fold: a half ellipse to `to` (apex 0.6 x the distance to the fold
-/// line, at least 5 cm) over `0.8 + 1.2 * travel / 0.5 m` seconds, then 0.3 s placing.
+/// line, at least 5 cm) over `0.8 + 1.2 * travel / 0.5 m` seconds rolling the wrist by
+/// [`FOLD_ROLL`], then 0.3 s placing.
 fn fold_carry(to: [f32; 3], travel: f32, to_line: f32) -> Vec<Move> {
     vec![
         Move {
@@ -373,12 +472,14 @@ fn fold_carry(to: [f32; 3], travel: f32, to_line: f32) -> Vec<Move> {
             to,
             arc: (0.6 * to_line).max(0.05),
             trigger: 1.0,
+            roll: FOLD_ROLL,
         },
         Move {
             dur: 0.3,
             to,
             arc: 0.0,
             trigger: 1.0,
+            roll: FOLD_ROLL,
         },
     ]
 }
@@ -395,7 +496,7 @@ fn fold(
         .iter()
         .map(|&(_, p, _, _)| {
             let (m, to_line) = mirror(p, a, b);
-            let to = landing(p, m, l.thickness);
+            let to = landing(p, m, l);
             (to, dist_xy(p, to), to_line)
         })
         .collect();
@@ -411,6 +512,7 @@ fn fold(
             yaw,
             carry: fold_carry(to, travel, to_line),
             lag: 0.0,
+            roll_axis: roll_axis(at, a, b),
         })
         .collect()
 }
@@ -432,6 +534,7 @@ pub fn manipulation(grips: &[Grip], l: &Landmarks, timing: &Timing) -> Trace {
                 to,
                 arc: 0.0,
                 trigger,
+                roll: 0.0,
             };
             let mut moves = vec![
                 mv(timing.rest + g.lag, rest, 0.0),
@@ -443,9 +546,13 @@ pub fn manipulation(grips: &[Grip], l: &Landmarks, timing: &Timing) -> Trace {
                 to: above(m.to, h),
                 ..*m
             }));
-            let last = moves.last().expect("moves are not empty").to;
+            let end = *moves.last().expect("moves are not empty");
+            let last = end.to;
             moves.extend([
-                mv(timing.release, last, 0.0),
+                Move {
+                    roll: end.roll,
+                    ..mv(timing.release, last, 0.0)
+                },
                 mv(timing.retract, above(last, 0.10), 0.0),
                 mv(timing.back, rest, 0.0),
             ]);
@@ -456,6 +563,8 @@ pub fn manipulation(grips: &[Grip], l: &Landmarks, timing: &Timing) -> Trace {
                     orientation: orientation(yaw, g.mode),
                     mode: g.mode,
                     moves,
+                    roll_axis: g.roll_axis,
+                    pivot: [0.0, 0.0, h],
                 },
             )
         })
@@ -589,33 +698,39 @@ fn in_air(l: &Landmarks, a: [f32; 3], b: [f32; 3], hang: f32, toward: [f32; 3]) 
                         to: up,
                         arc: 0.0,
                         trigger: 1.0,
+                        roll: 0.0,
                     },
                     Move {
                         dur: 0.4,
                         to: up,
                         arc: 0.0,
                         trigger: 1.0,
+                        roll: 0.0,
                     },
                     Move {
                         dur: lower_s,
                         to: low,
                         arc: 0.0,
                         trigger: 1.0,
+                        roll: 0.0,
                     },
                     Move {
                         dur: lay_s,
                         to: lay,
                         arc: 0.0,
                         trigger: 1.0,
+                        roll: 0.0,
                     },
                     Move {
                         dur: 0.3,
                         to: lay,
                         arc: 0.0,
                         trigger: 1.0,
+                        roll: 0.0,
                     },
                 ],
                 lag: 0.0,
+                roll_axis: [0.0; 3],
             }
         })
         .collect()
@@ -796,12 +911,14 @@ fn fast_sloppy_half_fold(l: &Landmarks) -> Plan {
                 to,
                 arc,
                 trigger: 1.0,
+                roll: 0.0,
             },
             Move {
                 dur: 0.1,
                 to,
                 arc: 0.0,
                 trigger: 1.0,
+                roll: 0.0,
             },
         ];
     }
@@ -830,15 +947,18 @@ fn lift_and_drop(l: &Landmarks) -> Plan {
                         to: up,
                         arc: 0.0,
                         trigger: 1.0,
+                        roll: 0.0,
                     },
                     Move {
                         dur: 1.0,
                         to: up,
                         arc: 0.0,
                         trigger: 1.0,
+                        roll: 0.0,
                     },
                 ],
                 lag: 0.0,
+                roll_axis: [0.0; 3],
             }
         })
         .collect();
@@ -881,6 +1001,7 @@ fn tablecloth_off_the_bar(l: &Landmarks) -> Plan {
                 to,
                 arc: 0.0,
                 trigger: 1.0,
+                roll: 0.0,
             };
             Grip {
                 hand,
@@ -895,6 +1016,7 @@ fn tablecloth_off_the_bar(l: &Landmarks) -> Plan {
                     mv(0.3, [x, y0 + 1.12, 0.05]),
                 ],
                 lag: 0.0,
+                roll_axis: [0.0; 3],
             }
         })
         .collect();
@@ -1575,6 +1697,7 @@ mod tests {
                 to: [1.0, 0.0, 0.0],
                 arc: 0.2,
                 trigger: 1.0,
+                roll: 0.0,
             }],
         };
         let (p, tr) = s.at(0.5);

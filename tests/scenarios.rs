@@ -109,7 +109,7 @@ fn fl_to_fo_h_pp_cc() {
 }
 
 #[test]
-#[ignore = "issue 10: 2 crossings at rest (peak 4); 3 layers, FO_H has 2"]
+#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 6); 3 layers, FO_H has 2"]
 fn fl_to_fo_h_ll_m() {
     assert_scenario("fl_to_fo_h_ll_m");
 }
@@ -120,37 +120,36 @@ fn fl_to_fo_h_pp_mm() {
 }
 
 #[test]
-#[ignore = "issue 10: 7 crossings at rest (peak 11)"]
 fn fo_h_to_fo_h2_pp_cm() {
     assert_scenario("fo_h_to_fo_h2_pp_cm");
 }
 
 #[test]
-#[ignore = "issue 10: 42 crossings at rest (peak 69); at rest 3.28 s after the last release (limit 2 s); peak strain 11.4 % (limit 10 %); 5 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 6); at rest 2.12 s after the last release (limit 2 s); 5 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_ll_m() {
     assert_scenario("fo_h_to_fo_h2_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 4 crossings at rest (peak 5); 6 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 6 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_pp_c() {
     assert_scenario("fo_h_to_fo_h2_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: 38 crossings at rest (peak 46); still moving at 10.4 mm/s 4.00 s after the last release; 5 layers, FO_H_A has 4"]
+#[ignore = "issue 10: 7 edge-through-triangle crossings at rest (peak 7)"]
 fn fo_h_to_fo_h_a_pp_cc() {
     assert_scenario("fo_h_to_fo_h_a_pp_cc");
 }
 
 #[test]
-#[ignore = "issue 10: 17 crossings at rest (peak 40); peak strain 10.5 % (limit 10 %); 5 layers, FO_H_A has 4; aspect 2.38, FO_H_A is 4 (±25 %)"]
+#[ignore = "issue 10: 7 edge-through-triangle crossings at rest (peak 8); at rest 3.53 s after the last release (limit 2 s); 5 layers, FO_H_A has 4; aspect 2.46, FO_H_A is 4 (±25 %)"]
 fn fo_h_to_fo_h_a_ll_m() {
     assert_scenario("fo_h_to_fo_h_a_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 15 crossings at rest (peak 29); at rest 3.38 s after the last release (limit 2 s); peak strain 13.3 % (limit 10 %); 5 layers, FO_H_A has 4"]
+#[ignore = "issue 10: 28 edge-through-triangle crossings at rest (peak 41); 5 layers, FO_H_A has 4"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }
@@ -166,7 +165,7 @@ fn fast_sloppy_half_fold() {
 }
 
 #[test]
-#[ignore = "issue 10: 170 crossings at rest (peak 187); peak strain 20.3 % (limit 10 %)"]
+#[ignore = "issue 10: 170 edge-through-triangle crossings at rest (peak 187); peak strain 20.3 % (limit 10 %)"]
 fn lift_and_drop() {
     assert_scenario("lift_and_drop");
 }
@@ -177,7 +176,7 @@ fn pinch_off_corner() {
 }
 
 #[test]
-#[ignore = "issue 10: 27 crossings at rest (peak 36); still moving at 166.9 mm/s 4.50 s after the last release; peak strain 21.0 % (limit 10 %); footprint 0.730 of flat, spread needs at least 0.8"]
+#[ignore = "issue 10: 27 edge-through-triangle crossings at rest (peak 36); still moving at 166.9 mm/s 4.50 s after the last release; peak strain 21.0 % (limit 10 %); footprint 0.730 of flat, spread needs at least 0.8"]
 fn tablecloth_off_the_bar() {
     assert_scenario("tablecloth_off_the_bar");
 }

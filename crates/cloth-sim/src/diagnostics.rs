@@ -129,6 +129,17 @@ impl CrossingCounter {
         out
     }
 
+    /// Every crossing of [`CrossingCounter::count`] as (edge, triangle index), edge by
+    /// edge in index order: where the cloth passes through itself, for diagnostics.
+    ///
+    /// # Panics
+    /// If `x` has fewer entries than the mesh has particles.
+    pub fn list(&mut self, mesh: &ClothMesh, x: &[V3]) -> Vec<([u32; 2], u32)> {
+        let mut out = Vec::new();
+        self.for_each(mesh, x, |_, e, t| out.push((e, t)));
+        out
+    }
+
     /// Calls `f(edge index, edge, triangle index)` for every crossing of
     /// [`CrossingCounter::count`], edge by edge in index order.
     pub(crate) fn for_each(
