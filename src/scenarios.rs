@@ -1699,6 +1699,8 @@ mod tests {
                 trigger: 1.0,
                 roll: 0.0,
             }],
+            roll_axis: [0.0; 3],
+            pivot: [0.0; 3],
         };
         let (p, tr) = s.at(0.5);
         assert!((p[0] - 0.5).abs() < 1e-6 && (p[2] - 0.2).abs() < 1e-6);
@@ -1706,6 +1708,50 @@ mod tests {
         assert_eq!(s.at(2.0), ([1.0, 0.0, 0.0], 1.0));
         // Minimum jerk: a quarter of the way in time is 10.4 % of the way in space.
         assert!((s.at(0.25).0[0] - 0.103_515_625).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_wrist_roll_turns_the_hand_about_the_held_point() {
+        // Held point 1 cm under the controller; roll 180° about +y while moving 0.3 m in x.
+        let s = HandScript {
+            start: [0.0, 0.0, 0.01],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            mode: PinchMode::Point,
+            moves: vec![Move {
+                dur: 1.0,
+                to: [0.3, 0.0, 0.01],
+                arc: 0.0,
+                trigger: 1.0,
+                roll: std::f32::consts::PI,
+            }],
+            roll_axis: [0.0, 1.0, 0.0],
+            pivot: [0.0, 0.0, 0.01],
+        };
+        // At the end the controller is upside down 1 cm under the held point (0.3, 0, 0).
+        let (p, _) = s.at(1.0);
+        assert!((p[0] - 0.3).abs() < 1e-5 && p[1].abs() < 1e-6 && (p[2] + 0.01).abs() < 1e-5);
+        let q = s.orientation_at(1.0);
+        assert!((q[1].abs() - 1.0).abs() < 1e-5, "{q:?}");
+        // Halfway the controller is beside the held point (0.15, 0, 0), a quarter turn.
+        let (p, _) = s.at(0.5);
+        assert!((p[0] - 0.16).abs() < 1e-5 && p[2].abs() < 1e-5, "{p:?}");
+        // Without a roll the script is the plain path.
+        let plain = HandScript {
+            roll_axis: [0.0; 3],
+            ..s.clone()
+        };
+        assert_eq!(plain.at(0.5).0, [0.15, 0.0, 0.01]);
+    }
+
+    #[test]
+    fn roll_axis_tips_the_hand_toward_the_fold_line() {
+        // Fold line x = 0 (along y); a hand at x = -0.2 rolls about +-y so its up
+        // direction (z) turns toward +x.
+        let axis = roll_axis([-0.2, 0.1, 0.0], [0.0, -1.0, 0.0], [0.0, 1.0, 0.0]);
+        let q = vr_io::pose::axis_angle(axis, 0.5 * std::f32::consts::PI);
+        let c = [-q[0], -q[1], -q[2], q[3]];
+        let up = vr_io::pose::multiply(vr_io::pose::multiply(q, [0.0, 0.0, 1.0, 0.0]), c);
+        assert!((up[0] - 1.0).abs() < 1e-5 && up[2].abs() < 1e-5, "{up:?}");
     }
 
     #[test]
