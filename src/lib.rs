@@ -36,6 +36,7 @@ pub use dataset;
 pub mod episode;
 pub mod features;
 pub mod files;
+pub mod generate;
 pub mod guard;
 pub mod inspect;
 pub mod labels;

@@ -77,11 +77,54 @@ pub struct Landmarks {
     pub thickness: f32,
     /// Every particle's position, m.
     pub cloth: Vec<[f32; 3]>,
+    /// How the demonstrator moves this time (errors, tempo, roll); the default is the
+    /// scenarios' exact demonstrator.
+    pub style: Style,
+}
+
+/// Per-manipulation variability of a demonstrator (domain §7.5), drawn by the caller
+/// from a seeded RNG. The default is none: exact targets, the default tempo, a 150°
+/// roll, no onset lag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Style {
+    /// Landing error of each hand (left, right) on the table plane, m.
+    pub landing_error: [[f32; 2]; 2],
+    /// Duration factor of every phase (1: the default tempo).
+    pub time_scale: f64,
+    /// Onset lag of the second hand of a two-hand grasp, s.
+    pub lag: f64,
+    /// Wrist roll of a fold's carry, rad.
+    pub roll: f32,
+}
+
+impl Default for Style {
+    fn default() -> Self {
+        Self {
+            landing_error: [[0.0; 2]; 2],
+            time_scale: 1.0,
+            lag: 0.0,
+            roll: FOLD_ROLL,
+        }
+    }
 }
 
 /// Radius around a point within which [`Landmarks::column`] looks for layers: the pinch
 /// radius of the solver's grasp (2 cm), so it sees the layers a pinch there takes.
 const COLUMN_RADIUS: f32 = 0.02;
+
+/// The eight symmetries of the square on the grasp points `c0, c1, c2, c3, m01, m12,
+/// m23, m30` (corners in order around the cloth, each midpoint between two of them):
+/// the four rotations, then the four reflections. For [`Landmarks::permuted`].
+pub const SYMMETRIES: [[usize; 8]; 8] = [
+    [0, 1, 2, 3, 4, 5, 6, 7],
+    [1, 2, 3, 0, 5, 6, 7, 4],
+    [2, 3, 0, 1, 6, 7, 4, 5],
+    [3, 0, 1, 2, 7, 4, 5, 6],
+    [0, 3, 2, 1, 7, 6, 5, 4],
+    [1, 0, 3, 2, 4, 7, 6, 5],
+    [2, 1, 0, 3, 5, 4, 7, 6],
+    [3, 2, 1, 0, 6, 5, 4, 7],
+];
 
 impl Landmarks {
     /// Reads the landmarks of `mesh` at positions `x`. A mesh without 8 grasp points uses
@@ -107,7 +150,17 @@ impl Landmarks {
             center,
             thickness,
             cloth: x.to_vec(),
+            style: Style::default(),
         }
+    }
+
+    /// The same cloth with its grasp points renamed by `perm` (`points[i]` becomes the
+    /// old `points[perm[i]]`): a planner given these folds the corner or side `perm`
+    /// maps its fixed choice to. [`SYMMETRIES`] lists the square's eight.
+    pub fn permuted(&self, perm: &[usize; 8]) -> Self {
+        let mut out = self.clone();
+        out.points = std::array::from_fn(|i| self.points[perm[i]]);
+        out
     }
 
     /// The lowest and highest particle height within [`COLUMN_RADIUS`] of `p` on the table
@@ -464,22 +517,22 @@ fn roll_axis(p: [f32; 3], a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 /// The carry of a fold: a half ellipse to `to` (apex 0.6 x the distance to the fold
 /// line, at least 5 cm) over `0.8 + 1.2 * travel / 0.5 m` seconds rolling the wrist by
-/// [`FOLD_ROLL`], then 0.3 s placing.
-fn fold_carry(to: [f32; 3], travel: f32, to_line: f32) -> Vec<Move> {
+/// `roll` ([`FOLD_ROLL`] by default), then 0.3 s placing.
+fn fold_carry(to: [f32; 3], travel: f32, to_line: f32, roll: f32) -> Vec<Move> {
     vec![
         Move {
             dur: 0.8 + 1.2 * f64::from(travel) / 0.5,
             to,
             arc: (0.6 * to_line).max(0.05),
             trigger: 1.0,
-            roll: FOLD_ROLL,
+            roll,
         },
         Move {
             dur: 0.3,
             to,
             arc: 0.0,
             trigger: 1.0,
-            roll: FOLD_ROLL,
+            roll,
         },
     ]
 }
@@ -494,9 +547,12 @@ fn fold(
 ) -> Vec<Grip> {
     let legs: Vec<([f32; 3], f32, f32)> = grips
         .iter()
-        .map(|&(_, p, _, _)| {
+        .map(|&(hand, p, _, _)| {
             let (m, to_line) = mirror(p, a, b);
-            let to = landing(p, m, l);
+            let mut to = landing(p, m, l);
+            let e = l.style.landing_error[hand as usize];
+            to[0] += e[0];
+            to[1] += e[1];
             (to, dist_xy(p, to), to_line)
         })
         .collect();
@@ -510,7 +566,7 @@ fn fold(
             at,
             mode,
             yaw,
-            carry: fold_carry(to, travel, to_line),
+            carry: fold_carry(to, travel, to_line, l.style.roll),
             lag: 0.0,
             roll_axis: roll_axis(at, a, b),
         })
@@ -520,9 +576,34 @@ fn fold(
 /// Builds the trace of a manipulation: each hand rests, approaches, descends, closes,
 /// carries, opens, retracts and goes back to rest; then `timing.settle` seconds.
 pub fn manipulation(grips: &[Grip], l: &Landmarks, timing: &Timing) -> Trace {
+    let k = l.style.time_scale;
+    let timing = &Timing {
+        rest: timing.rest * k,
+        approach: timing.approach * k,
+        descend: timing.descend * k,
+        grasp: timing.grasp * k,
+        release: timing.release * k,
+        retract: timing.retract * k,
+        back: timing.back * k,
+        ..*timing
+    };
     let scripts: Vec<(Hand, HandScript)> = grips
         .iter()
-        .map(|g| {
+        .enumerate()
+        .map(|(i, g)| {
+            let lag = if i > 0 { l.style.lag } else { 0.0 };
+            let g = &Grip {
+                lag: g.lag + lag,
+                carry: g
+                    .carry
+                    .iter()
+                    .map(|m| Move {
+                        dur: m.dur * k,
+                        ..*m
+                    })
+                    .collect(),
+                ..g.clone()
+            };
             let rest = rest_near(g.at, l.center);
             let yaw = match g.mode {
                 PinchMode::Point => (g.at[1] - rest[1]).atan2(g.at[0] - rest[0]),
@@ -750,9 +831,15 @@ fn half_fold_pp_mm(l: &Landmarks) -> Plan {
 /// The short edges of FO_H made by [`half_fold_pp_cc`]: (corner stack, fold-end
 /// midpoint) on the left (c0 on c3, m30) and on the right (c1 on c2, m12).
 fn fo_h_short_edges(l: &Landmarks) -> [([f32; 3], [f32; 3]); 2] {
+    // A hand pinches a corner stack where its layers are: between the two corners (a
+    // fold laid down in the air leaves them a few cm apart), at the top one's height.
+    let stack = |a: usize, b: usize| {
+        let m = mid(l.points[a], l.points[b]);
+        [m[0], m[1], l.top(&[a, b])[2]]
+    };
     [
-        (l.top(&[C0, C3]), l.points[M30]),
-        (l.top(&[C1, C2]), l.points[M12]),
+        (stack(C0, C3), l.points[M30]),
+        (stack(C1, C2), l.points[M12]),
     ]
 }
 
@@ -1123,6 +1210,86 @@ const TRIANGLE: Intended = Intended::State {
 
 /// A planner: landmarks of the current state to a manipulation.
 pub type Planner = fn(&Landmarks) -> Plan;
+
+/// Names of the fold programs [`planner`] knows (domain §7.2), as the graph file's
+/// edges name them.
+pub const FOLDS: [&str; 4] = [
+    "corner_to_centre",
+    "half",
+    "half_perpendicular",
+    "half_parallel",
+];
+
+/// The demonstrator's planner for fold program `fold` made with grasp type `grasp` (ids
+/// of the grasp-type registry); `corner` picks the corner of `corner_to_centre` (0..=3,
+/// the k-th corner fold of a sequence folds corner k). `None` if there is none.
+pub fn planner(fold: &str, grasp: &str, corner: usize) -> Option<Planner> {
+    fn c0(l: &Landmarks) -> Plan {
+        corner_to_centre(l, C0, [0.0; 2])
+    }
+    fn c1(l: &Landmarks) -> Plan {
+        corner_to_centre(l, C1, [0.0; 2])
+    }
+    fn c2(l: &Landmarks) -> Plan {
+        corner_to_centre(l, C2, [0.0; 2])
+    }
+    fn c3(l: &Landmarks) -> Plan {
+        corner_to_centre(l, C3, [0.0; 2])
+    }
+    Some(match (fold, grasp) {
+        ("corner_to_centre", "PP_c") => *[c0 as Planner, c1, c2, c3].get(corner)?,
+        ("half", "PP_cc") => half_fold_pp_cc,
+        ("half", "LL_m") => half_fold_ll_m,
+        ("half", "PP_mm") => half_fold_pp_mm,
+        ("half_perpendicular", "PP_cm") => quarter_pp_cm,
+        ("half_perpendicular", "LL_m") => quarter_ll_m,
+        ("half_perpendicular", "PP_c") => quarter_pp_c,
+        ("half_parallel", "PP_cc") => strip_pp_cc,
+        ("half_parallel", "LL_m") => strip_ll_m,
+        ("half_parallel", "PP_mm") => strip_pp_mm,
+        _ => return None,
+    })
+}
+
+/// A short corrective grasp (domain §7.5: under 1 s, under 5 cm): grasp point `point`
+/// pinched, slid `shift` (m, table plane) and let go, as a person straightening the
+/// cloth. The cleaning step of segmentation removes it.
+pub fn correction(l: &Landmarks, point: usize, shift: [f32; 2]) -> Plan {
+    let p = l.points[point];
+    let hand = side(p, l);
+    let to = [p[0] + shift[0], p[1] + shift[1], p[2]];
+    let grips = [Grip {
+        hand,
+        at: p,
+        mode: PinchMode::Point,
+        yaw: 0.0,
+        carry: vec![Move {
+            dur: 0.4,
+            to,
+            arc: 0.01,
+            trigger: 1.0,
+            roll: 0.0,
+        }],
+        lag: 0.0,
+        roll_axis: [0.0; 3],
+    }];
+    let timing = Timing {
+        rest: 0.2,
+        approach: 0.5,
+        descend: 0.2,
+        grasp: 0.1,
+        release: 0.1,
+        retract: 0.3,
+        back: 0.5,
+        settle: 1.0,
+        ..Timing::default()
+    };
+    Plan {
+        grasp: "correction",
+        trace: manipulation(&grips, l, &timing),
+        holds: vec![hold(hand, &[point])],
+    }
+}
 
 /// A scripted scenario.
 #[derive(Debug, Clone)]

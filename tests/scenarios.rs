@@ -125,31 +125,30 @@ fn fo_h_to_fo_h2_pp_cm() {
 }
 
 #[test]
-#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 6); at rest 2.12 s after the last release (limit 2 s); 5 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 4); 5 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_ll_m() {
     assert_scenario("fo_h_to_fo_h2_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 6 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 3 edge-through-triangle crossings at rest (peak 17); still moving at 15.0 mm/s 4.00 s after the last release; 6 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_pp_c() {
     assert_scenario("fo_h_to_fo_h2_pp_c");
 }
 
 #[test]
-#[ignore = "issue 10: 7 edge-through-triangle crossings at rest (peak 7)"]
 fn fo_h_to_fo_h_a_pp_cc() {
     assert_scenario("fo_h_to_fo_h_a_pp_cc");
 }
 
 #[test]
-#[ignore = "issue 10: 7 edge-through-triangle crossings at rest (peak 8); at rest 3.53 s after the last release (limit 2 s); 5 layers, FO_H_A has 4; aspect 2.46, FO_H_A is 4 (±25 %)"]
+#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 2); 5 layers, FO_H_A has 4; aspect 2.33, FO_H_A is 4 (±25 %)"]
 fn fo_h_to_fo_h_a_ll_m() {
     assert_scenario("fo_h_to_fo_h_a_ll_m");
 }
 
 #[test]
-#[ignore = "issue 10: 28 edge-through-triangle crossings at rest (peak 41); 5 layers, FO_H_A has 4"]
+#[ignore = "issue 10: 22 edge-through-triangle crossings at rest (peak 34)"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }

@@ -59,6 +59,9 @@ pub enum Command {
     /// Live demonstrations in a browser (mouse or WebXR headset): the solver in real time,
     /// takes recorded as trace + recording.
     Serve(super::serve::ServeArgs),
+    /// Human-like demonstrations of every sequence of the state graph, simulated closed
+    /// loop: one recording each, a manifest and the state check's summary.
+    Generate(super::generate::GenerateArgs),
 }
 
 /// How to read the input files.

@@ -7,6 +7,7 @@ mod convert;
 mod demo;
 mod dgli;
 mod extract_dgli;
+mod generate;
 mod graph;
 mod info;
 mod label;
@@ -82,6 +83,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Segment(a) => segment::run(&ctx, a),
         Command::Label(a) => label::run(&ctx, a),
         Command::Serve(a) => serve::run(&ctx, a),
+        Command::Generate(a) => generate::run(&ctx, a),
     }
 }
 

@@ -142,6 +142,11 @@ pub struct Edge {
     pub to: String,
     /// Grasp type ids that can make it, in order.
     pub grasps: Vec<String>,
+    /// The fold program that makes it (domain §7.2: `corner_to_centre`, `half`,
+    /// `half_perpendicular`, `half_parallel`), for demonstrators; `None` if the file
+    /// does not say.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fold: Option<String>,
 }
 
 /// The graph of state sequences.

@@ -1,0 +1,122 @@
+//! `clothtool generate` end to end on a one-edge graph (FL -PP_c-> FO_1C), so it runs in
+//! seconds: file names, headers, manifest, the state check, resume, and bit-identical
+//! files for any thread count.
+
+use std::path::Path;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_clothtool"))
+}
+
+const GRAPH: &str = r#"{
+  "status": "test: one edge",
+  "start": "FL",
+  "terminals": ["FO_1C"],
+  "edges": [{"from": "FL", "to": "FO_1C", "grasps": ["PP_c"], "fold": "corner_to_centre"}]
+}"#;
+
+fn generate(dir: &Path, graph: &Path, threads: &str) -> std::process::Output {
+    let out = bin()
+        .args(["--threads", threads, "generate", "--out"])
+        .arg(dir)
+        .args(["--reps", "2", "--extra", "1", "--seed", "7", "--graph"])
+        .arg(graph)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+#[test]
+fn generate_writes_named_checked_resumable_deterministic_recordings() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let graph = tmp.path().join("graph.json");
+    std::fs::write(&graph, GRAPH).expect("graph");
+    let a = tmp.path().join("a");
+    let out = generate(&a, &graph, "2");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("| PP_c | 3 | 100.0 % |"), "{text}");
+    let names = ["01_1PC_01.xml", "01_1PC_02.xml", "01_1PC_03.xml"];
+    for n in names {
+        let rec =
+            dataset::read(a.join(n), &dataset::ReadOptions::default()).expect("a valid recording");
+        assert_eq!(rec.header.task.path, ["FL", "FO_1C"]);
+        assert_eq!(rec.header.task.sequence, "1PC");
+        assert!(rec.header.task.seed.is_some());
+        // 10 Hz, and some frame has a grasp point held.
+        assert!(rec.frames.len() > 50, "{}", rec.frames.len());
+        assert!(rec.frames.iter().any(|f| !f.is_released()));
+    }
+    let manifest = std::fs::read_to_string(a.join("manifest.csv")).expect("manifest");
+    let rows: Vec<&str> = manifest.lines().collect();
+    assert_eq!(
+        rows[0],
+        "file,sequence,codes,path,seed,repetition,corrected,reached"
+    );
+    assert_eq!(rows.len(), 4, "{manifest}");
+    assert!(
+        rows[1].starts_with("01_1PC_01.xml,1,1PC,FL>FO_1C,"),
+        "{}",
+        rows[1]
+    );
+    assert!(rows[1..].iter().all(|r| r.ends_with(",true")), "{manifest}");
+    // The state check agrees on the file.
+    let check = bin()
+        .arg("check")
+        .arg(a.join(names[0]))
+        .output()
+        .expect("runs");
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stdout)
+    );
+    // One thread gives the same bytes.
+    let b = tmp.path().join("b");
+    generate(&b, &graph, "1");
+    for n in names {
+        assert_eq!(
+            std::fs::read(a.join(n)).expect("a"),
+            std::fs::read(b.join(n)).expect("b"),
+            "{n} differs between 1 and 2 threads"
+        );
+    }
+    // A second run skips what is there and leaves it alone.
+    let before = std::fs::metadata(a.join(names[0]))
+        .expect("meta")
+        .modified()
+        .ok();
+    let out = generate(&a, &graph, "2");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("(3 skipped as complete)"), "{text}");
+    assert_eq!(
+        std::fs::metadata(a.join(names[0]))
+            .expect("meta")
+            .modified()
+            .ok(),
+        before
+    );
+}
+
+#[test]
+fn an_edge_without_a_fold_program_is_named() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let graph = tmp.path().join("graph.json");
+    std::fs::write(&graph, GRAPH.replace(r#", "fold": "corner_to_centre""#, "")).expect("graph");
+    let out = bin()
+        .args(["generate", "--out"])
+        .arg(tmp.path().join("o"))
+        .arg("--graph")
+        .arg(&graph)
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("FL -> FO_1C") && err.contains("fold"), "{err}");
+}
