@@ -3,7 +3,9 @@
 //! and slerp), its two file formats (JSON Lines and CSV, `docs/format-trace.md`), trigger
 //! to grasp events with hysteresis ([`grasp_events`]), pose maths on `nalgebra`
 //! ([`pose`]: slerp, rigid transforms, the VR-to-table [`pose::Calibration`]), and the
-//! scripted human-like demonstrations ([`script`]) built from plain cloth data.
+//! scripted human-like demonstrations ([`script`]) built from plain cloth data, and live
+//! input ([`live`]: the backend-neutral [`live::LiveInput`] and the [`live::Recorder`] that
+//! polls it into a trace; the SteamVR backend `OpenVrInput` with the `openvr` feature).
 //!
 //! This is a leaf crate: it depends on no other clothtool crate and parses `impl BufRead`.
 //! Times are `u64` nanoseconds from the file's clock; scalars are `f32` (metres).
@@ -26,6 +28,9 @@ mod csv;
 mod error;
 mod events;
 mod jsonl;
+pub mod live;
+#[cfg(feature = "openvr")]
+mod openvr_input;
 pub mod pose;
 pub mod script;
 mod trace;
@@ -36,6 +41,8 @@ use std::path::Path;
 pub use crate::csv::{HAND_COLUMNS, columns as csv_columns};
 pub use error::{Result, TraceError};
 pub use events::{GraspEvent, GraspEventKind, GraspEventOptions, TriggerState, grasp_events};
+#[cfg(feature = "openvr")]
+pub use openvr_input::OpenVrInput;
 pub use script::ClothPlacement;
 pub use trace::{
     HANDS, HandSample, MAX_TRACE_TIME_S, PinchMode, Trace, TraceSample, interpolate, lerp,
