@@ -17,6 +17,8 @@
 //!   `Simulation`), built from the same helpers as [`episode`].
 //! - [`procedural`]: a procedurally animated corner fold: recording data with exact,
 //!   known geometry and no solver (benches, tests).
+//! - [`record`]: live controller input (any `vr_io::live::LiveInput`) recorded into a
+//!   trace file, written atomically also when stopped early (`clothtool record`).
 //! - [`vectors`]: dGLI test-vector files evaluated with this implementation (`clothtool dgli`).
 //! - [`state_check`]: did a demonstration reach its intended states (footprint, outline,
 //!   aspect and layers against the label signatures; `clothtool check`).
@@ -41,6 +43,7 @@ pub mod inspect;
 pub mod labels;
 pub mod live;
 pub mod procedural;
+pub mod record;
 pub mod render;
 pub mod scenarios;
 pub mod state_check;

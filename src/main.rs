@@ -13,6 +13,10 @@ fn main() -> ExitCode {
     // An interrupted run leaves no temporary files: remove the live ones, then exit.
     // (Failing to install the handler only loses that cleanup; the next run sweeps them.)
     let _ = ctrlc::set_handler(|| {
+        // The first Ctrl-C of `clothtool record` stops it, and it writes what it recorded.
+        if cli::record::interrupt() {
+            return;
+        }
         dataset::remove_temporaries();
         eprintln!("interrupted: unfinished outputs removed");
         std::process::exit(INTERRUPTED);

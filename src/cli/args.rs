@@ -59,6 +59,9 @@ pub enum Command {
     /// Live demonstrations in a browser (mouse or WebXR headset): the solver in real time,
     /// takes recorded as trace + recording.
     Serve(super::serve::ServeArgs),
+    /// Record live controller input (SteamVR through OpenVR) into a trace, optionally
+    /// simulated into a recording afterwards.
+    Record(super::record::RecordArgs),
 }
 
 /// How to read the input files.

@@ -12,6 +12,7 @@ mod info;
 mod label;
 mod layout;
 mod limits;
+pub mod record;
 mod render;
 mod segment;
 mod serve;
@@ -82,6 +83,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Segment(a) => segment::run(&ctx, a),
         Command::Label(a) => label::run(&ctx, a),
         Command::Serve(a) => serve::run(&ctx, a),
+        Command::Record(a) => record::run(&ctx, a),
     }
 }
 
