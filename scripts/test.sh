@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The repository's full test command (what CI runs through .ci/run):
-#   1. the Rust suite (`cargo test`, default members: everything but crates/py);
+#   1. the Rust suite (`cargo test`, default members: everything but crates/py), then the
+#      `openvr` feature (installs cmake, g++ and libclang-dev if missing);
 #   2. the Python package built from this checkout into .venv (`pip install .`, maturin)
 #      and its pytest suites (crates/py/tests, tests/python), against the debug binary.
 # Needs only Rust and Python 3.9+; safe to run repeatedly (the venv and cargo's target dir
@@ -10,6 +11,33 @@ cd "$(dirname "$0")/.."
 
 echo "== cargo test"
 cargo test
+
+echo "== cargo test, openvr feature (live SteamVR input, crates/vr-io)"
+# openvr_sys builds the OpenVR SDK with cmake and g++ and generates its bindings with
+# bindgen, which needs libclang (Debian's libclang-dev), even for `cargo check`. Required,
+# not skipped: the feature must keep building. No SteamVR here, so the tests check the
+# conversions, the recorder and the "no VR runtime" error.
+openvr_pkgs=()
+command -v cmake >/dev/null || openvr_pkgs+=(cmake)
+command -v g++ >/dev/null || openvr_pkgs+=(g++)
+if ! dpkg-query -W -f='${Status}' libclang-dev 2>/dev/null | grep -q 'ok installed'; then
+    openvr_pkgs+=(libclang-dev)
+fi
+if [ ${#openvr_pkgs[@]} -gt 0 ]; then
+    if [ "$(id -u)" -eq 0 ]; then
+        apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${openvr_pkgs[@]}"
+    elif command -v sudo >/dev/null && sudo -n true 2>/dev/null; then
+        sudo apt-get update -qq
+        sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${openvr_pkgs[@]}"
+    else
+        echo "error: the openvr feature needs ${openvr_pkgs[*]} and this user cannot install" \
+            "them: run 'apt-get install ${openvr_pkgs[*]}' as root, then this script again" >&2
+        exit 1
+    fi
+fi
+cargo test -p vr-io --features openvr
+cargo test --features openvr --test record_cli
 
 echo "== cargo build (the binary the Python tests compare against)"
 cargo build
