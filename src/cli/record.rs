@@ -227,23 +227,24 @@ pub fn render_summary(out: &std::path::Path, s: &RecordSummary) -> String {
 
 pub fn run(ctx: &Context, args: RecordArgs) -> anyhow::Result<Outcome> {
     check_paths(&args)?;
-    let (mut input, pacing): (Box<dyn LiveInput>, Pacing) = match &args.replay {
+    // Both inputs are polled on the wall clock: a replay plays at --rate samples a second.
+    let mut input: Box<dyn LiveInput> = match &args.replay {
         Some(path) => {
             let file = std::fs::File::open(path)
                 .with_context(|| format!("opening --replay {}", path.display()))?;
             let trace = vr_io::TraceFormat::from_path(path)
                 .read(std::io::BufReader::new(file))
                 .with_context(|| format!("reading --replay {}", path.display()))?;
-            (Box::new(ScriptedInput::new(trace)), Pacing::RealTime)
+            Box::new(ScriptedInput::new(trace))
         }
-        None => (openvr_input()?, Pacing::RealTime),
+        None => openvr_input()?,
     };
     let calibration = calibration(input.as_mut(), &args)?;
     let opts = RecordOptions {
         rate_hz: args.rate,
         duration_s: args.duration,
         calibration,
-        pacing,
+        pacing: Pacing::RealTime,
     };
     eprintln!(
         "recording at {} Hz into {}{}; Ctrl-C stops and writes it",
