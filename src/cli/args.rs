@@ -62,6 +62,9 @@ pub enum Command {
     /// Human-like demonstrations of every sequence of the state graph, simulated closed
     /// loop: one recording each, a manifest and the state check's summary.
     Generate(super::generate::GenerateArgs),
+    /// Record live controller input (SteamVR through OpenVR) into a trace, optionally
+    /// simulated into a recording afterwards.
+    Record(super::record::RecordArgs),
 }
 
 /// How to read the input files.

@@ -13,6 +13,7 @@ mod info;
 mod label;
 mod layout;
 mod limits;
+pub mod record;
 mod render;
 mod segment;
 mod serve;
@@ -84,6 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<Outcome> {
         Command::Label(a) => label::run(&ctx, a),
         Command::Serve(a) => serve::run(&ctx, a),
         Command::Generate(a) => generate::run(&ctx, a),
+        Command::Record(a) => record::run(&ctx, a),
     }
 }
 
