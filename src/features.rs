@@ -20,7 +20,7 @@ use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
-use dataset::{AtomicFile, DatasetError, Frame, Holder, ReadOptions, UpAxis};
+use dataset::{AtomicFile, DatasetError, Frame, Header, Holder, ReadOptions, UpAxis};
 use dgli::{BatchOptions, Border, DgliError, ImageOptions, Kernel, Method, Segments};
 use rayon::prelude::*;
 
@@ -313,130 +313,190 @@ struct Geometry {
     y_up: bool,
 }
 
-fn extract_file(path: &Path, opts: &ExtractOptions) -> Result<FileRows, FeatureError> {
-    let file = || path.display().to_string();
-    let mut source = dataset::open(path, &opts.read)?;
-    let header = source.header();
-    let cloth = &header.cloth;
-    if !cloth.is_grid() {
-        return Err(FeatureError::NotAGrid {
-            file: file(),
-            name: cloth.name.clone(),
+/// The features of frames of one recording, frame by frame: what [`extract_dgli`] runs
+/// on every frame of a file, for callers that have frames rather than files (the live
+/// label of `clothtool serve --model`).
+///
+/// ```
+/// use clothtool::features::{ExtractOptions, Featurizer};
+/// let rec = clothtool::procedural::corner_fold(&Default::default());
+/// let mut f = Featurizer::new(&rec.header, &ExtractOptions::default(), "corner_fold")?;
+/// let coords = f.features(&rec.frames[0])?;
+/// assert_eq!(coords.len(), 28);
+/// # Ok::<(), clothtool::features::FeatureError>(())
+/// ```
+pub struct Featurizer {
+    geometry: Geometry,
+    opts: ExtractOptions,
+    width: usize,
+    file: String,
+    staged: Vec<f32>,
+    scratch: Vec<[f64; 3]>,
+}
+
+impl Featurizer {
+    /// The featurizer of recordings with `header`'s cloth; `file` names them in errors.
+    ///
+    /// # Errors
+    /// [`FeatureError::NotAGrid`] or [`FeatureError::Border`] when the cloth has no grid
+    /// border for these options.
+    pub fn new(header: &Header, opts: &ExtractOptions, file: &str) -> Result<Self, FeatureError> {
+        let cloth = &header.cloth;
+        if !cloth.is_grid() {
+            return Err(FeatureError::NotAGrid {
+                file: file.to_owned(),
+                name: cloth.name.clone(),
+                rows: cloth.rows,
+                cols: cloth.cols,
+                particles: cloth.particle_count,
+            });
+        }
+        let border_error = |source| FeatureError::Border {
+            file: file.to_owned(),
             rows: cloth.rows,
             cols: cloth.cols,
-            particles: cloth.particle_count,
-        });
+            offset: opts.offset,
+            source,
+        };
+        let border =
+            Border::grid(cloth.rows as usize, cloth.cols as usize).map_err(border_error)?;
+        let segments = match opts.repr {
+            Representation::Dgli => Some(border.segments(opts.offset).map_err(border_error)?),
+            _ => None,
+        };
+        let geometry = Geometry {
+            segments,
+            rows: cloth.rows,
+            cols: cloth.cols,
+            particles: cloth.particle_count as usize,
+            y_up: header.up_axis == UpAxis::Y,
+            border,
+        };
+        let width = match opts.repr {
+            Representation::Dgli => dgli::COORDS,
+            Representation::NormalizedBorder => 3 * geometry.border.len(),
+            Representation::Image => opts.image.width * opts.image.height,
+        };
+        Ok(Self {
+            geometry,
+            opts: opts.clone(),
+            width,
+            file: file.to_owned(),
+            staged: Vec::new(),
+            scratch: Vec::new(),
+        })
     }
-    let border_error = |source| FeatureError::Border {
-        file: file(),
-        rows: cloth.rows,
-        cols: cloth.cols,
-        offset: opts.offset,
-        source,
-    };
-    let border = Border::grid(cloth.rows as usize, cloth.cols as usize).map_err(border_error)?;
-    let segments = match opts.repr {
-        Representation::Dgli => Some(border.segments(opts.offset).map_err(border_error)?),
-        _ => None,
-    };
-    let geometry = Geometry {
-        segments,
-        rows: cloth.rows,
-        cols: cloth.cols,
-        particles: cloth.particle_count as usize,
-        y_up: header.up_axis == UpAxis::Y,
-        border,
-    };
-    let width = match opts.repr {
-        Representation::Dgli => dgli::COORDS,
-        Representation::NormalizedBorder => 3 * geometry.border.len(),
-        Representation::Image => opts.image.width * opts.image.height,
-    };
+
+    /// Features per frame.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Appends the features of `frame` to `out`. dGLI frames are staged and computed in
+    /// batches: call [`Featurizer::flush`] after the last frame.
+    ///
+    /// # Errors
+    /// [`FeatureError::ParticleCount`] if the frame does not fit the header's grid.
+    pub fn push(&mut self, frame: &Frame, out: &mut Vec<f64>) -> Result<(), FeatureError> {
+        let g = &self.geometry;
+        if frame.positions.len() != g.particles {
+            return Err(FeatureError::ParticleCount {
+                file: self.file.clone(),
+                frame: frame.index,
+                got: frame.positions.len(),
+                expected: g.particles,
+            });
+        }
+        if g.segments.is_some() {
+            for p in &frame.positions {
+                self.staged.extend(z_up(*p, g.y_up));
+            }
+            if self.staged.len() >= BATCH_FRAMES * g.particles * 3 {
+                self.flush(out)?;
+            }
+            return Ok(());
+        }
+        self.scratch.clear();
+        self.scratch.extend(
+            frame
+                .positions
+                .iter()
+                .map(|p| z_up(*p, g.y_up).map(f64::from)),
+        );
+        if self.opts.repr == Representation::Image {
+            let image = dgli::border_image(&self.scratch, &g.border, &self.opts.image);
+            out.extend(image.into_iter().map(f64::from));
+        } else {
+            out.extend(dgli::normalized_border(&self.scratch, &g.border));
+        }
+        Ok(())
+    }
+
+    /// Computes the staged frames and appends their features to `out`.
+    ///
+    /// # Errors
+    /// [`FeatureError::Border`] if the kernel refuses the input (not expected: every
+    /// frame was checked against the grid).
+    pub fn flush(&mut self, out: &mut Vec<f64>) -> Result<(), FeatureError> {
+        let g = &self.geometry;
+        let Some(segments) = &g.segments else {
+            return Ok(());
+        };
+        if self.staged.is_empty() {
+            return Ok(());
+        }
+        let options = BatchOptions {
+            dgli: self.opts.method.into(),
+            kernel: Kernel::Simd,
+        };
+        // The segments come from the header's grid and every frame was checked to hold that
+        // many particles, so the kernel's input checks cannot fail; map them anyway.
+        let coords = dgli::coords_batch_f32(&self.staged, g.particles, segments, options).map_err(
+            |source| FeatureError::Border {
+                file: self.file.clone(),
+                rows: g.rows,
+                cols: g.cols,
+                offset: self.opts.offset,
+                source,
+            },
+        )?;
+        out.extend_from_slice(&coords);
+        self.staged.clear();
+        Ok(())
+    }
+
+    /// The features of one frame ([`Featurizer::push`] then [`Featurizer::flush`]).
+    ///
+    /// # Errors
+    /// As [`Featurizer::push`].
+    pub fn features(&mut self, frame: &Frame) -> Result<Vec<f64>, FeatureError> {
+        let mut out = Vec::with_capacity(self.width);
+        self.push(frame, &mut out)?;
+        self.flush(&mut out)?;
+        Ok(out)
+    }
+}
+
+fn extract_file(path: &Path, opts: &ExtractOptions) -> Result<FileRows, FeatureError> {
+    let file = path.display().to_string();
+    let mut source = dataset::open(path, &opts.read)?;
+    let mut featurizer = Featurizer::new(source.header(), opts, &file)?;
     let mut rows = FileRows {
         frame: Vec::new(),
         time_s: Vec::new(),
         grasp_state: Vec::new(),
-        width,
+        width: featurizer.width(),
         features: Vec::new(),
     };
-    let mut staged: Vec<f32> = Vec::new();
-    let mut scratch: Vec<[f64; 3]> = Vec::new();
     for frame in source.by_ref() {
         let frame = frame?;
-        if frame.positions.len() != geometry.particles {
-            return Err(FeatureError::ParticleCount {
-                file: file(),
-                frame: frame.index,
-                got: frame.positions.len(),
-                expected: geometry.particles,
-            });
-        }
+        featurizer.push(&frame, &mut rows.features)?;
         rows.frame.push(frame.index);
         rows.time_s.push(frame.time_s());
         rows.grasp_state.push(grasp_state(&frame));
-        match (&geometry.segments, opts.repr) {
-            (Some(segments), _) => {
-                for p in &frame.positions {
-                    staged.extend(z_up(*p, geometry.y_up));
-                }
-                if staged.len() >= BATCH_FRAMES * geometry.particles * 3 {
-                    flush(&mut staged, &geometry, segments, opts, &mut rows, &file)?;
-                }
-            }
-            (None, repr) => {
-                scratch.clear();
-                scratch.extend(
-                    frame
-                        .positions
-                        .iter()
-                        .map(|p| z_up(*p, geometry.y_up).map(f64::from)),
-                );
-                if repr == Representation::Image {
-                    let image = dgli::border_image(&scratch, &geometry.border, &opts.image);
-                    rows.features.extend(image.into_iter().map(f64::from));
-                } else {
-                    let border = dgli::normalized_border(&scratch, &geometry.border);
-                    rows.features.extend(border);
-                }
-            }
-        }
     }
-    if let Some(segments) = &geometry.segments {
-        flush(&mut staged, &geometry, segments, opts, &mut rows, &file)?;
-    }
+    featurizer.flush(&mut rows.features)?;
     Ok(rows)
-}
-
-/// Runs the batch kernel on the staged frames and appends their coordinates.
-fn flush(
-    staged: &mut Vec<f32>,
-    geometry: &Geometry,
-    segments: &Segments,
-    opts: &ExtractOptions,
-    rows: &mut FileRows,
-    file: &dyn Fn() -> String,
-) -> Result<(), FeatureError> {
-    if staged.is_empty() {
-        return Ok(());
-    }
-    let options = BatchOptions {
-        dgli: opts.method.into(),
-        kernel: Kernel::Simd,
-    };
-    // The segments come from the header's grid and every frame was checked to hold that
-    // many particles, so the kernel's input checks cannot fail; map them anyway.
-    let coords = dgli::coords_batch_f32(staged, geometry.particles, segments, options).map_err(
-        |source| FeatureError::Border {
-            file: file(),
-            rows: geometry.rows,
-            cols: geometry.cols,
-            offset: opts.offset,
-            source,
-        },
-    )?;
-    rows.features.extend_from_slice(&coords);
-    staged.clear();
-    Ok(())
 }
 
 #[inline]

@@ -6,6 +6,8 @@
 //! - [`features`]: dGLI (and the other representations) of every frame of many
 //!   recordings, in parallel, with `.npy`/`.csv` writers (`clothtool extract-dgli`).
 //! - [`render`]: a software renderer for recordings (`clothtool render`).
+//! - [`forest`]: tree ensembles exported from scikit-learn, evaluated here
+//!   (`serve --model`, `label --model`).
 //! - [`files`]: finding recordings in files and directories, in a stable order.
 //! - [`guard`]: the output guard every command runs (no output is an input or another
 //!   output, however the paths are spelled).
@@ -36,6 +38,7 @@ pub use dataset;
 pub mod episode;
 pub mod features;
 pub mod files;
+pub mod forest;
 pub mod guard;
 pub mod inspect;
 pub mod labels;

@@ -19,6 +19,8 @@ use dataset::{Frame, GraspPointDef, Header, Registry, TaskInfo};
 use vr_io::HandSample;
 
 use crate::episode::{self, EpisodeConfig, NamedScene, PipelineError};
+use crate::features::Featurizer;
+use crate::forest::{Forest, ForestError};
 use crate::state_check::{StateCheckOptions, check_frames};
 
 /// Largest x/y offset of a randomised cloth, m (`simulate --max-offset`'s default, so
@@ -35,6 +37,13 @@ pub struct LiveScene {
     defs: Vec<GraspPointDef>,
     registry: Registry,
     check: StateCheckOptions,
+    model: Option<LiveModel>,
+}
+
+/// A trained model and the featurizer of its representation for this scene's cloth.
+struct LiveModel {
+    forest: Forest,
+    featurizer: Featurizer,
 }
 
 impl LiveScene {
@@ -56,7 +65,30 @@ impl LiveScene {
             defs,
             registry,
             check: StateCheckOptions::default(),
+            model: None,
         })
+    }
+
+    /// Labels the cloth after each manipulation with `forest` (`serve --model`): its
+    /// representation of the current frame, computed by [`Featurizer`] (the code of
+    /// `extract-dgli`), then [`Forest::predict`].
+    ///
+    /// # Errors
+    /// [`ForestError::Features`] if the representation cannot be computed for this
+    /// cloth, [`ForestError::Width`] if it has another width than the model's.
+    pub fn with_model(mut self, forest: Forest) -> Result<Self, ForestError> {
+        let header = episode::episode_header(&self.scene, &EpisodeConfig::default());
+        let featurizer = Featurizer::new(&header, &forest.extract_options(), forest.file())?;
+        if featurizer.width() != forest.n_features() {
+            return Err(ForestError::Width {
+                file: forest.file().to_owned(),
+                repr: forest.repr().to_owned(),
+                expected: forest.n_features(),
+                got: featurizer.width(),
+            });
+        }
+        self.model = Some(LiveModel { forest, featurizer });
+        Ok(self)
     }
 }
 
@@ -129,6 +161,24 @@ impl serve::Simulation for LiveScene {
             Ok(c) => serde_json::to_value(c).unwrap_or(serde_json::Value::Null),
             Err(e) => serde_json::json!({ "error": e.to_string() }),
         }
+    }
+
+    fn predict(&mut self, frame: &Frame) -> Option<Result<serve::protocol::ModelLabel, String>> {
+        let model = self.model.as_mut()?;
+        let result = model
+            .featurizer
+            .features(frame)
+            .map_err(|e| e.to_string())
+            .and_then(|x| model.forest.predict_proba(&x).map_err(|e| e.to_string()))
+            .map(|p| {
+                let k = crate::forest::argmax(&p);
+                serve::protocol::ModelLabel {
+                    label: model.forest.classes()[k].clone(),
+                    probability: p[k],
+                    repr: model.forest.repr().to_owned(),
+                }
+            });
+        Some(result)
     }
 
     fn table(&self) -> [f32; 3] {

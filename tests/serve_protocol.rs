@@ -1,7 +1,8 @@
 //! Protocol tests of `clothtool serve` without a browser (issue 14): bad messages are
 //! answered and dropped, floods are rate limited, one client controls, a non-local bind
 //! needs its token, a dropped connection leaves a complete, valid take marked incomplete,
-//! and a take's trace re-simulates (`clothtool simulate --trace`) to the same frames.
+//! a take's trace re-simulates (`clothtool simulate --trace`) to the same frames, and with
+//! a model (`serve --model`) the verdict after a release carries the model's label.
 
 #[path = "common/serve_client.rs"]
 mod serve_client;
@@ -9,7 +10,7 @@ mod serve_client;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use serve_client::{Received, connect, input, input_of, start_server};
+use serve_client::{Received, connect, input, input_of, start_server, start_server_with_model};
 
 const T: Duration = Duration::from_secs(5);
 
@@ -343,4 +344,73 @@ fn a_take_re_simulates_to_the_same_recording() {
         .expect("runs");
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("FO_1C"), "{text}");
+}
+
+/// With a model, the verdict after a manipulation carries the label the model predicts
+/// for the cloth then; without one it has no `model` field (the other tests' servers).
+#[test]
+fn a_served_session_with_a_model_reports_a_label_after_a_release() {
+    let dir = temp_dir("model");
+    // Labels from the registry's data file, never from code: a stump on the first dGLI
+    // coordinate with a threshold no cloth reaches (every sample goes left), so the label
+    // is known whatever the fold did, and a one-leaf tree that pulls the mean.
+    let registry = dataset::Registry::builtin().expect("shipped registry");
+    let names: Vec<String> = registry
+        .labels
+        .labels
+        .iter()
+        .take(2)
+        .map(|l| l.name.clone())
+        .collect();
+    let model = serde_json::json!({
+        "format": "clothtool.forest", "version": 1, "repr": "dgli", "n_features": 28,
+        "classes": names,
+        "trees": [
+            {"nodes": [
+                {"feature": 0, "threshold": 1e300, "left": 1, "right": 2, "value": [1, 1]},
+                {"value": [0, 5]}, {"value": [5, 0]}]},
+            {"nodes": [{"value": [1, 3]}]}]
+    });
+    let path = dir.join("model.json");
+    std::fs::write(&path, model.to_string()).expect("model written");
+    let forest = clothtool::forest::Forest::load(&path).expect("a valid model");
+    let server = start_server_with_model(&dir, "127.0.0.1", Some(forest));
+    let addr = server.addr();
+    let scene = clothtool::episode::load_scene("napkin")
+        .expect("scene")
+        .scene;
+    let script = clothtool::episode::corner_fold_trace(&scene);
+    let verdict = runtime().block_on(async {
+        let mut c = connect(addr, "").await.expect("connects");
+        c.expect_type("hello", T).await;
+        c.send_json(serde_json::json!({"type": "sequence", "number": 1}))
+            .await;
+        let t0 = Instant::now();
+        let mut seq = 0;
+        let mut verdict = None;
+        // The script, then up to 3 s for the cloth to settle and the verdict to come.
+        while verdict.is_none() && t0.elapsed().as_secs_f64() < script.duration_s() + 3.0 {
+            seq += 1;
+            let t = t0.elapsed().as_secs_f64().min(script.duration_s());
+            c.send_json(input_of(seq, &script.at(t))).await;
+            while let Some(m) = c.recv(Duration::from_millis(1)).await {
+                if let Received::Text(v) = m {
+                    assert_ne!(v["type"], "error", "{v}");
+                    if v["type"] == "verdict" {
+                        verdict = Some(v);
+                    }
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(8)).await;
+        }
+        verdict
+    });
+    server.shutdown();
+    let v = verdict.expect("a verdict after the release");
+    assert_eq!(v["model"]["label"], names[1], "{v}");
+    assert_eq!(v["model"]["repr"], "dgli", "{v}");
+    // Tree 1 says [0, 1], tree 2 [0.25, 0.75]: the mean is 0.875.
+    let p = v["model"]["probability"].as_f64().expect("a number");
+    assert!((p - 0.875).abs() < 1e-12, "{v}");
+    assert!(v["checks"].is_array() || v["checks"].is_object(), "{v}");
 }

@@ -40,6 +40,10 @@ pub struct ServeArgs {
     /// Save a take in progress (marked incomplete) this often, s.
     #[arg(long, default_value_t = 5.0)]
     pub checkpoint: f64,
+    /// A trained model (`clothtool.learn.export_model`): after each manipulation the page
+    /// also shows the label it predicts for the cloth.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     #[command(flatten)]
     pub registry: RegistryArgs,
 }
@@ -51,8 +55,21 @@ pub fn run(_ctx: &Context, args: ServeArgs) -> anyhow::Result<Outcome> {
     );
     let registry = args.registry.load()?;
     let named = load_scene(&args.scene).with_context(|| format!("loading scene {}", args.scene))?;
-    let live = LiveScene::new(named, registry.clone())
+    let mut live = LiveScene::new(named, registry.clone())
         .with_context(|| format!("building scene {}", args.scene))?;
+    if let Some(path) = &args.model {
+        let forest = clothtool::forest::Forest::load(path)?;
+        eprintln!(
+            "clothtool serve: model {} ({} trees on {}, labels {})",
+            path.display(),
+            forest.trees(),
+            forest.repr(),
+            forest.classes().join(", ")
+        );
+        live = live
+            .with_model(forest)
+            .with_context(|| format!("--model {} on scene {}", path.display(), args.scene))?;
+    }
     let mut session = serve::SessionOptions::new(args.out.clone(), registry);
     session.format = match args.format {
         FormatArg::Xml => dataset::Format::Xml,

@@ -16,9 +16,23 @@ use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 
 /// A server on a free loopback port (or `host`), takes written to `out`.
 pub fn start_server(out: &Path, host: &str) -> serve::Server {
+    start_server_with_model(out, host, None)
+}
+
+/// [`start_server`] with a trained model (`serve --model`).
+pub fn start_server_with_model(
+    out: &Path,
+    host: &str,
+    model: Option<clothtool::forest::Forest>,
+) -> serve::Server {
     let registry = dataset::Registry::builtin().expect("shipped registry");
     let scene = clothtool::episode::load_scene("napkin").expect("built-in scene");
-    let live = clothtool::live::LiveScene::new(scene, registry.clone()).expect("napkin builds");
+    let mut live = clothtool::live::LiveScene::new(scene, registry.clone()).expect("napkin builds");
+    if let Some(model) = model {
+        live = live
+            .with_model(model)
+            .expect("a dGLI model fits the napkin");
+    }
     let mut session = serve::SessionOptions::new(out.to_path_buf(), registry);
     session.checkpoint_s = 60.0;
     let opts = serve::ServeOptions {

@@ -301,6 +301,10 @@ pub enum ServerMessage {
         file: Option<String>,
         /// The state check's per-interval results (`clothtool check --json` shape).
         checks: serde_json::Value,
+        /// The trained model's label of the cloth now (`serve --model`); absent without
+        /// a model.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        model: Option<ModelLabel>,
     },
     /// A file was written.
     Saved {
@@ -328,6 +332,17 @@ pub enum ServerMessage {
         /// `control` or `watch`.
         role: &'static str,
     },
+}
+
+/// What a trained model (`serve --model`) says the cloth is after a manipulation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModelLabel {
+    /// The predicted label (one of the model file's classes).
+    pub label: String,
+    /// The model's probability of that label (the trees' mean), 0..=1.
+    pub probability: f64,
+    /// The representation the model reads (`dgli`, `border`, `image`).
+    pub repr: String,
 }
 
 /// The session state the page shows.

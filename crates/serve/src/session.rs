@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 use dataset::{Frame, Header, Registry, TaskInfo};
 use vr_io::{HandSample, TraceSample};
 
-use crate::protocol::{self, ServerMessage, Status};
+use crate::protocol::{self, ModelLabel, ServerMessage, Status};
 use crate::take::{self, WriteJob};
 
 /// The physics behind a session, implemented by the `clothtool` library on its scene and
@@ -52,6 +52,15 @@ pub trait Simulation: Send + 'static {
     fn check(&self, header: &Header, frames: &[Frame]) -> serde_json::Value;
     /// Half sizes of the table top (x, y) and its height, m (for the page).
     fn table(&self) -> [f32; 3];
+    /// The trained model's label of the cloth in `frame`, or `None` when the session
+    /// has no model (the default).
+    ///
+    /// # Errors
+    /// If the model cannot label this frame (message for the page).
+    fn predict(&mut self, frame: &Frame) -> Option<Result<ModelLabel, String>> {
+        let _ = frame;
+        None
+    }
 }
 
 /// Options of a session.
@@ -523,9 +532,22 @@ impl Loop {
                 )
             }
         };
-        let _ = self
-            .events
-            .send(ServerMessage::Verdict { file, checks }.to_json());
+        let model = match self.sim.predict(&self.frame) {
+            Some(Ok(label)) => Some(label),
+            Some(Err(e)) => {
+                self.error("model", e);
+                None
+            }
+            None => None,
+        };
+        let _ = self.events.send(
+            ServerMessage::Verdict {
+                file,
+                checks,
+                model,
+            }
+            .to_json(),
+        );
     }
 
     fn publish_status(&mut self) {

@@ -148,6 +148,13 @@ function showVerdict(m) {
     div.textContent = `${c.intended ?? '-'}: ${verdict} (footprint ${mm.footprint.toFixed(2)}, ${mm.outline_vertices} corners, ${mm.max_layers} layers) ${c.note}`;
     box.appendChild(div);
   }
+  // `serve --model`: the trained model's label of the cloth now.
+  if (m.model) {
+    const div = document.createElement('div');
+    div.className = 'model';
+    div.textContent = `model: ${m.model.label} (${(100 * m.model.probability).toFixed(0)} %, ${m.model.repr})`;
+    box.appendChild(div);
+  }
 }
 
 // ---------------------------------------------------------------------------------------
