@@ -200,7 +200,8 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>, special: &mut Vec<SpecialFile>) -> s
             walk(&path, out, special)?;
             continue;
         }
-        if !Format::is_recording(&path) {
+        // Labels files beside a recording (`a.mcap.labels.mcap`) are not recordings.
+        if !Format::is_recording(&path) || crate::label_files::is_labels_file(&path) {
             continue;
         }
         // A link is judged by its target (a dangling one is kept, and its reader says

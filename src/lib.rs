@@ -13,6 +13,8 @@
 //!   output, however the paths are spelled).
 //! - [`inspect`]: one streaming pass over a recording that validates every frame and
 //!   summarises it (frames, duration, grasp intervals).
+//! - [`label_files`]: every frame's label written beside its recording (CSV, and an
+//!   MCAP `/labels` file for Foxglove).
 //! - [`labels`]: ground-truth labels of many recordings and the labels table
 //!   (`clothtool label`).
 //! - [`live`]: the scene and solver behind `clothtool serve` (the `serve` crate's
@@ -41,6 +43,7 @@ pub mod files;
 pub mod forest;
 pub mod guard;
 pub mod inspect;
+pub mod label_files;
 pub mod labels;
 pub mod live;
 pub mod procedural;

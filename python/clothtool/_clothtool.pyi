@@ -190,6 +190,15 @@ def extract_dgli(
     int8, features (R, W) float64, columns list[str], files list[str], failures
     list[tuple[str, str]]."""
 
+def forest_predict(model: _Path, features: npt.NDArray[np.float64]) -> list[str]: ...
+def write_frame_labels(
+    recording: _Path,
+    frames: Sequence[int],
+    labels: Sequence[str],
+    *,
+    overwrite: bool = False,
+    metadata: Optional[dict[str, str]] = None,
+) -> list[str]: ...
 def label_frames(
     paths: Union[_Path, Sequence[_Path]],
     *,

@@ -9,15 +9,15 @@ arrays to scikit-learn, which no Rust crate knows about.
 >>> X, y, groups = learn.dataset(["demos/"], repr="dgli")               # doctest: +SKIP
 >>> model = learn.fit(X, y)                                             # doctest: +SKIP
 >>> learn.label_all(["demos/", "randomised/"], model)                   # doctest: +SKIP
+>>> learn.export_model(model, "forest.json")     # clothtool serve --model  # doctest: +SKIP
 
 Needs scikit-learn (``pip install clothtool[learn]``).
 """
 
 from __future__ import annotations
 
-import csv
 import importlib
-import io
+import json
 import os
 import tempfile
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -35,6 +35,7 @@ __all__ = [
     "make_estimator",
     "label_all",
     "labels_path",
+    "export_model",
 ]
 
 _Path = Union[str, "os.PathLike[str]"]
@@ -205,9 +206,9 @@ def predict(model: Any, X: np.ndarray) -> np.ndarray:
 
 
 def labels_path(recording: _Path, suffix: str = ".labels.csv") -> str:
-    """Where :func:`label_all` writes a recording's labels: beside it, its file name plus
-    ``suffix`` (``a.mcap`` -> ``a.mcap.labels.csv``, so ``a.xml`` and ``a.mcap`` never
-    collide)."""
+    """Where :func:`label_all` writes a recording's labels: beside it, its whole file
+    name plus ``suffix`` (``a.mcap`` -> ``a.mcap.labels.csv``, and for MCAP recordings
+    also ``a.mcap.labels.mcap``), so ``a.xml`` and ``a.mcap`` never collide."""
     return os.fspath(recording) + suffix
 
 
@@ -236,36 +237,153 @@ def label_all(
     repr: str = "dgli",
     *,
     image_size: int = 64,
-    suffix: str = ".labels.csv",
+    overwrite: bool = False,
+    all_formats: bool = False,
 ) -> List[str]:
     """Labels every frame of every recording in ``dirs`` with ``model`` (trained on
-    ``repr`` features, e.g. by :func:`fit` on :func:`dataset`), writing one CSV beside
-    each recording (:func:`labels_path`; columns ``frame,time_s,label``), atomically.
+    ``repr`` features, e.g. by :func:`fit` on :func:`dataset`) and writes, beside each
+    recording, ``NAME.labels.csv`` (columns ``recording,frame,time_s,label``; ``NAME``
+    is the recording's file name) and, for MCAP recordings, ``NAME.labels.mcap``: a
+    ``/labels`` channel, one JSON message ``{"timestamp", "frame", "label"}`` per frame
+    at the frame's log time, that Foxglove shows when opened with the recording.
     Recordings that do not follow a path are labelled too: the model needs no path.
+
+    ``model`` is any fitted estimator with ``predict`` (the predictions are scikit-learn's
+    own), or the path of a model file from :func:`export_model` (evaluated in Rust, as
+    ``clothtool label --model`` does). Each recording's files are written together,
+    atomically (by :func:`clothtool.write_frame_labels`); the recordings are only read.
+    An existing labels file raises ``FileExistsError`` unless ``overwrite=True``, and
+    nothing is written then. A recording stored as XML and MCAP is labelled once (its
+    MCAP copy) unless ``all_formats=True``.
 
     Returns the paths written, in the recordings' order.
     """
     paths = _paths(dirs)
-    feats = _native.extract_dgli(paths, repr=_repr(repr), image_size=image_size)
+    feats = _native.extract_dgli(
+        paths, repr=_repr(repr), image_size=image_size, all_formats=all_formats
+    )
     files = list(feats["files"])
-    outputs = [labels_path(f, suffix) for f in files]
     inputs = {os.path.realpath(f) for f in files}
+    outputs = []
+    for f in files:
+        outputs.append(labels_path(f))
+        if f.lower().endswith(".mcap"):
+            outputs.append(labels_path(f, ".labels.mcap"))
     for out in outputs:
         if os.path.realpath(out) in inputs:
             raise ValueError(f"{out}: refusing to overwrite an input recording")
+        if not overwrite and os.path.lexists(out):
+            raise FileExistsError(f"{out}: exists; not replacing it (overwrite=True replaces it)")
+    if isinstance(model, (str, os.PathLike)):
+        predicted = np.asarray(_native.forest_predict(model, feats["features"]), dtype=object)
+        metadata = {"model": os.fspath(model), "repr": repr}
+    else:
+        predicted = predict(model, feats["features"])
+        metadata = {"model": f"{type(model).__module__}.{type(model).__qualname__}", "repr": repr}
     recording = feats["recording"]
-    predicted = predict(model, feats["features"])
-    for k, out in enumerate(outputs):
+    written: List[str] = []
+    for k, f in enumerate(files):
         rows = np.flatnonzero(recording == k)
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["frame", "time_s", "label"])
-        for r in rows:
-            w.writerow([int(feats["frame"][r]), _float(float(feats["time"][r])), predicted[r]])
-        _write_atomically(out, buf.getvalue())
-    return outputs
+        written += _native.write_frame_labels(
+            f,
+            feats["frame"][rows].tolist(),
+            [str(v) for v in predicted[rows]],
+            overwrite=overwrite,
+            metadata=metadata,
+        )
+    return written
 
 
-def _float(v: float) -> str:
-    """The shortest text that reads back as ``v``."""
-    return float.__repr__(v)
+#: ``format`` of a model file written by :func:`export_model`.
+MODEL_FORMAT = "clothtool.forest"
+#: ``version`` of the model files this module writes.
+MODEL_VERSION = 1
+
+
+def _tree_estimators(model: Any) -> Tuple[Any, List[Any]]:
+    """The classifier at the end of ``model`` and its fitted decision trees."""
+    from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
+    from sklearn.pipeline import Pipeline
+    from sklearn.tree import DecisionTreeClassifier
+
+    if isinstance(model, Pipeline):
+        for name, step in model.steps[:-1]:
+            if step is not None and step != "passthrough":
+                raise ValueError(
+                    f"pipeline step {name!r} ({type(step).__name__}) transforms the features; "
+                    "only a pipeline whose steps before the trees are 'passthrough' can be "
+                    "exported (the Rust evaluator reads the representation as it is)"
+                )
+        model = model.steps[-1][1]
+    if isinstance(model, (RandomForestClassifier, ExtraTreesClassifier)):
+        trees = list(getattr(model, "estimators_", []))
+    elif isinstance(model, DecisionTreeClassifier):
+        trees = [model] if hasattr(model, "tree_") else []
+    else:
+        raise TypeError(
+            f"cannot export a {type(model).__name__}: export_model writes random forests, "
+            "extra trees and decision trees (classifiers)"
+        )
+    if not trees:
+        raise ValueError(f"the {type(model).__name__} is not fitted")
+    if getattr(model, "n_outputs_", 1) != 1:
+        raise ValueError("only single-output classifiers can be exported")
+    return model, trees
+
+
+def export_model(model: Any, path: _Path, repr: str = "dgli", *, image_size: Optional[int] = None) -> str:
+    """Writes a fitted scikit-learn tree classifier (``RandomForestClassifier``,
+    ``ExtraTreesClassifier``, ``DecisionTreeClassifier``, or a ``Pipeline`` ending in
+    one with only ``"passthrough"`` steps before it) to ``path`` as a model file that
+    Rust evaluates (``clothtool serve --model``, ``clothtool label --model``,
+    :func:`clothtool.forest_predict`), atomically. ``repr`` names the features it was
+    trained on ("dgli", "border" or "image", with ``image_size`` for images).
+
+    The file is JSON (``docs/labelling.md``, "Model files"): ``format``
+    ("clothtool.forest"), ``version`` (1), ``repr``, ``image_size``, ``n_features``,
+    ``classes`` (the labels in the model's order), ``estimator``, and ``trees``, each a
+    list of ``nodes``: a split has ``feature``, ``threshold`` (go left when
+    ``x <= threshold``), ``left`` and ``right`` (node indices, always after the node);
+    every node has ``value`` (its class weights, in ``classes`` order). Returns the path.
+    """
+    _repr(repr)
+    if repr == "image" and image_size is None:
+        image_size = 64
+    clf, trees = _tree_estimators(model)
+    n_features = int(clf.n_features_in_)
+    expected = {"dgli": 28, "image": (image_size or 0) ** 2}.get(repr)
+    if expected is not None and n_features != expected:
+        raise ValueError(
+            f"the model takes {n_features} features, the {repr} representation has {expected}"
+        )
+    classes = [str(c) for c in clf.classes_]
+    out_trees = []
+    for est in trees:
+        t = est.tree_
+        nodes = []
+        for i in range(t.node_count):
+            node: Dict[str, Any] = {}
+            left, right = int(t.children_left[i]), int(t.children_right[i])
+            if left != -1:
+                node.update(
+                    feature=int(t.feature[i]),
+                    threshold=float(t.threshold[i]),
+                    left=left,
+                    right=right,
+                )
+            node["value"] = [float(v) for v in t.value[i, 0, :]]
+            nodes.append(node)
+        out_trees.append({"nodes": nodes})
+    doc = {
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
+        "repr": repr,
+        "image_size": image_size if repr == "image" else None,
+        "n_features": n_features,
+        "classes": classes,
+        "estimator": f"{type(clf).__module__}.{type(clf).__qualname__}",
+        "trees": out_trees,
+    }
+    path = os.fspath(path)
+    _write_atomically(path, json.dumps(doc, separators=(",", ":"), allow_nan=False) + "\n")
+    return path

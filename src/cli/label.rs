@@ -24,8 +24,21 @@ pub struct LabelArgs {
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// Output table (.csv); its file list is written beside it as OUT.files.txt.
-    #[arg(long, short)]
-    pub output: PathBuf,
+    #[arg(
+        long,
+        short,
+        required_unless_present = "model",
+        conflicts_with = "model"
+    )]
+    pub output: Option<PathBuf>,
+    /// Label every frame with a trained model (`clothtool.learn.export_model`) instead of
+    /// the ground truth, writing NAME.labels.csv beside each recording (and
+    /// NAME.labels.mcap, a /labels channel for Foxglove, beside MCAP recordings).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// With --model: replace existing labels files (default: refuse).
+    #[arg(long, requires = "model")]
+    pub overwrite: bool,
     #[command(flatten)]
     pub ground_truth: GroundTruthArgs,
     /// How to read XML files.
@@ -36,15 +49,20 @@ pub struct LabelArgs {
 }
 
 pub fn run(ctx: &Context, args: LabelArgs) -> anyhow::Result<Outcome> {
-    let ext = args
-        .output
+    if let Some(model) = &args.model {
+        return run_model(ctx, &args, model);
+    }
+    let Some(output) = args.output.clone() else {
+        anyhow::bail!("--output is required without --model");
+    };
+    let ext = output
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     anyhow::ensure!(
         ext.as_deref() == Some("csv"),
         "{}: the labels table is written as .csv",
-        args.output.display()
+        output.display()
     );
     let opts = args.ground_truth.options()?;
     let registry = args.registry.load()?;
@@ -53,7 +71,7 @@ pub fn run(ctx: &Context, args: LabelArgs) -> anyhow::Result<Outcome> {
         !files.is_empty(),
         "no .xml or .mcap recordings found in the given inputs"
     );
-    let list = files_list_path(&args.output);
+    let list = files_list_path(&output);
     {
         use clothtool::guard::{Role, check_outputs};
         let mut inputs: Vec<Role<'_>> = files.iter().map(|f| Role::new("input", f)).collect();
@@ -69,7 +87,7 @@ pub fn run(ctx: &Context, args: LabelArgs) -> anyhow::Result<Outcome> {
         check_outputs(
             &inputs,
             &[
-                Role::new("--output", &args.output),
+                Role::new("--output", &output),
                 Role::new("the file list", &list),
             ],
         )?;
@@ -82,10 +100,10 @@ pub fn run(ctx: &Context, args: LabelArgs) -> anyhow::Result<Outcome> {
     for (file, e) in &summary.failed {
         eprintln!("error: {file}: {e}");
     }
-    write_table_and_list(&args.output, &list, &files, |w| {
+    write_table_and_list(&output, &list, &files, |w| {
         labels::write_csv_to(w, &results)
     })?;
-    print(&render_summary(&summary, &args.output, &list))?;
+    print(&render_summary(&summary, &output, &list))?;
     Ok(if !summary.failed.is_empty() {
         Outcome::Invalid
     } else if !summary.excluded.is_empty() {
@@ -93,6 +111,54 @@ pub fn run(ctx: &Context, args: LabelArgs) -> anyhow::Result<Outcome> {
     } else {
         Outcome::Success
     })
+}
+
+/// `clothtool label --model FOREST.json DIR...`: every frame of every recording labelled
+/// by the model, beside the recording.
+fn run_model(ctx: &Context, args: &LabelArgs, model: &Path) -> anyhow::Result<Outcome> {
+    let forest = clothtool::forest::Forest::load(model)?;
+    let files = super::recordings(ctx, &args.inputs, args.mode, false)?.files;
+    anyhow::ensure!(
+        !files.is_empty(),
+        "no .xml or .mcap recordings found in the given inputs"
+    );
+    let opts = clothtool::label_files::LabelFileOptions {
+        overwrite: args.overwrite,
+        read: super::args::read_options(args.mode, None)?,
+        metadata: [
+            ("model".to_owned(), model.display().to_string()),
+            ("repr".to_owned(), forest.repr().to_owned()),
+        ]
+        .into(),
+    };
+    let done = clothtool::label_files::label_recordings(&files, &forest, &opts)?;
+    print(&render_model_summary(&done, files.len(), model))?;
+    Ok(Outcome::Success)
+}
+
+/// The files written and how many frames got each label.
+pub fn render_model_summary(
+    done: &clothtool::label_files::Labelled,
+    recordings: usize,
+    model: &Path,
+) -> String {
+    let mut t = String::new();
+    for w in &done.written {
+        let _ = writeln!(t, "wrote {}", w.display());
+    }
+    let counts: Vec<String> = done
+        .counts
+        .iter()
+        .map(|(label, n)| format!("{label} {n}"))
+        .collect();
+    let _ = writeln!(
+        t,
+        "recordings {recordings}, frames {} labelled by {}: {}",
+        done.frames,
+        model.display(),
+        counts.join(", ")
+    );
+    t
 }
 
 /// What was written, the counts, and every excluded recording with its reason.

@@ -117,6 +117,23 @@ def test_the_signature_labeller_needs_no_training(data):
     assert (y_sig[flat] == "FL").mean() >= 0.9, list(zip(y[flat], y_sig[flat]))
 
 
+def _clothtool_bin() -> pathlib.Path:
+    """$CLOTHTOOL_BIN, else the debug binary (built with cargo if missing)."""
+    env = os.environ.get("CLOTHTOOL_BIN")
+    if env:
+        return pathlib.Path(env)
+    root = pathlib.Path(__file__).resolve().parents[2]
+    binary = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", root / "target")) / "debug" / "clothtool"
+    if not binary.exists():
+        subprocess.run(["cargo", "build", "--bin", "clothtool"], cwd=root, check=True)
+    return binary
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
+
+
 def test_label_all_writes_a_csv_beside_each_recording(data, tmp_path):
     X, y, _ = learn.dataset(data["train"])
     model = learn.fit(X, y, random_state=0)
@@ -125,16 +142,137 @@ def test_label_all_writes_a_csv_beside_each_recording(data, tmp_path):
         "corner_7.xml.labels.csv", "half_8.xml.labels.csv", "fake.xml.labels.csv"]
     for path, rec in zip(written, ["randomized/corner_7.xml", "randomized/half_8.xml",
                                    "wrong/fake.xml"]):
-        frames = len(clothtool.read(data["root"] / rec))
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-        assert rows[0] == ["frame", "time_s", "label"]
-        assert len(rows) == frames + 1
-        assert [int(r[0]) for r in rows[1:]] == list(range(frames))
-        assert {r[2] for r in rows[1:]} <= set(model.classes_)
+        r = clothtool.read(data["root"] / rec)
+        rows = _read_csv(path)
+        assert rows[0] == ["recording", "frame", "time_s", "label"]
+        assert len(rows) == len(r) + 1
+        assert {row[0] for row in rows[1:]} == {os.path.basename(rec)}
+        assert [int(row[1]) for row in rows[1:]] == list(range(len(r)))
+        np.testing.assert_array_equal([float(row[2]) for row in rows[1:]], r.t_ns * 1e-9)
+        assert {row[3] for row in rows[1:]} <= set(model.classes_)
     leftovers = [p for d in (data["randomized"], data["wrong"]) for p in os.listdir(d)
                  if p.endswith(".tmp")]
     assert leftovers == []
+    # The labels files do not count as recordings in later walks.
+    assert clothtool.collect_recordings([data["randomized"]]) == [
+        str(data["randomized"] / "corner_7.xml"), str(data["randomized"] / "half_8.xml")]
+    # A second run refuses to replace them, and writes nothing.
+    before = pathlib.Path(written[0]).read_bytes()
+    with pytest.raises(FileExistsError, match="labels.csv: exists"):
+        learn.label_all(data["randomized"], model)
+    assert pathlib.Path(written[0]).read_bytes() == before
+    assert learn.label_all(data["randomized"], model, overwrite=True) == written[:2]
+
+
+def test_label_all_writes_a_labels_channel_beside_mcap_recordings(data, tmp_path):
+    from mcap.reader import make_reader
+
+    X, y, _ = learn.dataset(data["train"])
+    model = learn.fit(X, y, random_state=0)
+    d = tmp_path / "mcap"
+    d.mkdir()
+    rec_path = d / "half_1.mcap"
+    rec_path.write_bytes((data["train"] / "half_1.mcap").read_bytes())
+    original = rec_path.read_bytes()
+    written = learn.label_all(d, model)
+    assert written == [str(rec_path) + ".labels.csv", str(rec_path) + ".labels.mcap"]
+    assert rec_path.read_bytes() == original, "the recording is never modified"
+    rec = clothtool.read(rec_path)
+    rows = _read_csv(written[0])
+    feats = clothtool.extract_dgli(rec_path)
+    expected = model.predict(feats["features"])
+    assert [r[3] for r in rows[1:]] == list(expected)
+    with open(written[1], "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        topics = {c.topic for c in summary.channels.values()}
+        assert topics == {"/labels"}
+        assert summary.statistics.message_count == len(rec)
+        msgs = [(m.log_time, json.loads(m.data)) for _, _, m in reader.iter_messages()]
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert [t for t, _ in msgs] == list(rec.t_ns)
+    assert [m["frame"] for _, m in msgs] == list(range(len(rec)))
+    assert [m["label"] for _, m in msgs] == list(expected)
+    assert msgs[3][1]["timestamp"] == {"sec": int(rec.t_ns[3]) // 10**9,
+                                       "nsec": int(rec.t_ns[3]) % 10**9}
+    assert meta["clothtool.labels"]["recording"] == "half_1.mcap"
+    assert meta["clothtool.labels"]["frames"] == str(len(rec))
+
+
+def test_an_exported_forest_predicts_in_rust_as_sklearn_does(data, tmp_path):
+    X, y, _ = learn.dataset(data["train"])
+    # Every frame of the randomised set too: states the forest was not trained on.
+    every = clothtool.extract_dgli([data["train"], data["randomized"]])["features"]
+    for name, est in [("forest", "sklearn.ensemble.RandomForestClassifier"),
+                      ("tree", "sklearn.tree.DecisionTreeClassifier"),
+                      ("extra", "sklearn.ensemble.ExtraTreesClassifier")]:
+        model = learn.fit(X, y, est, random_state=0)
+        path = learn.export_model(model, tmp_path / f"{name}.json")
+        doc = json.loads(pathlib.Path(path).read_text())
+        assert (doc["format"], doc["version"], doc["repr"]) == ("clothtool.forest", 1, "dgli")
+        assert doc["n_features"] == 28 and doc["classes"] == list(model.classes_)
+        for rows in (X, every):
+            got = clothtool.forest_predict(path, rows)
+            assert got == list(model.predict(rows)), name
+    # A pipeline with only passthrough steps exports; one that scales does not.
+    from sklearn.pipeline import Pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    forest = learn.fit(X, y, random_state=1)
+    pipe = Pipeline([("id", "passthrough"), ("rf", forest)])
+    path = learn.export_model(pipe, tmp_path / "pipe.json")
+    assert clothtool.forest_predict(path, every) == list(forest.predict(every))
+    with pytest.raises(ValueError, match="transforms the features"):
+        learn.export_model(Pipeline([("s", StandardScaler()), ("rf", forest)]).fit(X, y),
+                           tmp_path / "scaled.json")
+    with pytest.raises(TypeError, match="cannot export"):
+        learn.export_model(learn.fit(X, y, "sklearn.neighbors.KNeighborsClassifier"),
+                           tmp_path / "knn.json")
+    with pytest.raises(ValueError, match="the image representation has 16"):
+        learn.export_model(forest, tmp_path / "image.json", repr="image", image_size=4)
+    # Rust names the bad entry.
+    doc = json.loads((tmp_path / "forest.json").read_text())
+    doc["trees"][2]["nodes"][0]["left"] = 0
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(clothtool.ClothtoolError, match=r"bad.json: trees\[2\]\.nodes\[0\]\.left"):
+        clothtool.forest_predict(tmp_path / "bad.json", X)
+    with pytest.raises(clothtool.ClothtoolError, match="takes 28 features"):
+        clothtool.forest_predict(tmp_path / "forest.json", X[:, :27])
+
+
+def test_label_model_cli_writes_the_same_files(data, tmp_path):
+    X, y, _ = learn.dataset(data["train"])
+    model = learn.fit(X, y, random_state=0)
+    path = learn.export_model(model, tmp_path / "forest.json")
+    d = tmp_path / "cli"
+    d.mkdir()
+    for name in ("half_2.mcap", "corner_2.xml"):
+        (d / name).write_bytes((data["train"] / name).read_bytes())
+    exe = str(_clothtool_bin())
+    out = subprocess.run([exe, "label", "--model", path, str(d)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "frames" in out.stdout and "labelled by" in out.stdout
+    names = sorted(os.listdir(d))
+    assert names == ["corner_2.xml", "corner_2.xml.labels.csv", "half_2.mcap",
+                     "half_2.mcap.labels.csv", "half_2.mcap.labels.mcap"]
+    for rec in ("corner_2.xml", "half_2.mcap"):
+        rows = _read_csv(d / f"{rec}.labels.csv")
+        feats = clothtool.extract_dgli(d / rec)
+        assert [r[3] for r in rows[1:]] == list(model.predict(feats["features"]))
+    # Again: refused (exit 1, nothing replaced); --overwrite replaces.
+    again = subprocess.run([exe, "label", "--model", path, str(d)], capture_output=True, text=True)
+    assert again.returncode == 1 and "exists" in again.stderr, again.stderr
+    over = subprocess.run([exe, "label", "--model", path, "--overwrite", str(d)],
+                          capture_output=True, text=True)
+    assert over.returncode == 0, over.stderr
+    # The Python path writes the same bytes for the CSV files.
+    py = tmp_path / "py"
+    py.mkdir()
+    for name in ("half_2.mcap", "corner_2.xml"):
+        (py / name).write_bytes((data["train"] / name).read_bytes())
+    learn.label_all(py, path)
+    for name in ("half_2.mcap.labels.csv", "corner_2.xml.labels.csv"):
+        assert (py / name).read_text() == (d / name).read_text()
 
 
 def test_a_separable_dataset_scores_one():

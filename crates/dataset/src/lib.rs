@@ -38,8 +38,9 @@ mod segment;
 mod xml;
 
 pub use crate::mcap::{
-    FRAME_ENCODING, FRAME_LAYOUT_VERSION, FRAME_TOPIC, FRAMES_PER_CHUNK, HEADER_METADATA,
-    McapIndexedReader, McapReader, McapWriter,
+    FRAME_ENCODING, FRAME_LAYOUT_VERSION, FRAME_TOPIC, FRAMES_PER_CHUNK, FrameLabel,
+    HEADER_METADATA, LABELS_METADATA, LABELS_PROFILE, LABELS_SCHEMA, LABELS_TOPIC,
+    McapIndexedReader, McapReader, McapWriter, write_labels_mcap,
 };
 pub use atomic::{
     AtomicFile, Commit, STALE_AFTER, commit_together, remove_stale_temporaries, remove_temporaries,

@@ -27,7 +27,9 @@ mod _clothtool {
         ClothtoolError, DatasetError, DgliError, FeatureError, SimError, TraceError,
     };
     #[pymodule_export]
-    use crate::pipeline::{collect_recordings, extract_dgli, label_frames};
+    use crate::pipeline::{
+        collect_recordings, extract_dgli, forest_predict, label_frames, write_frame_labels,
+    };
     #[pymodule_export]
     use crate::sim::{PyTrace, simulate};
     use pyo3::prelude::*;

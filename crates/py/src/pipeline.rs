@@ -320,3 +320,69 @@ pub fn label_frames<'py>(
     out.set_item("summary", s)?;
     Ok(out)
 }
+
+/// The labels a model file (`clothtool.learn.export_model`) predicts for the rows of
+/// `features` ((R, W) float64, W the model's feature count), evaluated in Rust as
+/// `clothtool serve --model` and `clothtool label --model` evaluate it. Returns a list of
+/// R str.
+///
+/// Raises `ClothtoolError` naming the file and the JSON path of a bad entry, or when W is
+/// not the model's feature count.
+#[pyfunction]
+pub fn forest_predict(
+    py: Python<'_>,
+    model: PathBuf,
+    features: numpy::PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<String>> {
+    let x = features.as_array().to_owned();
+    py.detach(move || {
+        let forest = clothtool::forest::Forest::load(&model)?;
+        x.rows()
+            .into_iter()
+            .map(|row| {
+                let row: Vec<f64> = row.iter().copied().collect();
+                forest.predict_label(&row).map(str::to_owned)
+            })
+            .collect::<Result<Vec<_>, _>>()
+    })
+    .map_err(|e| crate::errors::ClothtoolError::new_err(e.to_string()))
+}
+
+/// Writes the label of every frame of `recording` beside it, atomically:
+/// `<file name>.labels.csv` (columns recording, frame, time_s, label) and, for an `.mcap`
+/// recording, `<file name>.labels.mcap` with a `/labels` channel (one JSON message per
+/// frame at the frame's log time) that Foxglove shows with the recording. `frames`
+/// ((R,) uint32) must be the recording's frame indices in order and `labels` (R str)
+/// their labels. An existing labels file is refused unless `overwrite=True`; the
+/// recording is never modified. `metadata` goes into the MCAP file's
+/// `clothtool.labels` record. Returns the paths written.
+///
+/// Raises `FileExistsError`, `DatasetError` (the recording cannot be read) or
+/// `ClothtoolError` (frames that do not match, a write that failed).
+#[pyfunction]
+#[pyo3(signature = (recording, frames, labels, *, overwrite=false, metadata=None))]
+pub fn write_frame_labels(
+    py: Python<'_>,
+    recording: PathBuf,
+    frames: Vec<u32>,
+    labels: Vec<String>,
+    overwrite: bool,
+    metadata: Option<std::collections::BTreeMap<String, String>>,
+) -> PyResult<Vec<String>> {
+    use clothtool::label_files::{LabelFileError, LabelFileOptions, write_label_files};
+    let opts = LabelFileOptions {
+        overwrite,
+        metadata: metadata.unwrap_or_default(),
+        ..LabelFileOptions::default()
+    };
+    let written = py
+        .detach(move || write_label_files(&recording, &frames, &labels, &opts))
+        .map_err(|e| match e {
+            LabelFileError::Exists { .. } => {
+                pyo3::exceptions::PyFileExistsError::new_err(e.to_string())
+            }
+            LabelFileError::Dataset(e) => to_py(e),
+            other => crate::errors::ClothtoolError::new_err(other.to_string()),
+        })?;
+    Ok(written.iter().map(|p| p.display().to_string()).collect())
+}

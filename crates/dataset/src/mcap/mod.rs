@@ -5,8 +5,11 @@
 //! - [`McapWriter`]: streams frames into zstd chunks (lossless and visual chunks apart).
 //! - [`McapReader`]: streaming, constant memory, from any `Read`.
 //! - [`McapIndexedReader`]: memory map + summary, [`McapIndexedReader::read_range`].
+//! - [`write_labels_mcap`]: a labels file beside a recording (`/labels`, one message per
+//!   frame).
 
 mod integrity;
+mod labels;
 mod layout;
 mod read;
 mod visual;
@@ -16,6 +19,9 @@ use std::sync::Arc;
 
 use crate::error::DatasetError;
 
+pub use labels::{
+    FrameLabel, LABELS_METADATA, LABELS_PROFILE, LABELS_SCHEMA, LABELS_TOPIC, write_labels_mcap,
+};
 pub(crate) use read::open_source;
 pub use read::{McapIndexedReader, McapReader};
 pub use write::McapWriter;
