@@ -6,11 +6,15 @@
 //! - [`features`]: dGLI (and the other representations) of every frame of many
 //!   recordings, in parallel, with `.npy`/`.csv` writers (`clothtool extract-dgli`).
 //! - [`render`]: a software renderer for recordings (`clothtool render`).
+//! - [`forest`]: tree ensembles exported from scikit-learn, evaluated here
+//!   (`serve --model`, `label --model`).
 //! - [`files`]: finding recordings in files and directories, in a stable order.
 //! - [`guard`]: the output guard every command runs (no output is an input or another
 //!   output, however the paths are spelled).
 //! - [`inspect`]: one streaming pass over a recording that validates every frame and
 //!   summarises it (frames, duration, grasp intervals).
+//! - [`label_files`]: every frame's label written beside its recording (CSV, and an
+//!   MCAP `/labels` file for Foxglove).
 //! - [`labels`]: ground-truth labels of many recordings and the labels table
 //!   (`clothtool label`).
 //! - [`live`]: the scene and solver behind `clothtool serve` (the `serve` crate's
@@ -38,9 +42,11 @@ pub use dataset;
 pub mod episode;
 pub mod features;
 pub mod files;
+pub mod forest;
 pub mod generate;
 pub mod guard;
 pub mod inspect;
+pub mod label_files;
 pub mod labels;
 pub mod live;
 pub mod procedural;
