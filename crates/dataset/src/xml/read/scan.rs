@@ -31,6 +31,11 @@ pub(super) struct Elem {
     tag_end: u32,
     /// Offset of the `<` of the end tag (equal to `tag_end` for an empty element).
     close: u32,
+    /// One past the element's last byte (the `>` of its end tag, or of `/>`).
+    end: u32,
+    /// The attributes are whitespace separated `name="value"` pairs (either quote, no
+    /// `<` in a value), at most 16, no name twice: what [`each_attr`] accepts.
+    plain: bool,
     first_child: u32,
     next_sibling: u32,
     /// One past the last descendant's index in the table (descendants are contiguous).
@@ -57,6 +62,8 @@ pub(super) struct FrameScan {
     /// Something the fast path does not handle (comments, PIs, CDATA, a mismatched
     /// end tag, nesting deeper than allowed): use the tree path for this frame.
     pub odd: bool,
+    /// Length of the last frame read (kept by [`Self::reset`]).
+    pub last_len: usize,
 }
 
 impl FrameScan {
@@ -101,6 +108,7 @@ impl FrameScan {
                         self.odd = true;
                     }
                     e.close = at as u32;
+                    e.end = (end + 1) as u32;
                     e.desc_end = n_elems;
                     self.pos = end + 1;
                     if self.stack.is_empty() {
@@ -139,36 +147,12 @@ impl FrameScan {
                         i += 1;
                     }
                     let name_end = i;
-                    // Jump between quotes and `>` with memchr rather than byte by byte:
-                    // most of a frame's bytes are attribute values.
-                    // Attribute names and values are a few bytes each: plain loops beat
-                    // `memchr` calls on spans this short.
-                    let gt = loop {
-                        let Some(k) = b[i..]
-                            .iter()
-                            .position(|&c| matches!(c, b'>' | b'"' | b'\''))
-                        else {
-                            break None;
-                        };
-                        i += k;
-                        let quote = b[i];
-                        if quote == b'>' {
-                            break Some(i);
-                        }
-                        // Inside a value up to its closing quote; a `<` there is odd.
-                        let Some(q) = b[i + 1..].iter().position(|&c| c == quote || c == b'<')
-                        else {
-                            break None;
-                        };
-                        i += 1 + q;
-                        if b[i] == b'<' {
-                            self.odd = true;
-                            match memchr::memchr(quote, &b[i..]) {
-                                Some(q) => i += q,
-                                None => break None,
-                            }
-                        }
-                        i += 1;
+                    // Most tags are plain `name="value"` lists: check their syntax
+                    // while looking for the `>`, so the vertices need no second pass.
+                    let (gt, plain) = match plain_tag(b, name_end) {
+                        Tag::End(gt) => (Some(gt), true),
+                        Tag::More => (None, true),
+                        Tag::Odd => (find_tag_end(b, name_end, &mut self.odd), false),
                     };
                     let Some(gt) = gt else {
                         self.pos = at;
@@ -184,6 +168,8 @@ impl FrameScan {
                         name: ((at + 1) as u32, name_end as u32),
                         tag_end: tag_end as u32,
                         close: tag_end as u32,
+                        end: (gt + 1) as u32,
+                        plain,
                         first_child: NONE,
                         next_sibling: NONE,
                         desc_end: idx + 1,
@@ -272,23 +258,15 @@ impl FrameScan {
                 return None;
             }
             let p = self.walk(v, item)?;
-            // Every element under the list must have attributes the tree path accepts;
-            // the coordinates' element is checked while its values are picked out.
-            for e in v..self.elems[v as usize].desc_end {
-                if e != p {
-                    check_attrs(self.attr_bytes(e))?;
-                }
+            // Every element under the list must have attributes the tree path accepts,
+            // which the tokenizer checked.
+            if !self.elems[v as usize..self.elems[v as usize].desc_end as usize]
+                .iter()
+                .all(|e| e.plain)
+            {
+                return None;
             }
-            let mut xyz = [0f32; 3];
-            let mut vals: [&[u8]; 3] = [&[]; 3];
-            let mut found = [NONE; 3];
-            check_attrs_named(self.attr_bytes(p), names, &mut vals, &mut found)?;
-            for k in 0..3 {
-                if found[k] == NONE {
-                    return None;
-                }
-                xyz[k] = parse(vals[k])?;
-            }
+            let xyz = plain_xyz(self.attr_bytes(p), names)?;
             out.push(xyz);
         }
         Some(())
@@ -298,6 +276,218 @@ impl FrameScan {
         let el = &self.elems[e as usize];
         &self.bytes[el.name.1 as usize..el.tag_end as usize]
     }
+
+    /// The frame's element tree built from the table, without `cut`'s content (the
+    /// vertices, read by [`Self::vertices`]), for a frame that starts at `start` in the
+    /// file. It is the tree quick-xml gives for the same bytes; `None` for anything
+    /// whose tree needs quick-xml's decoding (entities, non-ASCII text, carriage
+    /// returns, whitespace inside attribute values, odd attribute syntax or names),
+    /// which the caller then builds that way.
+    pub(super) fn tree(&self, cut: u32, start: (u32, u32)) -> Option<Node> {
+        if self.odd || self.elems.is_empty() {
+            return None;
+        }
+        let (a, z) = self.content(cut);
+        let plain = |b: &[u8]| b.is_ascii() && memchr::memchr2(b'&', b'\r', b).is_none();
+        if !plain(&self.bytes[..a]) || !plain(&self.bytes[z..]) {
+            return None;
+        }
+        let mut lines = Lines {
+            at: 0,
+            line: start.0,
+            line_start: -(i64::from(start.1.max(1)) - 1),
+        };
+        self.node(0, cut, &mut lines)
+    }
+
+    fn node(&self, e: u32, cut: u32, lines: &mut Lines) -> Option<Node> {
+        let el = self.elems[e as usize];
+        let name = self.name(e);
+        if name.is_empty() || !name.iter().all(|&c| super::vertex::is_name_byte(c)) {
+            return None;
+        }
+        let (line, col) = lines.advance(&self.bytes, el.name.0 as usize - 1);
+        let mut attrs: Vec<(String, String)> = Vec::new();
+        each_attr(self.attr_bytes(e), |k, v| {
+            if attrs.iter().any(|(s, _)| same(s.as_bytes(), k)) {
+                return None;
+            }
+            // quick-xml normalises tabs and newlines in values to spaces.
+            if v.iter().any(|&c| matches!(c, b'\t' | b'\n')) {
+                return None;
+            }
+            attrs.push((ascii(k)?, ascii(v)?));
+            Some(())
+        })?;
+        let mut node = Node {
+            name: ascii(name)?,
+            attrs,
+            line,
+            col,
+            ..Node::default()
+        };
+        if e == cut || el.close == el.tag_end {
+            return Some(node);
+        }
+        let mut text_from = el.tag_end as usize + 1;
+        for c in self.children(e) {
+            let ce = self.elems[c as usize];
+            node.text
+                .push_str(ascii_str(&self.bytes[text_from..ce.name.0 as usize - 1])?);
+            node.children.push(self.node(c, cut, lines)?);
+            text_from = ce.end as usize;
+        }
+        node.text
+            .push_str(ascii_str(&self.bytes[text_from..el.close as usize])?);
+        Some(node)
+    }
+}
+
+/// What [`plain_tag`] found.
+enum Tag {
+    /// A plain tag whose `>` is at this offset.
+    End(usize),
+    /// The tag goes on past the bytes so far.
+    More,
+    /// Not a plain tag: [`find_tag_end`] finds its end.
+    Odd,
+}
+
+/// Scans the attributes of a start tag from `i` (just after its name) up to its `>`,
+/// accepting exactly what [`each_attr`] and its callers accept: whitespace separated
+/// `name="value"` pairs (either quote, no `<` in a value), at most 16 of them and no
+/// name twice, then optional whitespace and `>` or `/>`.
+#[inline]
+fn plain_tag(b: &[u8], mut i: usize) -> Tag {
+    let ws = |c: u8| matches!(c, b' ' | b'\t' | b'\r' | b'\n');
+    let mut names = [(0usize, 0usize); 16];
+    let mut n = 0;
+    loop {
+        let mut j = i;
+        while j < b.len() && ws(b[j]) {
+            j += 1;
+        }
+        let Some(&c) = b.get(j) else {
+            return Tag::More;
+        };
+        if c == b'>' {
+            return Tag::End(j);
+        }
+        if c == b'/' {
+            return match b.get(j + 1) {
+                Some(b'>') => Tag::End(j + 1),
+                Some(_) => Tag::Odd,
+                None => Tag::More,
+            };
+        }
+        if j == i || n == names.len() {
+            return Tag::Odd;
+        }
+        let mut k = j;
+        while k < b.len() && super::vertex::is_name_byte(b[k]) {
+            k += 1;
+        }
+        let (Some(&eq), Some(&quote)) = (b.get(k), b.get(k + 1)) else {
+            return Tag::More;
+        };
+        if k == j || eq != b'=' || (quote != b'"' && quote != b'\'') {
+            return Tag::Odd;
+        }
+        let name = &b[j..k];
+        if names[..n].iter().any(|&(a, z)| same(&b[a..z], name)) {
+            return Tag::Odd;
+        }
+        names[n] = (j, k);
+        n += 1;
+        let Some(end) = value_end(b, k + 2, quote) else {
+            return Tag::More;
+        };
+        if b[end] == b'<' {
+            return Tag::Odd;
+        }
+        i = end + 1;
+    }
+}
+
+/// The offset of the first `quote` or `<` at or after `i`, eight bytes at a time.
+#[inline]
+fn value_end(b: &[u8], mut i: usize, quote: u8) -> Option<usize> {
+    const LO: u64 = 0x0101_0101_0101_0101;
+    const HI: u64 = 0x8080_8080_8080_8080;
+    // Bytes equal to `c` show as set high bits; a false mark can only follow a true
+    // one, so the lowest mark is the first match.
+    let marks = |w: u64, c: u8| {
+        let x = w ^ (LO * u64::from(c));
+        x.wrapping_sub(LO) & !x & HI
+    };
+    while let Some(chunk) = b.get(i..i + 8) {
+        let mut word = [0u8; 8];
+        word.copy_from_slice(chunk);
+        let w = u64::from_le_bytes(word);
+        let m = marks(w, quote) | marks(w, b'<');
+        if m != 0 {
+            return Some(i + (m.trailing_zeros() / 8) as usize);
+        }
+        i += 8;
+    }
+    b[i..]
+        .iter()
+        .position(|&c| c == quote || c == b'<')
+        .map(|k| i + k)
+}
+
+/// The `>` that ends a start tag whose attributes start at `i`, outside quotes; `None`
+/// when it is past the bytes so far. Sets `odd` for a `<` inside a value.
+fn find_tag_end(b: &[u8], mut i: usize, odd: &mut bool) -> Option<usize> {
+    loop {
+        let k = b[i..]
+            .iter()
+            .position(|&c| matches!(c, b'>' | b'"' | b'\''))?;
+        i += k;
+        let quote = b[i];
+        if quote == b'>' {
+            return Some(i);
+        }
+        // Inside a value up to its closing quote; a `<` there is odd.
+        let q = b[i + 1..].iter().position(|&c| c == quote || c == b'<')?;
+        i += 1 + q;
+        if b[i] == b'<' {
+            *odd = true;
+            i += memchr::memchr(quote, &b[i..])?;
+        }
+        i += 1;
+    }
+}
+
+/// Line and column of offsets into a frame's bytes, visited in increasing order.
+struct Lines {
+    /// Offset up to which newlines are counted.
+    at: usize,
+    line: u32,
+    /// Offset of the first byte of the current line (negative on the frame's first
+    /// line, which starts before the frame).
+    line_start: i64,
+}
+
+impl Lines {
+    /// `(line, column)` of offset `to`, both 1-based, as the file's line counter gives.
+    fn advance(&mut self, bytes: &[u8], to: usize) -> (u32, u32) {
+        for nl in memchr::memchr_iter(b'\n', &bytes[self.at..to]) {
+            self.line = self.line.saturating_add(1);
+            self.line_start = (self.at + nl + 1) as i64;
+        }
+        self.at = to;
+        let col = to as i64 - self.line_start + 1;
+        (self.line, u32::try_from(col).unwrap_or(u32::MAX))
+    }
+}
+
+fn ascii_str(b: &[u8]) -> Option<&str> {
+    std::str::from_utf8(b).ok()
+}
+
+fn ascii(b: &[u8]) -> Option<String> {
+    ascii_str(b).map(str::to_owned)
 }
 
 /// `memchr(needle, b)` for spans that are usually short (the indentation between two
@@ -323,44 +513,53 @@ fn parse(v: &[u8]) -> Option<f32> {
     x.is_finite().then_some(x)
 }
 
-/// Checks the attribute syntax of a start tag's bytes after the name (whitespace
-/// separated `name="value"` pairs, either quote, no duplicates among the first 16).
-fn check_attrs(b: &[u8]) -> Option<()> {
-    let mut seen: [&[u8]; 16] = [&[]; 16];
-    let mut n = 0;
-    each_attr(b, |k, _| {
-        if n == seen.len() || seen[..n].iter().any(|s| same(s, k)) {
-            return None;
+/// The values of attributes `names` in the plain attribute list `b` (checked by
+/// [`plain_tag`]), as coordinates; `None` when one is missing or its value is not
+/// one the fast parser takes.
+fn plain_xyz(b: &[u8], names: [&[u8]; 3]) -> Option<[f32; 3]> {
+    let mut xyz = [0f32; 3];
+    let mut found = 0u8;
+    let mut i = 0;
+    loop {
+        while i < b.len() && matches!(b[i], b' ' | b'\t' | b'\r' | b'\n') {
+            i += 1;
         }
-        seen[n] = k;
-        n += 1;
-        Some(())
-    })
-}
-
-/// [`check_attrs`], also picking out the values of `names` into `vals`.
-fn check_attrs_named<'b>(
-    b: &'b [u8],
-    names: [&[u8]; 3],
-    vals: &mut [&'b [u8]; 3],
-    found: &mut [u32; 3],
-) -> Option<()> {
-    let mut seen: [&[u8]; 16] = [&[]; 16];
-    let mut n = 0;
-    each_attr(b, |k, v| {
-        if n == seen.len() || seen[..n].iter().any(|s| same(s, k)) {
-            return None;
+        if i == b.len() {
+            break;
         }
-        seen[n] = k;
-        n += 1;
-        for (slot, want) in names.iter().enumerate() {
-            if same(k, want) {
-                vals[slot] = v;
-                found[slot] = 0;
+        let eq = i + b[i..].iter().position(|&c| c == b'=')?;
+        let name = &b[i..eq];
+        let quote = *b.get(eq + 1)?;
+        let start = eq + 2;
+        let slot = names.iter().position(|want| same(name, want));
+        let end = match slot {
+            Some(k) => {
+                // Most values are plain decimals: scan and convert in one pass.
+                let (x, end) = match super::decimal::scan_decimal(b.get(start..)?) {
+                    Some((d, n)) if b.get(start + n) == Some(&quote) => match d.to_f32() {
+                        Some(x) => (x, start + n),
+                        None => {
+                            let x = fast_float2::parse(&b[start..start + n]).ok()?;
+                            (x, start + n)
+                        }
+                    },
+                    _ => {
+                        let n = b.get(start..)?.iter().position(|&c| c == quote)?;
+                        (parse(&b[start..start + n])?, start + n)
+                    }
+                };
+                if !x.is_finite() {
+                    return None;
+                }
+                xyz[k] = x;
+                found |= 1 << k;
+                end
             }
-        }
-        Some(())
-    })
+            None => start + b.get(start..)?.iter().position(|&c| c == quote)?,
+        };
+        i = end + 1;
+    }
+    (found == 7).then_some(xyz)
 }
 
 /// Byte equality written out: attribute names are a few bytes, too short to be worth a
@@ -450,13 +649,20 @@ impl<R: BufRead> super::XmlReader<R> {
                 return Some(Err(self.truncated(start, ordinal, "frame")));
             }
             // At most 64 KiB at a time: a slice input's buffer is the whole rest of it.
-            let n = avail.len().min(1 << 16);
+            // The first piece is about the last frame's size, so the bytes of the next
+            // frame are not copied twice.
+            let piece = match (scan.bytes.is_empty(), scan.last_len) {
+                (true, last) if last > 0 => (last + 1024).clamp(4096, 1 << 16),
+                _ => 1 << 16,
+            };
+            let n = avail.len().min(piece);
             let before = scan.bytes.len();
             scan.bytes.extend_from_slice(&avail[..n]);
             match scan.feed(depth) {
                 Scan::Done(end) => {
                     self.xml.get_mut().consume(end - before);
                     scan.bytes.truncate(end);
+                    scan.last_len = end;
                     break;
                 }
                 Scan::More => self.xml.get_mut().consume(n),
@@ -501,11 +707,17 @@ impl<R: BufRead> super::XmlReader<R> {
         {
             let mut out = Vec::with_capacity(self.header.cloth.particle_count as usize);
             if scan.vertices(l, item, names, max, &mut out).is_some() {
-                fast = Some((scan.content(l), out));
+                fast = Some((l, out));
             }
         }
-        if let Some(((a, z), positions)) = fast {
-            let node = self.tree_of(&scan.bytes[..a], &scan.bytes[z..], start)?;
+        if let Some((l, positions)) = fast {
+            let node = match scan.tree(l, start) {
+                Some(node) => node,
+                None => {
+                    let (a, z) = scan.content(l);
+                    self.tree_of(&scan.bytes[..a], &scan.bytes[z..], start)?
+                }
+            };
             if let Ok(frame) = self.interpret_positional(&node, Some(positions)) {
                 return self.sequence_checked(frame, start);
             }
@@ -649,5 +861,142 @@ mod tests {
         ] {
             assert!(scan(odd, 3).odd, "{odd}");
         }
+    }
+
+    /// A reader whose `tree_of` builds quick-xml trees (any positional file will do).
+    fn tree_reader() -> super::super::XmlReader<&'static [u8]> {
+        let mut doc = String::from("<?xml version=\"1.0\"?>\n<R>\n<A/>\n<B/>\n<Fs>\n<F>");
+        doc.push_str("<t s=\"0\"/>");
+        for _ in 0..10 {
+            doc.push_str("<c/>");
+        }
+        doc.push_str("<M><O><L><V><C x=\"1\" y=\"2\" z=\"3\"/></V></L></O></M></F>\n</Fs>\n</R>\n");
+        let doc: &'static str = Box::leak(doc.into_boxed_str());
+        super::super::XmlReader::new(doc.as_bytes(), "t.xml".into(), Default::default())
+            .expect("positional file")
+    }
+
+    /// The table's tree where it gives one, against quick-xml's for the same bytes.
+    fn check_tree(r: &mut super::super::XmlReader<&'static [u8]>, text: &str) -> bool {
+        // The reader starts a frame's bytes at its `<`.
+        if !text.starts_with('<')
+            || text
+                .as_bytes()
+                .get(1)
+                .is_some_and(|&c| matches!(c, b'/' | b'!' | b'?'))
+        {
+            return false;
+        }
+        let mut s = FrameScan::default();
+        s.bytes.extend_from_slice(text.as_bytes());
+        let Scan::Done(n) = s.feed(64) else {
+            return false;
+        };
+        s.bytes.truncate(n);
+        // The tokenizer's attribute check is the splitter's.
+        for e in 0..s.elems.len() as u32 {
+            let mut seen: Vec<&[u8]> = Vec::new();
+            let split = each_attr(s.attr_bytes(e), |k, _| {
+                if seen.len() == 16 || seen.contains(&k) {
+                    return None;
+                }
+                seen.push(k);
+                Some(())
+            });
+            assert_eq!(s.elems[e as usize].plain, split.is_some(), "{text:?}");
+        }
+        // Cut out the content of the last element that has no newline in it, so
+        // quick-xml sees the same lines and columns.
+        let cut = (0..s.elems.len() as u32)
+            .rev()
+            .find(|&e| {
+                let (a, z) = s.content(e);
+                !s.bytes[a..z].contains(&b'\n')
+            })
+            .unwrap_or(0);
+        let (a, z) = s.content(cut);
+        let start = (7, 3);
+        let ours = s.tree(cut, start);
+        let theirs = r.tree_of(&s.bytes[..a], &s.bytes[z..], start);
+        r.finished = false;
+        match (ours, theirs) {
+            (Some(o), Ok(t)) => {
+                assert_eq!(format!("{o:?}"), format!("{t:?}"), "{text:?}");
+                true
+            }
+            (Some(o), Err(e)) => panic!(
+                "{text:?}: table tree {o:?}, quick-xml error {e} (cut {cut}: {:?} + {:?})",
+                String::from_utf8_lossy(&s.bytes[..a]),
+                String::from_utf8_lossy(&s.bytes[z..])
+            ),
+            (None, _) => false,
+        }
+    }
+
+    #[test]
+    fn the_table_tree_is_the_quick_xml_tree() {
+        let mut r = tree_reader();
+        let base = "<F i=\"1\">\n <t s='0.5'/> text <a b=\"x y\" c='\"'>in<b/>side</a>\n\
+                    <L><V><C x=\"1\" y=\"2\" z=\"3\"/></V>\n<V><C x=\"4\" y=\"5\" z=\"6\"/></V></L>\n\
+                    <e  k=\"v\"/><g></g >\n</F>";
+        for text in [
+            "<F><a/></F>",
+            "<F>\n\n  <a\tk=\"1\"\n/>\n</F>",
+            "<F><a k=\"1\" k=\"2\"/></F>",
+            "<F><a k=\"a\tb\"/></F>",
+            "<F><a k=\"a\nb\"/></F>",
+            "<F><a k=\"1\"/>\r\n</F>",
+            "<F><a>&#48;</a></F>",
+            "<F><a>\u{e9}</a></F>",
+            "<F><a/b></F>",
+            "<F><a k=\"1\"l=\"2\"/></F>",
+            "<F><a k=1/></F>",
+            "<F><a k/></F>",
+            "<F><a/ ></F>",
+            "<F><a></a\n></F>",
+            "<F><1a/></F>",
+            "<F><a.b-c:d_e/></F>",
+            "<F>]]></F>",
+            "<F>a>b</F>",
+            "<F><a c='&quot;'/></F>",
+            "<F><a k = \"v\"/></F>",
+            base,
+        ] {
+            check_tree(&mut r, text);
+        }
+        assert!(check_tree(&mut r, base), "the table builds the usual frame");
+        // Random edits of the usual frame: wherever the table gives a tree, it is
+        // quick-xml's.
+        let alphabet = b"<>/=\"' \t\n\r&;#!?-ax01.:]";
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rand = |n: usize| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n as u64) as usize
+        };
+        let (mut built, mut tried) = (0, 0);
+        for _ in 0..20_000 {
+            let mut b = base.as_bytes().to_vec();
+            for _ in 0..1 + rand(3) {
+                let at = rand(b.len());
+                let c = alphabet[rand(alphabet.len())];
+                match rand(3) {
+                    0 => b[at] = c,
+                    1 => b.insert(at, c),
+                    _ => {
+                        b.remove(at);
+                    }
+                }
+            }
+            let Ok(text) = String::from_utf8(b) else {
+                continue;
+            };
+            tried += 1;
+            if check_tree(&mut r, &text) {
+                built += 1;
+            }
+        }
+        assert!(built > tried / 10, "{built} of {tried}");
     }
 }
