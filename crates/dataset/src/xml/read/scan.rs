@@ -472,13 +472,8 @@ struct Lines {
 impl Lines {
     /// `(line, column)` of offset `to`, both 1-based, as the file's line counter gives.
     fn advance(&mut self, bytes: &[u8], to: usize) -> (u32, u32) {
-        // Counted in bulk: the span over the vertex list has a newline per vertex.
-        let span = &bytes[self.at..to];
-        let newlines = span.iter().filter(|&&c| c == b'\n').count();
-        if let Some(nl) = memchr::memrchr(b'\n', span) {
-            self.line = self
-                .line
-                .saturating_add(u32::try_from(newlines).unwrap_or(u32::MAX));
+        for nl in memchr::memchr_iter(b'\n', &bytes[self.at..to]) {
+            self.line = self.line.saturating_add(1);
             self.line_start = (self.at + nl + 1) as i64;
         }
         self.at = to;
