@@ -44,18 +44,23 @@ fn bench(c: &mut Criterion) {
             report.reached()
         );
         g.bench_function(format!("demonstration {codes}"), |b| {
-            b.iter(|| black_box(generate::demonstrate(&napkin, &s, &registry, &opts).expect("runs")))
-        });
-        g.bench_function(format!("baseline: {steps} steps of the napkin at rest ({codes})"), |b| {
             b.iter(|| {
-                let mut solver = Solver::new(&napkin.scene).expect("solver");
-                let mut state = napkin.scene.initial_state();
-                for _ in 0..steps {
-                    solver.step(&mut state, &Drive::idle());
-                }
-                black_box(state.positions()[0])
+                black_box(generate::demonstrate(&napkin, &s, &registry, &opts).expect("runs"))
             })
         });
+        g.bench_function(
+            format!("baseline: {steps} steps of the napkin at rest ({codes})"),
+            |b| {
+                b.iter(|| {
+                    let mut solver = Solver::new(&napkin.scene).expect("solver");
+                    let mut state = napkin.scene.initial_state();
+                    for _ in 0..steps {
+                        solver.step(&mut state, &Drive::idle());
+                    }
+                    black_box(state.positions()[0])
+                })
+            },
+        );
     }
     g.finish();
 }

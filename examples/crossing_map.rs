@@ -34,7 +34,7 @@ fn main() {
         |_| {},
         |state, _| {
             step += 1;
-            if step % every == 0 {
+            if step.is_multiple_of(every) {
                 let x = state.positions();
                 let n = counter.count(&mesh, x).count;
                 let held: Vec<usize> = Hand::BOTH

@@ -76,6 +76,9 @@ pub const POSE_OFFSET_M: f32 = 0.2;
 /// Share of demonstrations that get one corrective grasp (domain §7.5: 10-15 %).
 pub const CORRECTION_SHARE: f64 = 0.125;
 
+/// A manipulation's planner with its draws bound.
+type PlanFn = Box<dyn Fn(&Landmarks) -> scenarios::Plan>;
+
 /// One planned demonstration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DemoSpec {
@@ -356,7 +359,7 @@ pub fn demonstrate(
     };
     let mut corners = 0usize;
     for k in 0..spec.grasps.len() {
-        let mut plans: Vec<Box<dyn Fn(&Landmarks) -> scenarios::Plan>> = Vec::new();
+        let mut plans: Vec<PlanFn> = Vec::new();
         if correction_before == Some(k) {
             let point = rng.random_range(0..8usize);
             let angle = rng.random_range(0.0..std::f32::consts::TAU);
