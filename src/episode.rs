@@ -655,6 +655,39 @@ pub fn record_episode(
     Ok((Recording { header, frames }, summary))
 }
 
+/// The solver's step, s: `dt`, or exactly its inverse's reciprocal when `1 / dt` is
+/// within 1e-3 of an integer (so a 60 Hz solver's frame times are round numbers).
+pub fn step_seconds(scene: &Scene) -> f64 {
+    let dt = f64::from(scene.params.dt);
+    let step_hz = (1.0 / dt).round();
+    if (1.0 / dt - step_hz).abs() < 1e-3 {
+        1.0 / step_hz
+    } else {
+        dt
+    }
+}
+
+/// `rate_hz` if it is a recording rate the solver can give (positive, at most one frame
+/// per step of `step_s` seconds).
+///
+/// # Errors
+/// [`PipelineError::Config`] otherwise.
+pub fn check_rate(rate_hz: f64, step_s: f64) -> Result<f64> {
+    if rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1.0 / step_s + 1e-9 {
+        Ok(rate_hz)
+    } else {
+        Err(PipelineError::Config(format!(
+            "recording rate {rate_hz} Hz must be positive and at most the solver's {} Hz",
+            1.0 / step_s
+        )))
+    }
+}
+
+/// The solver step after which frame `i` is recorded: the step nearest to `i / rate_hz`.
+pub fn frame_step(i: u64, rate_hz: f64, step_s: f64) -> u64 {
+    ((i as f64 / rate_hz) / step_s).round() as u64
+}
+
 /// The core loop: steps the solver and hands each recorded frame to `on_frame`.
 ///
 /// Step `n` (1-based) ends at `n * dt`; its drive is the trace at that time. Frame `i` is
@@ -675,20 +708,8 @@ pub fn simulate_episode(
     let started = Instant::now();
     check_scene_size(scene)?;
     let mut solver = Solver::new(scene)?;
-    let dt = f64::from(scene.params.dt);
-    let step_hz = (1.0 / dt).round();
-    let step_s = if (1.0 / dt - step_hz).abs() < 1e-3 {
-        1.0 / step_hz
-    } else {
-        dt
-    };
-    let rate = cfg.rate_hz;
-    if !(rate.is_finite() && rate > 0.0 && rate <= 1.0 / step_s + 1e-9) {
-        return Err(PipelineError::Config(format!(
-            "recording rate {rate} Hz must be positive and at most the solver's {} Hz",
-            1.0 / step_s
-        )));
-    }
+    let step_s = step_seconds(scene);
+    let rate = check_rate(cfg.rate_hz, step_s)?;
     let duration = match (cfg.duration_s, trace) {
         (Some(d), _) => d,
         (None, Some(t)) => t.duration_s(),
@@ -708,7 +729,7 @@ pub fn simulate_episode(
     // The tolerance absorbs nanosecond rounding of trace times (a trace whose last sample
     // is at step N's time, rounded to ns, lasts N steps, not N + 1).
     let total_steps = (duration / step_s - 1e-6).ceil().max(0.0) as u64;
-    let frame_step = |i: u64| ((i as f64 / rate) / step_s).round() as u64;
+    let frame_step = |i: u64| frame_step(i, rate, step_s);
     // One normalised orientation both drives the solver and is recorded, so a trace
     // extracted from a recording of every step drives a second run identically
     // (`vr_io::pose::normalize` leaves a unit quaternion's bits alone).

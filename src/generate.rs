@@ -30,8 +30,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::episode::{
-    EpisodeConfig, HandSample, NamedScene, PipelineError, Result, episode_header, fill_frame,
-    set_drive,
+    EpisodeConfig, HandSample, NamedScene, PipelineError, Result, check_rate, episode_header,
+    fill_frame, frame_step, set_drive, step_seconds,
 };
 use crate::scenarios::{self, Landmarks, Planner, SYMMETRIES, Style};
 use crate::state_check::{self, StateCheckOptions};
@@ -309,21 +309,10 @@ pub fn demonstrate(
     let header = episode_header(&scene, &cfg);
     let mut solver = Solver::new(&scene)?;
     let mut state = scene.initial_state();
-    let dt = f64::from(scene.params.dt);
-    let step_hz = (1.0 / dt).round();
-    let step_s = if (1.0 / dt - step_hz).abs() < 1e-3 {
-        1.0 / step_hz
-    } else {
-        dt
-    };
-    let rate = opts.rate_hz;
-    if !(rate.is_finite() && rate > 0.0 && rate <= 1.0 / step_s + 1e-9) {
-        return Err(PipelineError::Config(format!(
-            "recording rate {rate} Hz must be positive and at most the solver's {} Hz",
-            1.0 / step_s
-        )));
-    }
-    let frame_step = |i: u64| ((i as f64 / rate) / step_s).round() as u64;
+    // The same stepping and frame times as `simulate` (episode::simulate_episode).
+    let step_s = step_seconds(&scene);
+    let rate = check_rate(opts.rate_hz, step_s)?;
+    let frame_step = |i: u64| frame_step(i, rate, step_s);
     let defs = header.grasp_points.clone();
     let mut frames: Vec<Frame> = Vec::new();
     let mut frame = Frame::default();

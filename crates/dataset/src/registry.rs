@@ -743,8 +743,8 @@ mod tests {
     fn cycles_and_wrong_counts_are_refused() {
         let reg = builtin();
         let graph = GRAPH_JSON.replace(
-            "{\"from\": \"FL\",    \"to\": \"FO_1C\",  \"grasps\": [\"PP_c\"]},",
-            "{\"from\": \"FL\",    \"to\": \"FO_1C\",  \"grasps\": [\"PP_c\"]},\n    {\"from\": \"FO_3C\", \"to\": \"FO_1C\", \"grasps\": [\"PP_c\"]},",
+            "{\"from\": \"FL\",    \"to\": \"FO_1C\",  \"grasps\": [\"PP_c\"], \"fold\": \"corner_to_centre\"},",
+            "{\"from\": \"FL\",    \"to\": \"FO_1C\",  \"grasps\": [\"PP_c\"], \"fold\": \"corner_to_centre\"},\n    {\"from\": \"FO_3C\", \"to\": \"FO_1C\", \"grasps\": [\"PP_c\"]},",
         );
         let e =
             StateGraph::parse(&graph, "g.json", &reg.labels, &reg.grasp_types).expect_err("cycle");
