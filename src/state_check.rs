@@ -3,7 +3,8 @@
 //! aspect ratio, layers; `cloth_sim::footprint`) compared with each label's signatures
 //! from the registry (`data/labels.json`, domain notes §7.4).
 //!
-//! [`check_recording`] measures the last frame of every released interval and compares
+//! [`check_recording`] measures the last frame of every released interval (after removing
+//! short corrective grasps, as `clothtool segment` does) and compares
 //! it with the label the recording's intended path (`TaskInfo::path`) gives that
 //! interval (the k-th released interval has the k-th label). Tolerances are options
 //! ([`StateCheckOptions`]).
@@ -29,6 +30,9 @@ pub struct StateCheckOptions {
     pub outline_slack: u32,
     /// The footprint raster and outline simplification.
     pub footprint: FootprintParams,
+    /// Short corrective grasps removed before the intervals are counted, as `segment`
+    /// and `label` do (default: theirs).
+    pub cleaning: dataset::CleaningOptions,
 }
 
 impl Default for StateCheckOptions {
@@ -38,6 +42,7 @@ impl Default for StateCheckOptions {
             aspect_tolerance: 0.3,
             outline_slack: 1,
             footprint: FootprintParams::default(),
+            cleaning: dataset::CleaningOptions::default(),
         }
     }
 }
@@ -235,19 +240,34 @@ pub fn check_frames(
 ) -> Result<Vec<IntervalCheck>> {
     let mesh = mesh_of(header)?;
     let area = (header.cloth.size_m[0] * header.cloth.size_m[1]) as f32;
-    // Released intervals as dataset::Segmenter defines them (no grasp point held); the
-    // last frame of the run in progress is kept until the run ends.
+    // Released runs as dataset::Segmenter defines them (no grasp point held); the last
+    // frame of the run in progress is kept until the run ends.
     let mut last_released: Option<Frame> = None;
-    let mut ends: Vec<Frame> = Vec::new();
+    let mut runs: Vec<Frame> = Vec::new();
+    let mut segmenter = dataset::Segmenter::new();
     for f in frames {
         let f = f?;
+        segmenter.push(&f);
         if f.is_released() {
             last_released = Some(f);
         } else if let Some(done) = last_released.take() {
-            ends.push(done);
+            runs.push(done);
         }
     }
-    ends.extend(last_released);
+    runs.extend(last_released);
+    // After cleaning, a released interval that absorbed a corrective grasp spans several
+    // runs: its state is the one at the end of the last of them.
+    let side = header.cloth.size_m[0].min(header.cloth.size_m[1]);
+    let cleaned = segmenter.clean(&opts.cleaning, side);
+    let ends: Vec<&Frame> = cleaned
+        .released
+        .iter()
+        .filter_map(|iv| {
+            runs.iter()
+                .rev()
+                .find(|f| (iv.start_frame..=iv.end_frame).contains(&f.index))
+        })
+        .collect();
     let mut out = Vec::new();
     for (k, frame) in ends.iter().enumerate() {
         let measured = measure(&mesh, &frame.positions, area, opts);
@@ -318,15 +338,37 @@ mod tests {
             .collect();
         let end = if fold { folded } else { flat.clone() };
         let mut frames = Vec::new();
+        // Frames 0.6 s apart; c0 held over frames 3-5 (1.2 s) while it moves 20 cm: a
+        // manipulation, not a correction.
         for i in 0..8u32 {
             let pos = if i < 3 { flat.clone() } else { end.clone() };
-            let mut f = Frame::new(i, u64::from(i) * 100_000_000, pos);
-            if (3..5).contains(&i) {
+            let mut f = Frame::new(i, u64::from(i) * 600_000_000, pos);
+            if (3..6).contains(&i) {
                 f.grasp_points[0].holder = Holder::Left;
+                f.grasp_points[0].position = [0.0, 0.1 * (i - 3) as f32, 0.0];
             }
             frames.push(f);
         }
         (header, frames)
+    }
+
+    /// A short corrective grasp in the flat interval is removed before counting, so the
+    /// fold is still the second interval.
+    #[test]
+    fn a_corrective_grasp_does_not_shift_the_intervals() {
+        let (h, mut frames) = recording(&["FL", "FO_H"], true);
+        frames[1].grasp_points[1].holder = Holder::Right;
+        let reg = Registry::builtin().expect("shipped registry");
+        let c = check_frames(
+            &h,
+            frames.into_iter().map(Ok),
+            &reg,
+            &StateCheckOptions::default(),
+        )
+        .expect("checks");
+        assert_eq!(c.len(), 2, "{c:?}");
+        assert_eq!((c[0].frame, c[1].frame), (2, 7));
+        assert_eq!(c[1].reached, Some(true), "{:?}", c[1]);
     }
 
     fn check(path: &[&str], fold: bool) -> Vec<IntervalCheck> {
