@@ -1220,22 +1220,24 @@ pub const FOLDS: [&str; 4] = [
     "half_parallel",
 ];
 
+/// `PP_c`: corner c0 (c1, c2, c3) to the centre, the pinch on the corner.
+fn c0(l: &Landmarks) -> Plan {
+    corner_to_centre(l, C0, [0.0; 2])
+}
+fn c1(l: &Landmarks) -> Plan {
+    corner_to_centre(l, C1, [0.0; 2])
+}
+fn c2(l: &Landmarks) -> Plan {
+    corner_to_centre(l, C2, [0.0; 2])
+}
+fn c3(l: &Landmarks) -> Plan {
+    corner_to_centre(l, C3, [0.0; 2])
+}
+
 /// The demonstrator's planner for fold program `fold` made with grasp type `grasp` (ids
 /// of the grasp-type registry); `corner` picks the corner of `corner_to_centre` (0..=3,
 /// the k-th corner fold of a sequence folds corner k). `None` if there is none.
 pub fn planner(fold: &str, grasp: &str, corner: usize) -> Option<Planner> {
-    fn c0(l: &Landmarks) -> Plan {
-        corner_to_centre(l, C0, [0.0; 2])
-    }
-    fn c1(l: &Landmarks) -> Plan {
-        corner_to_centre(l, C1, [0.0; 2])
-    }
-    fn c2(l: &Landmarks) -> Plan {
-        corner_to_centre(l, C2, [0.0; 2])
-    }
-    fn c3(l: &Landmarks) -> Plan {
-        corner_to_centre(l, C3, [0.0; 2])
-    }
     Some(match (fold, grasp) {
         ("corner_to_centre", "PP_c") => *[c0 as Planner, c1, c2, c3].get(corner)?,
         ("half", "PP_cc") => half_fold_pp_cc,
@@ -1315,18 +1317,6 @@ pub struct Scenario {
 /// 10 rows that are not one of those (diagonal fold, fast fold, drop, pinch off the
 /// corner, tablecloth). The tilted table belongs to the friction tests of the solver.
 pub fn all() -> Vec<Scenario> {
-    fn c0(l: &Landmarks) -> Plan {
-        corner_to_centre(l, C0, [0.0; 2])
-    }
-    fn c1(l: &Landmarks) -> Plan {
-        corner_to_centre(l, C1, [0.0; 2])
-    }
-    fn c2(l: &Landmarks) -> Plan {
-        corner_to_centre(l, C2, [0.0; 2])
-    }
-    fn c3(l: &Landmarks) -> Plan {
-        corner_to_centre(l, C3, [0.0; 2])
-    }
     let napkin = |name, what, steps: Vec<Planner>, intended| Scenario {
         name,
         what,
