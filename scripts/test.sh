@@ -9,6 +9,18 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# A clean build of everything this script builds needs several GB under target/; fail
+# early with a clear message instead of a linker "No space left on device" half-way.
+need_gb=12
+target_dir=${CARGO_TARGET_DIR:-target}
+mkdir -p "$target_dir"
+free_kb=$(df -Pk "$target_dir" | awk 'NR == 2 {print $4}')
+if [ -n "$free_kb" ] && [ "$free_kb" -lt $((need_gb * 1024 * 1024)) ]; then
+    echo "error: only $((free_kb / 1024 / 1024)) GB free for $target_dir; a clean test build" \
+        "needs about $need_gb GB: free some disk (for example 'cargo clean' in old checkouts)" >&2
+    exit 1
+fi
+
 echo "== cargo test"
 cargo test
 
