@@ -39,6 +39,7 @@
 
 pub use dataset;
 
+pub mod classify;
 pub mod episode;
 pub mod features;
 pub mod files;

@@ -875,13 +875,23 @@ fn quarter_pp_cm(l: &Landmarks) -> Plan {
     }
 }
 
-/// `LL_m` on FO_H: a line pinch along the left short edge at its middle (no grasp point
-/// there), onto the right short edge (FO_H2).
+/// `LL_m` on FO_H: a line pinch along the left short edge at its midpoint grasp point
+/// (m30, where the edge meets the first fold), reaching 8 cm along the edge toward the
+/// corner stack, onto the right short edge (FO_H2). The reference grasps within a few cm
+/// of a grasp point (domain.md §7.5), and a grasp that holds no grasp point leaves no
+/// flag, so segmentation could not see it; the edge's middle has none.
 fn quarter_ll_m(l: &Landmarks) -> Plan {
     let [(stack, m), _] = fo_h_short_edges(l);
     let (a, b) = quarter_line(l);
+    let len = dist_xy(m, stack).max(1e-6);
+    let reach = QUARTER_LINE_OFFSET.min(0.5 * len) / len;
+    let at = [
+        m[0] + reach * (stack[0] - m[0]),
+        m[1] + reach * (stack[1] - m[1]),
+        m[2],
+    ];
     let grips = fold(
-        &[(Hand::Left, mid(stack, m), PinchMode::Line, yaw_of(m, stack))],
+        &[(Hand::Left, at, PinchMode::Line, yaw_of(m, stack))],
         a,
         b,
         l,
@@ -889,9 +899,14 @@ fn quarter_ll_m(l: &Landmarks) -> Plan {
     Plan {
         grasp: "LL_m",
         trace: manipulation(&grips, l, &Timing::default()),
-        holds: vec![hold(Hand::Left, &[])],
+        holds: vec![hold(Hand::Left, &[M30])],
     }
 }
+
+/// How far along the short edge from its midpoint grasp point the quarter fold's line
+/// grasp is centred, m (with the 5 cm half length it holds from 1 cm outside the fold to
+/// 8 cm along the edge).
+const QUARTER_LINE_OFFSET: f32 = 0.03;
 
 /// `PP_c` on FO_H: the left corner stack onto the right one (FO_H2, §7.5).
 fn quarter_pp_c(l: &Landmarks) -> Plan {

@@ -21,7 +21,12 @@ fn demo_xml() -> std::path::PathBuf {
     static DEMO: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
     let dir = DEMO.get_or_init(|| {
         let dir = tempfile::tempdir().expect("tempdir");
-        let out = run(&[Path::new("demo"), Path::new("--out"), dir.path()]);
+        let out = run(&[
+            Path::new("demo"),
+            Path::new("--recording-only"),
+            Path::new("--out"),
+            dir.path(),
+        ]);
         assert!(
             out.status.success(),
             "{}",

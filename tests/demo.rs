@@ -1,5 +1,6 @@
 //! `clothtool demo`: the main job on built-in defaults writes a recording that validates,
-//! its MCAP copy, a dGLI table and an animation, and can be run again over its own output.
+//! its MCAP copy, a dGLI table and an animation, and can be run again over its own output;
+//! its dataset loop generates, labels, extracts and trains, and reports what it measured.
 
 use std::path::Path;
 use std::process::Command;
@@ -26,7 +27,7 @@ fn run_demo(dir: &Path, extra: &[&str]) -> String {
 #[test]
 fn demo_writes_a_valid_recording_and_its_derived_files() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let report = run_demo(dir.path(), &[]);
+    let report = run_demo(dir.path(), &["--recording-only"]);
     let xml = dir.path().join("corner_fold.xml");
     for name in [
         "corner_fold.xml",
@@ -85,7 +86,7 @@ fn demo_writes_a_valid_recording_and_its_derived_files() {
 
     // A second run replaces the files atomically and gives the same recording.
     let before = std::fs::read(&xml).expect("xml");
-    run_demo(dir.path(), &["--no-render"]);
+    run_demo(dir.path(), &["--no-render", "--recording-only"]);
     assert_eq!(
         std::fs::read(&xml).expect("xml"),
         before,
@@ -97,4 +98,85 @@ fn demo_writes_a_valid_recording_and_its_derived_files() {
         .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
+
+/// A number after `prefix` in `text` (the first one).
+fn number_after(text: &str, prefix: &str) -> f64 {
+    let at = text
+        .find(prefix)
+        .unwrap_or_else(|| panic!("{prefix:?} not in:\n{text}"));
+    text[at + prefix.len()..]
+        .split_whitespace()
+        .next()
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no number after {prefix:?} in:\n{text}"))
+}
+
+#[test]
+fn the_dataset_loop_generates_labels_trains_and_reports_held_out_accuracy() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let report = run_demo(dir.path(), &["--no-render", "--reps", "1"]);
+    let data = dir.path().join("dataset");
+
+    // One recording per graph sequence, and the manifest.
+    let graph = clothtool(&["graph", "--json"]);
+    let graph: serde_json::Value = serde_json::from_slice(&graph.stdout).expect("graph json");
+    let sequences = graph["sequences"].as_array().expect("sequences").len();
+    let recordings = std::fs::read_dir(&data)
+        .expect("ls dataset")
+        .filter_map(Result::ok)
+        .filter(|e| e.path().extension().is_some_and(|x| x == "xml"))
+        .count();
+    assert_eq!(recordings, sequences, "{report}");
+    let manifest = std::fs::read_to_string(data.join("manifest.csv")).expect("manifest");
+    assert_eq!(manifest.lines().count(), sequences + 1);
+
+    // The labels table and the dGLI table join: every labelled (recording, frame) has a
+    // feature row.
+    let labels = std::fs::read_to_string(dir.path().join("labels.csv")).expect("labels");
+    let dgli = std::fs::read_to_string(dir.path().join("dataset_dgli.csv")).expect("dgli");
+    let keys: std::collections::HashSet<(&str, &str)> = dgli
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let mut f = l.split(',');
+            (f.next().expect("rec"), f.next().expect("frame"))
+        })
+        .collect();
+    let labelled: Vec<&str> = labels.lines().skip(1).collect();
+    assert!(!labelled.is_empty());
+    for l in &labelled {
+        let mut f = l.split(',');
+        let key = (f.next().expect("rec"), f.next().expect("frame"));
+        assert!(
+            keys.contains(&key),
+            "labelled frame {key:?} has no dGLI row"
+        );
+    }
+
+    // The report's figures are the files' figures, and accuracies are percentages.
+    let frames = number_after(&report, "intervals, ");
+    assert_eq!(frames as usize, labelled.len(), "{report}");
+    let forest = number_after(&report, "random forest (100 trees, dGLI)");
+    let signature = number_after(&report, "signature labeller (no training)");
+    for acc in [forest, signature] {
+        assert!((0.0..=100.0).contains(&acc), "{report}");
+    }
+    let saved = std::fs::read_to_string(dir.path().join("report.txt")).expect("report.txt");
+    assert!(saved.contains("held out: "), "{saved}");
+    assert!(
+        report.contains(saved.trim_end()),
+        "printed and saved reports differ"
+    );
+
+    // Run again over its own output: the recordings are kept, the report is the same.
+    let again = run_demo(dir.path(), &["--no-render", "--reps", "1"]);
+    assert!(
+        again.contains(&format!("0 made now, {sequences} kept")),
+        "{again}"
+    );
+    assert_eq!(
+        number_after(&again, "random forest (100 trees, dGLI)"),
+        forest
+    );
 }

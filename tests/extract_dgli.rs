@@ -66,7 +66,12 @@ fn folder() -> (tempfile::TempDir, Vec<PathBuf>) {
     let b = dir.path().join("b.xml");
     dataset::write(&a, &recording(23, 20, 0.0)).expect("write a");
     dataset::write(&b, &recording(300, 12, 0.2)).expect("write b");
-    let demo = clothtool(&["demo", "--out", dir.path().to_str().expect("utf-8")]);
+    let demo = clothtool(&[
+        "demo",
+        "--recording-only",
+        "--out",
+        dir.path().to_str().expect("utf-8"),
+    ]);
     assert!(
         demo.status.success(),
         "{}",

@@ -182,7 +182,7 @@ fn copies_without_a_stored_identity_are_compared_by_content() {
 fn the_readme_demo_sequence_gives_one_recordings_rows() {
     let dir = tempfile::tempdir().expect("tempdir");
     let demo = dir.path().join("clothtool-demo");
-    ok(&clothtool(&["demo", "--out", s(&demo)]));
+    ok(&clothtool(&["demo", "--recording-only", "--out", s(&demo)]));
     assert!(demo.join("corner_fold.xml").is_file() && demo.join("corner_fold.mcap").is_file());
     let out = dir.path().join("dgli.npy");
     let (_, stderr) = ok(&clothtool(&["extract-dgli", s(&demo), "-o", s(&out)]));

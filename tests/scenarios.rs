@@ -125,7 +125,7 @@ fn fo_h_to_fo_h2_pp_cm() {
 }
 
 #[test]
-#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 4); 5 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 4 edge-through-triangle crossings at rest (peak 4); 5 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_ll_m() {
     assert_scenario("fo_h_to_fo_h2_ll_m");
 }

@@ -103,7 +103,7 @@ pub fn run(ctx: &Context, args: GenerateArgs) -> anyhow::Result<Outcome> {
 }
 
 /// Writes `text` to `path` atomically (`dataset::AtomicFile`).
-fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+pub(super) fn write_atomically(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
     use std::io::Write as _;
     let mut f = dataset::AtomicFile::create(path)
         .with_context(|| format!("creating {}", path.display()))?;

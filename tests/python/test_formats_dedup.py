@@ -36,7 +36,7 @@ def demo(tmp_path_factory) -> Path:
     """The README's first step: `clothtool demo` (corner_fold.xml and corner_fold.mcap)."""
     out = tmp_path_factory.mktemp("readme") / "clothtool-demo"
     subprocess.run(
-        [str(clothtool_bin()), "demo", "--quiet", "--out", str(out)],
+        [str(clothtool_bin()), "demo", "--quiet", "--recording-only", "--out", str(out)],
         check=True,
         capture_output=True,
     )

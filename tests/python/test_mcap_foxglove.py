@@ -44,7 +44,7 @@ def clothtool_bin() -> Path:
 def recording(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("mcap")
     exe = str(clothtool_bin())
-    subprocess.run([exe, "demo", "--out", str(tmp / "demo")], check=True, capture_output=True)
+    subprocess.run([exe, "demo", "--recording-only", "--out", str(tmp / "demo")], check=True, capture_output=True)
     xml = tmp / "demo" / "corner_fold.xml"
     out = tmp / "fold.mcap"
     subprocess.run([exe, "convert", str(xml), str(out)], check=True, capture_output=True)

@@ -38,7 +38,7 @@ def run_cli(binary: pathlib.Path, *args: str) -> subprocess.CompletedProcess:
 def demo_dir(clothtool_bin, tmp_path_factory) -> pathlib.Path:
     """A folder holding the CLI's demo recording, corner_fold.xml."""
     out = tmp_path_factory.mktemp("demo")
-    run_cli(clothtool_bin, "demo", "--out", str(out))
+    run_cli(clothtool_bin, "demo", "--recording-only", "--out", str(out))
     assert (out / "corner_fold.xml").is_file()
     return out
 
