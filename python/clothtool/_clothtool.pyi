@@ -271,3 +271,79 @@ def simulate(
     substeps: Optional[int] = None,
     iterations: Optional[int] = None,
 ) -> Recording: ...
+
+# `clothtool generate` (defaults are the CLI's; crates/py/tests/test_generate.py checks them
+# against `clothtool generate --help`).
+def generate_plan(
+    out: Optional[_Path] = None,
+    *,
+    reps: int = 3,
+    extra: int = 66,
+    seed: int = 0,
+    format: str = "xml",
+    randomize_pose: bool = False,
+    count: int = 81,
+    scene: str = "napkin",
+    rate: float = 10.0,
+    labels: Optional[_Path] = None,
+    grasp_types: Optional[_Path] = None,
+    graph: Optional[_Path] = None,
+) -> List[Dict[str, Any]]:
+    """One dict per planned demonstration: index, file, sequence, codes, path, seed,
+    repetition, grasps, folds, pose."""
+
+def generate(
+    out: _Path,
+    *,
+    reps: int = 3,
+    extra: int = 66,
+    seed: int = 0,
+    format: str = "xml",
+    randomize_pose: bool = False,
+    count: int = 81,
+    scene: str = "napkin",
+    rate: float = 10.0,
+    threads: Optional[int] = None,
+    progress: bool = False,
+    labels: Optional[_Path] = None,
+    grasp_types: Optional[_Path] = None,
+    graph: Optional[_Path] = None,
+) -> List[Dict[str, Any]]:
+    """One row per demonstration: file, sequence, codes, path, seed, repetition,
+    corrected, reached (the manifest's columns), recording, skipped, duration, error,
+    manipulations."""
+
+def generate_one(
+    out: _Path,
+    index: int,
+    *,
+    reps: int = 3,
+    extra: int = 66,
+    seed: int = 0,
+    format: str = "xml",
+    randomize_pose: bool = False,
+    count: int = 81,
+    scene: str = "napkin",
+    rate: float = 10.0,
+    threads: Optional[int] = None,
+    labels: Optional[_Path] = None,
+    grasp_types: Optional[_Path] = None,
+    graph: Optional[_Path] = None,
+) -> Dict[str, Any]: ...
+def write_generate_manifest(
+    out: _Path,
+    rows: Sequence[Dict[str, Any]],
+    *,
+    reps: int = 3,
+    extra: int = 66,
+    seed: int = 0,
+    format: str = "xml",
+    randomize_pose: bool = False,
+    count: int = 81,
+    scene: str = "napkin",
+    rate: float = 10.0,
+    labels: Optional[_Path] = None,
+    grasp_types: Optional[_Path] = None,
+    graph: Optional[_Path] = None,
+) -> str: ...
+def generate_summary(rows: Sequence[Dict[str, Any]]) -> str: ...

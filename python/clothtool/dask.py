@@ -51,7 +51,14 @@ import clothtool
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["extract_dgli", "extract_dgli_bag", "simulate_bag", "worker_env"]
+__all__ = [
+    "extract_dgli",
+    "extract_dgli_bag",
+    "generate",
+    "generate_bag",
+    "simulate_bag",
+    "worker_env",
+]
 
 
 def worker_env(rayon_threads: int = 1) -> Dict[str, str]:
@@ -176,3 +183,91 @@ def simulate_bag(
             raise ValueError("every simulate job needs a 'name' (its output file name)")
     bag = db.from_sequence(list(jobs), npartitions=max(1, len(jobs)))
     return bag.map(_simulate_one, rayon_threads, os.fspath(out_dir))
+
+
+def _generate_one(
+    index: int, out: str, rayon_threads: int, options: Dict[str, Any]
+) -> Dict[str, Any]:
+    """One task: demonstration ``index`` of the plan, written into ``out``."""
+    _set_threads(rayon_threads)
+    return clothtool.generate_one(out, index, threads=rayon_threads, **options)
+
+
+def generate_bag(out: PathLike, *, rayon_threads: int = 1, **options: Any):
+    """A ``dask.bag.Bag`` with one task per demonstration of
+    ``clothtool.generate_plan(out, **options)``: each task makes and writes one recording
+    into ``out`` (:func:`clothtool.generate_one`) and its item is the demonstration's
+    row, in plan order. The manifest is not written: pass the computed rows to
+    :func:`clothtool.write_generate_manifest` (:func:`generate` does both).
+
+    The options are checked on the client first (the plan is made there), so a bad
+    option raises here, not in a worker.
+    """
+    import dask.bag as db
+
+    out = os.fspath(out)
+    plan = clothtool.generate_plan(out, **options)
+    bag = db.from_sequence(range(len(plan)), npartitions=max(1, len(plan)))
+    return bag.map(_generate_one, out, rayon_threads, options)
+
+
+def generate(
+    out: PathLike,
+    *,
+    reps: int = 3,
+    extra: int = 66,
+    seed: int = 0,
+    format: str = "xml",
+    randomize_pose: bool = False,
+    count: int = 81,
+    scene: str = "napkin",
+    rate: float = 10.0,
+    labels: Optional[PathLike] = None,
+    grasp_types: Optional[PathLike] = None,
+    graph: Optional[PathLike] = None,
+    client: Any = None,
+    rayon_threads: int = 1,
+) -> List[Dict[str, Any]]:
+    """:func:`clothtool.generate` over a Dask cluster, one demonstration per task.
+
+    Writes the same files into ``out`` as ``clothtool.generate`` (and ``clothtool
+    generate``) with the same options: every recording, named and byte for byte the
+    same, from the task that made it, then ``manifest.csv`` once, from the client, after
+    every task finished. ``out`` (and the scene and registry files, if given) must be on
+    storage every worker reaches under the same path. Files already in ``out`` are kept
+    (resume). Returns the rows ``clothtool.generate`` returns, in plan order;
+    ``clothtool.generate_summary(rows)`` is the CLI's summary.
+
+    ``client``: a ``distributed.Client``, a scheduler address (``"tcp://host:8786"``,
+    connected for this call only), or None for Dask's default (the current client if
+    there is one, else the local scheduler). ``rayon_threads``: threads per task (see the
+    module docs).
+    """
+    options: Dict[str, Any] = dict(
+        reps=reps,
+        extra=extra,
+        seed=seed,
+        format=format,
+        randomize_pose=randomize_pose,
+        count=count,
+        scene=scene,
+        rate=rate,
+        labels=labels,
+        grasp_types=grasp_types,
+        graph=graph,
+    )
+    if isinstance(rayon_threads, bool) or not isinstance(rayon_threads, int) or rayon_threads < 1:
+        raise ValueError(f"rayon_threads must be a positive integer, got {rayon_threads!r}")
+    bag = generate_bag(out, rayon_threads=rayon_threads, **options)
+    if isinstance(client, str):
+        from distributed import Client
+
+        with Client(client) as connected:
+            rows = connected.compute(bag).result()
+    elif client is not None:
+        rows = client.compute(bag).result()
+    else:
+        rows = bag.compute()
+    rows = list(rows)
+    clothtool.write_generate_manifest(out, rows, **options)
+    return rows

@@ -1,14 +1,17 @@
 //! The `clothtool._clothtool` extension module: numpy in and out over the clothtool crates.
 //!
-//! One file per area: [`dataset`] (recordings), [`dgli`] (cloth coordinates), [`pipeline`]
-//! (the root library's multi-file work), [`sim`] (traces and simulated episodes), [`errors`] (the exception tree). The wrappers only
-//! convert; the logic lives in the Rust crates. Long Rust work runs with the GIL released.
+//! One file per area: [`dataset`] (recordings), [`dgli`] (cloth coordinates), [`generate`]
+//! (`clothtool generate`'s demonstrations), [`pipeline`] (the root library's multi-file
+//! work), [`sim`] (traces and simulated episodes), [`errors`] (the exception tree). The
+//! wrappers only convert; the logic lives in the Rust crates. Long Rust work runs with the
+//! GIL released.
 
 use pyo3::prelude::*;
 
 mod dataset;
 mod dgli;
 mod errors;
+mod generate;
 mod pipeline;
 mod sim;
 
@@ -25,6 +28,10 @@ mod _clothtool {
     #[pymodule_export]
     use crate::errors::{
         ClothtoolError, DatasetError, DgliError, FeatureError, SimError, TraceError,
+    };
+    #[pymodule_export]
+    use crate::generate::{
+        generate, generate_one, generate_plan, generate_summary, write_generate_manifest,
     };
     #[pymodule_export]
     use crate::pipeline::{

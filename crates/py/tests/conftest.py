@@ -53,3 +53,39 @@ def demo_rec(demo_xml):
     import clothtool
 
     return clothtool.read(demo_xml)
+
+
+# `clothtool generate` on a one-edge graph (FL -PP_c-> FO_1C, the graph of
+# tests/generate_cli.rs), so a demonstration takes seconds: 2 repetitions + 1 extra.
+GENERATE_GRAPH = """{
+  "status": "test: one edge",
+  "start": "FL",
+  "terminals": ["FO_1C"],
+  "edges": [{"from": "FL", "to": "FO_1C", "grasps": ["PP_c"], "fold": "corner_to_centre"}]
+}"""
+GENERATE_OPTIONS = {"reps": 2, "extra": 1, "seed": 7}
+GENERATE_FILES = ["01_1PC_01.xml", "01_1PC_02.xml", "01_1PC_03.xml", "manifest.csv"]
+
+
+@pytest.fixture(scope="session")
+def generate_graph(tmp_path_factory) -> pathlib.Path:
+    path = tmp_path_factory.mktemp("graph") / "graph.json"
+    path.write_text(GENERATE_GRAPH)
+    return path
+
+
+@pytest.fixture(scope="session")
+def cli_generated(clothtool_bin, generate_graph, tmp_path_factory) -> pathlib.Path:
+    """`clothtool generate` of GENERATE_OPTIONS over generate_graph: the reference files."""
+    out = tmp_path_factory.mktemp("generate-cli") / "out"
+    args = []
+    for key, value in GENERATE_OPTIONS.items():
+        args += [f"--{key}", str(value)]
+    run_cli(clothtool_bin, "-q", "generate", "--out", str(out), "--graph", str(generate_graph),
+            *args)
+    return out
+
+
+def folder_bytes(folder: pathlib.Path) -> dict:
+    """Every file of `folder` (not recursive): name -> bytes."""
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
