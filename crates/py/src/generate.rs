@@ -170,7 +170,11 @@ fn prepare_out(out: &Path, job: &Job) -> PyResult<()> {
 }
 
 /// One planned demonstration as a dict.
-fn spec_dict<'py>(py: Python<'py>, spec: &DemoSpec, format: Format) -> PyResult<Bound<'py, PyDict>> {
+fn spec_dict<'py>(
+    py: Python<'py>,
+    spec: &DemoSpec,
+    format: Format,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("index", spec.index)?;
     d.set_item("file", spec.file_name(format))?;
@@ -228,15 +232,20 @@ fn row<'py>(
     Ok(d)
 }
 
-
 /// `rows[k][key]`, with an error naming both when it is missing or of the wrong type.
-fn field<'py, T: for<'a> FromPyObject<'a, 'py>>(row: &Bound<'py, PyAny>, k: usize, key: &str) -> PyResult<T> {
+fn field<'py, T: for<'a> FromPyObject<'a, 'py>>(
+    row: &Bound<'py, PyAny>,
+    k: usize,
+    key: &str,
+) -> PyResult<T> {
     let value = row.get_item(key).map_err(|_| {
-        PyValueError::new_err(format!("rows[{k}] has no {key:?} (rows must come from generate or generate_one)"))
+        PyValueError::new_err(format!(
+            "rows[{k}] has no {key:?} (rows must come from generate or generate_one)"
+        ))
     })?;
-    value
-        .extract::<T>()
-        .map_err(|_| PyValueError::new_err(format!("rows[{k}][{key:?}] has the wrong type: {value}")))
+    value.extract::<T>().map_err(|_| {
+        PyValueError::new_err(format!("rows[{k}][{key:?}] has the wrong type: {value}"))
+    })
 }
 
 /// The report behind `rows[k]` (a dict from `generate` or `generate_one`), with its file
@@ -382,8 +391,9 @@ pub fn generate_plan<'py>(
 #[pyo3(signature = (out, *, reps=3, extra=66, seed=0, format="xml", randomize_pose=false,
     count=81, scene="napkin", rate=10.0, threads=None, progress=false, labels=None,
     grasp_types=None, graph=None))]
+#[pyo3(name = "generate")]
 #[allow(clippy::too_many_arguments)]
-pub fn generate<'py>(
+pub fn generate_all<'py>(
     py: Python<'py>,
     out: PathBuf,
     reps: i64,

@@ -31,7 +31,7 @@ mod _clothtool {
     };
     #[pymodule_export]
     use crate::generate::{
-        generate, generate_one, generate_plan, generate_summary, write_generate_manifest,
+        generate_all, generate_one, generate_plan, generate_summary, write_generate_manifest,
     };
     #[pymodule_export]
     use crate::pipeline::{

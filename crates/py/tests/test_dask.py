@@ -75,3 +75,31 @@ def test_simulate_bag_writes_one_episode_per_task(client, tmp_path):
         local = clothtool.simulate(None, seed=job["seed"], duration=0.3)
         assert len(rec) == o["frames"] == len(local)
         np.testing.assert_array_equal(rec.positions, local.positions)
+
+
+def test_generate_on_the_cluster_writes_the_files_of_one_machine(
+    client, cli_generated, generate_graph, tmp_path
+):
+    """One task per demonstration on the two workers, then the manifest once: the same
+    names and bytes as `clothtool generate` and clothtool.generate with the options."""
+    from conftest import GENERATE_FILES, GENERATE_OPTIONS, folder_bytes
+
+    out = tmp_path / "cluster"
+    rows = clothtool.dask.generate(out, client=client, graph=generate_graph,
+                                   **GENERATE_OPTIONS)
+    mine, cli = folder_bytes(out), folder_bytes(cli_generated)
+    assert sorted(mine) == sorted(cli) == sorted(GENERATE_FILES)
+    for name in cli:
+        assert mine[name] == cli[name], f"{name} differs from the CLI's"
+    local = clothtool.generate(tmp_path / "local", graph=generate_graph, **GENERATE_OPTIONS)
+    assert folder_bytes(tmp_path / "local") == mine
+    for remote_row, local_row in zip(rows, local):
+        assert {**remote_row, "recording": None} == {**local_row, "recording": None}
+    assert remote_row["recording"] == str(out / remote_row["file"])
+    assert clothtool.generate_summary(rows) == clothtool.generate_summary(local).replace(
+        str(tmp_path / "local"), str(out)
+    )
+    # The bag has one task per demonstration.
+    bag = clothtool.dask.generate_bag(tmp_path / "again", graph=generate_graph,
+                                      **GENERATE_OPTIONS)
+    assert bag.npartitions == 3

@@ -125,13 +125,16 @@ def test_a_second_run_skips_complete_files(local, generate_graph, tmp_path):
 
 
 def cli_defaults(clothtool_bin):
-    """`clothtool generate --help`: flag -> its default, as text."""
+    """`clothtool generate --help`: flag (as a Python name) -> its default, as text."""
     text = run_cli(clothtool_bin, "generate", "--help").stdout
-    defaults = {}
-    for flag, body in re.findall(r"--([a-z-]+)[^\n]*\n((?:(?!\s+--)[^\n]*\n)*)", text):
-        found = re.search(r"\[default: ([^\]]+)\]", body)
-        if found:
-            defaults[flag.replace("-", "_")] = found.group(1)
+    defaults, flag = {}, None
+    for line in text.splitlines():
+        starts = re.match(r"^\s+(?:-\w, )?--([a-z-]+)", line)
+        if starts:
+            flag = starts.group(1).replace("-", "_")
+        found = re.search(r"\[default: ([^\]]+)\]", line)
+        if found and flag:
+            defaults[flag] = found.group(1)
     return defaults
 
 
