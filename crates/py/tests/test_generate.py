@@ -52,7 +52,7 @@ def test_rows_are_the_manifest_with_the_reports(local):
         assert row["duration"] > 1.0
         [m] = row["manipulations"]
         assert (m["grasp"], m["label"], m["reached"]) == ("PP_c", "FO_1C", True)
-        assert isinstance(m["check"], str) and m["check"]
+        assert isinstance(m["check"], str)  # the check's words on a miss, else empty
     assert [r["codes"] for r in rows] == ["1PC"] * 3
     assert [r["path"] for r in rows] == ["FL>FO_1C"] * 3
     assert [r["repetition"] for r in rows] == [1, 2, 3]
@@ -157,7 +157,7 @@ def test_defaults_are_the_clis(clothtool_bin):
 def test_bad_options_raise_value_errors_naming_them(generate_graph, tmp_path):
     out = tmp_path / "out"
     cases = [
-        (dict(format="csv"), r'format must be "xml" or "mcap", got \'csv\''),
+        (dict(format="csv"), 'format must be "xml" or "mcap", got "csv"'),
         (dict(reps=-1), "reps must be a non-negative integer.*got -1"),
         (dict(extra=-2), "extra must be a non-negative integer.*got -2"),
         (dict(randomize_pose=True, count=-1), "count must be a non-negative integer"),
