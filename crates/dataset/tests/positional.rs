@@ -193,3 +193,55 @@ fn the_fast_path_reads_what_the_tree_path_reads_for_any_buffer_size() {
         }
     }
 }
+
+/// The line of the first line of `text` that contains `needle`, 1-based.
+fn line_of(text: &str, needle: &str) -> usize {
+    let at = text.find(needle).expect("needle in text");
+    text[..at].matches('\n').count() + 1
+}
+
+#[test]
+fn errors_beside_the_vertex_list_name_the_element_line_on_the_fast_path() {
+    // The fast path counts no lines: a frame whose other children hold an error is read
+    // again as a tree, which names the element's line. Frame 2 has a time out of range
+    // before its vertices, frame 3 (read with a profile) an unreadable stamp after them.
+    let text = legacy(5, 400);
+    let mut parts: Vec<String> = text.split("<Frame>\n").map(str::to_owned).collect();
+    for (f, part) in parts.iter_mut().enumerate().skip(1) {
+        let stamp = if f == 4 {
+            "x".to_owned()
+        } else {
+            f.to_string()
+        };
+        *part = part.replacen(
+            "</ClothState>\n",
+            &format!("</ClothState>\n<Stamp t=\"{stamp}\"/>\n"),
+            1,
+        );
+    }
+    parts[3] = parts[3].replacen("<Time>0.2</Time>", "<Time>1e30</Time>", 1);
+    let text = parts.join("<Frame>\n");
+    let tree = text.replace("<Frame>\n", "<Frame><!-- tree -->\n");
+    let profile = "format = \"clothtool-layout\"\nversion = 1\nname = \"stamp\"\n\
+                   [document]\nframes = 2\n[vertices]\nchild = [11, 0, 0]\nitem = 0\n\
+                   attrs = [\"x\", \"y\", \"z\"]\n[time]\nchild = \"Stamp\"\nattr = \"t\"\n";
+    let with_profile = ReadOptions {
+        layout: Some(std::sync::Arc::new(
+            dataset::Layout::from_toml(profile, "stamp.toml").expect("profile"),
+        )),
+        ..ReadOptions::default()
+    };
+    for (opts, frame, needle) in [
+        (ReadOptions::default(), 2, "<Time>1e30"),
+        (with_profile, 3, "<Stamp t=\"x\""),
+    ] {
+        let want = format!("legacy.xml:{}:1:", line_of(&text, needle));
+        let tree_path = read_all(&tree, 1 << 16, &opts);
+        for cap in [7, 64, 1000, 1 << 18] {
+            let fast = read_all(&text, cap, &opts);
+            assert_eq!(fast, tree_path, "buffer {cap}");
+            let err = fast[frame].as_ref().expect_err("the bad frame");
+            assert!(err.starts_with(&want), "{err} (want {want})");
+        }
+    }
+}

@@ -64,6 +64,8 @@ pub(super) struct FrameScan {
     pub odd: bool,
     /// Length of the last frame read (kept by [`Self::reset`]).
     pub last_len: usize,
+    /// The last frame's table tree, whose buffers [`Self::tree_into`] reuses.
+    pub tree: Node,
 }
 
 impl FrameScan {
@@ -277,13 +279,17 @@ impl FrameScan {
         &self.bytes[el.name.1 as usize..el.tag_end as usize]
     }
 
-    /// The frame's element tree built from the table, without `cut`'s content (the
-    /// vertices, read by [`Self::vertices`]), for a frame that starts at `start` in the
-    /// file. It is the tree quick-xml gives for the same bytes; `None` for anything
-    /// whose tree needs quick-xml's decoding (entities, non-ASCII text, carriage
-    /// returns, whitespace inside attribute values, odd attribute syntax or names),
-    /// which the caller then builds that way.
-    pub(super) fn tree(&self, cut: u32, start: (u32, u32)) -> Option<Node> {
+    /// Fills `tree` with the frame's element tree built from the table, without
+    /// `cut`'s content (the vertices, read by [`Self::vertices`]), reusing the strings
+    /// and vectors `tree` holds from the last frame (frames share their shape, so after
+    /// the first one this allocates nothing). It is the tree quick-xml gives for the
+    /// same bytes, except that every `line` and `col` is 0: a frame whose
+    /// interpretation fails is read again through quick-xml, which reports the error
+    /// with its position, so the table tree needs none and counts no lines. `None` for
+    /// anything whose tree needs quick-xml's decoding (entities, non-ASCII text,
+    /// carriage returns, whitespace inside attribute values, odd attribute syntax or
+    /// names), which the caller then builds that way (`tree` is then unspecified).
+    pub(super) fn tree_into(&self, cut: u32, tree: &mut Node) -> Option<()> {
         if self.odd || self.elems.is_empty() {
             return None;
         }
@@ -292,54 +298,60 @@ impl FrameScan {
         if !plain(&self.bytes[..a]) || !plain(&self.bytes[z..]) {
             return None;
         }
-        let mut lines = Lines {
-            at: 0,
-            line: start.0,
-            line_start: -(i64::from(start.1.max(1)) - 1),
-        };
-        self.node(0, cut, &mut lines)
+        self.fill_node(0, cut, tree)
     }
 
-    fn node(&self, e: u32, cut: u32, lines: &mut Lines) -> Option<Node> {
+    fn fill_node(&self, e: u32, cut: u32, node: &mut Node) -> Option<()> {
         let el = self.elems[e as usize];
         let name = self.name(e);
         if name.is_empty() || !name.iter().all(|&c| super::vertex::is_name_byte(c)) {
             return None;
         }
-        let (line, col) = lines.advance(&self.bytes, el.name.0 as usize - 1);
-        let mut attrs: Vec<(String, String)> = Vec::new();
+        set_ascii(&mut node.name, name)?;
+        let attrs = &mut node.attrs;
+        let mut n = 0;
         each_attr(self.attr_bytes(e), |k, v| {
-            if attrs.iter().any(|(s, _)| same(s.as_bytes(), k)) {
+            if attrs[..n].iter().any(|(s, _)| same(s.as_bytes(), k)) {
                 return None;
             }
             // quick-xml normalises tabs and newlines in values to spaces.
             if v.iter().any(|&c| matches!(c, b'\t' | b'\n')) {
                 return None;
             }
-            attrs.push((ascii(k)?, ascii(v)?));
+            if n == attrs.len() {
+                attrs.push(Default::default());
+            }
+            let (key, value) = &mut attrs[n];
+            set_ascii(key, k)?;
+            set_ascii(value, v)?;
+            n += 1;
             Some(())
         })?;
-        let mut node = Node {
-            name: ascii(name)?,
-            attrs,
-            line,
-            col,
-            ..Node::default()
-        };
+        attrs.truncate(n);
+        node.line = 0;
+        node.col = 0;
+        node.text.clear();
         if e == cut || el.close == el.tag_end {
-            return Some(node);
+            node.children.clear();
+            return Some(());
         }
         let mut text_from = el.tag_end as usize + 1;
+        let mut n = 0;
         for c in self.children(e) {
             let ce = self.elems[c as usize];
             node.text
                 .push_str(ascii_str(&self.bytes[text_from..ce.name.0 as usize - 1])?);
-            node.children.push(self.node(c, cut, lines)?);
+            if n == node.children.len() {
+                node.children.push(Node::default());
+            }
+            self.fill_node(c, cut, &mut node.children[n])?;
+            n += 1;
             text_from = ce.end as usize;
         }
+        node.children.truncate(n);
         node.text
             .push_str(ascii_str(&self.bytes[text_from..el.close as usize])?);
-        Some(node)
+        Some(())
     }
 }
 
@@ -459,35 +471,15 @@ fn find_tag_end(b: &[u8], mut i: usize, odd: &mut bool) -> Option<usize> {
     }
 }
 
-/// Line and column of offsets into a frame's bytes, visited in increasing order.
-struct Lines {
-    /// Offset up to which newlines are counted.
-    at: usize,
-    line: u32,
-    /// Offset of the first byte of the current line (negative on the frame's first
-    /// line, which starts before the frame).
-    line_start: i64,
-}
-
-impl Lines {
-    /// `(line, column)` of offset `to`, both 1-based, as the file's line counter gives.
-    fn advance(&mut self, bytes: &[u8], to: usize) -> (u32, u32) {
-        for nl in memchr::memchr_iter(b'\n', &bytes[self.at..to]) {
-            self.line = self.line.saturating_add(1);
-            self.line_start = (self.at + nl + 1) as i64;
-        }
-        self.at = to;
-        let col = to as i64 - self.line_start + 1;
-        (self.line, u32::try_from(col).unwrap_or(u32::MAX))
-    }
-}
-
 fn ascii_str(b: &[u8]) -> Option<&str> {
     std::str::from_utf8(b).ok()
 }
 
-fn ascii(b: &[u8]) -> Option<String> {
-    ascii_str(b).map(str::to_owned)
+/// Sets `s` to the ASCII bytes `b`, keeping its allocation.
+fn set_ascii(s: &mut String, b: &[u8]) -> Option<()> {
+    s.clear();
+    s.push_str(ascii_str(b)?);
+    Some(())
 }
 
 /// `memchr(needle, b)` for spans that are usually short (the indentation between two
@@ -677,14 +669,22 @@ impl<R: BufRead> super::XmlReader<R> {
                 "NUL byte (U+0000 is not allowed in XML)",
             )));
         }
-        let r = self.interpret_scanned(&scan, start);
+        let mut tree = std::mem::take(&mut scan.tree);
+        let r = self.interpret_scanned(&scan, &mut tree, start);
+        scan.tree = tree;
         self.scan = scan;
         Some(r.map(Some))
     }
 
     /// The frame in `scan`: vertices from the table when the fast path handles them,
     /// the rest (or, failing that, all) as a tree.
-    fn interpret_scanned(&mut self, scan: &FrameScan, start: (u32, u32)) -> Result<Frame> {
+    /// `tree` is the buffer for the table tree.
+    fn interpret_scanned(
+        &mut self,
+        scan: &FrameScan,
+        tree: &mut Node,
+        start: (u32, u32),
+    ) -> Result<Frame> {
         let default_item = [Step::Index(0)];
         let default_list = [Step::Index(11), Step::Index(0), Step::Index(0)];
         let layout = self.opts.layout.clone();
@@ -711,14 +711,11 @@ impl<R: BufRead> super::XmlReader<R> {
             }
         }
         if let Some((l, positions)) = fast {
-            let node = match scan.tree(l, start) {
-                Some(node) => node,
-                None => {
-                    let (a, z) = scan.content(l);
-                    self.tree_of(&scan.bytes[..a], &scan.bytes[z..], start)?
-                }
-            };
-            if let Ok(frame) = self.interpret_positional(&node, Some(positions)) {
+            if scan.tree_into(l, tree).is_none() {
+                let (a, z) = scan.content(l);
+                *tree = self.tree_of(&scan.bytes[..a], &scan.bytes[z..], start)?;
+            }
+            if let Ok(frame) = self.interpret_positional(tree, Some(positions)) {
                 return self.sequence_checked(frame, start);
             }
             // An error: read the whole frame as a tree so it names the right line.
@@ -876,6 +873,12 @@ mod tests {
             .expect("positional file")
     }
 
+    fn without_positions(n: &mut Node) {
+        n.line = 0;
+        n.col = 0;
+        n.children.iter_mut().for_each(without_positions);
+    }
+
     /// The table's tree where it gives one, against quick-xml's for the same bytes.
     fn check_tree(r: &mut super::super::XmlReader<&'static [u8]>, text: &str) -> bool {
         // The reader starts a frame's bytes at its `<`.
@@ -916,8 +919,20 @@ mod tests {
             .unwrap_or(0);
         let (a, z) = s.content(cut);
         let start = (7, 3);
-        let ours = s.tree(cut, start);
-        let theirs = r.tree_of(&s.bytes[..a], &s.bytes[z..], start);
+        // A tree left from another frame, to check that every buffer is refilled.
+        let mut tree = r
+            .tree_of(
+                b"<F a=\"1\" b=\"2\" c=\"3\">x<y/><z q=\"1\"><w/></z>",
+                b"</F>",
+                start,
+            )
+            .expect("stale tree");
+        let ours = s.tree_into(cut, &mut tree).map(|()| tree);
+        // The table tree has no positions (an error is reported from quick-xml's).
+        let theirs = r.tree_of(&s.bytes[..a], &s.bytes[z..], start).map(|mut t| {
+            without_positions(&mut t);
+            t
+        });
         r.finished = false;
         match (ours, theirs) {
             (Some(o), Ok(t)) => {
