@@ -144,8 +144,7 @@ impl FrameScan {
                 _ => {
                     // A start tag: the name, then up to `>` outside quotes.
                     let mut i = at + 1;
-                    while i < b.len() && !matches!(b[i], b' ' | b'\t' | b'\r' | b'\n' | b'/' | b'>')
-                    {
+                    while i < b.len() && !is(b[i], NAME_END) {
                         i += 1;
                     }
                     let name_end = i;
@@ -217,6 +216,7 @@ impl FrameScan {
     }
 
     /// Follows `steps` from element `e`.
+    #[inline]
     pub(super) fn walk(&self, mut e: u32, steps: &[Step]) -> Option<u32> {
         for s in steps {
             e = match s {
@@ -355,6 +355,38 @@ impl FrameScan {
     }
 }
 
+/// Byte classes for the tokenizer's loops: one table load per byte instead of a chain
+/// of comparisons.
+const WS: u8 = 1;
+/// A byte of an attribute name ([`super::vertex::is_name_byte`]).
+const NAME: u8 = 2;
+/// A byte that ends an element name: whitespace, `/` or `>`.
+const NAME_END: u8 = 4;
+
+static CLASS: [u8; 256] = {
+    let mut t = [0u8; 256];
+    let mut c = 0;
+    while c < 256 {
+        let b = c as u8;
+        if matches!(b, b' ' | b'\t' | b'\r' | b'\n') {
+            t[c] |= WS | NAME_END;
+        }
+        if matches!(b, b'/' | b'>') {
+            t[c] |= NAME_END;
+        }
+        if b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.' | b':') {
+            t[c] |= NAME;
+        }
+        c += 1;
+    }
+    t
+};
+
+#[inline]
+fn is(c: u8, class: u8) -> bool {
+    CLASS[c as usize] & class != 0
+}
+
 /// What [`plain_tag`] found.
 enum Tag {
     /// A plain tag whose `>` is at this offset.
@@ -371,12 +403,11 @@ enum Tag {
 /// name twice, then optional whitespace and `>` or `/>`.
 #[inline]
 fn plain_tag(b: &[u8], mut i: usize) -> Tag {
-    let ws = |c: u8| matches!(c, b' ' | b'\t' | b'\r' | b'\n');
     let mut names = [(0usize, 0usize); 16];
     let mut n = 0;
     loop {
         let mut j = i;
-        while j < b.len() && ws(b[j]) {
+        while j < b.len() && is(b[j], WS) {
             j += 1;
         }
         let Some(&c) = b.get(j) else {
@@ -396,7 +427,7 @@ fn plain_tag(b: &[u8], mut i: usize) -> Tag {
             return Tag::Odd;
         }
         let mut k = j;
-        while k < b.len() && super::vertex::is_name_byte(b[k]) {
+        while k < b.len() && is(b[k], NAME) {
             k += 1;
         }
         let (Some(&eq), Some(&quote)) = (b.get(k), b.get(k + 1)) else {
