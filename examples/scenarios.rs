@@ -13,6 +13,7 @@
 //! `--substeps N`, `--untangle on|off` (`contact.untangle`), `--sleep-radius M`
 //! (`sleep_radius`, m), `--self-friction MU` (`contact.self_friction`), `--max-compression F`
 //! (`material.max_compression`), `--fold-shortening on|off` (`material.fold_shortening`),
+//! `--line-half-length M` (`grasp.line_half_length`, the L grasp's reach along the edge),
 //! `--save-traces DIR` (writes `DIR/<scenario>.jsonl`, what
 //! the hands did: `clothtool simulate --trace DIR/<scenario>.jsonl --scene napkin` replays
 //! it for `clothtool render`).
@@ -34,6 +35,7 @@ fn main() {
     let mut self_friction: Option<f32> = None;
     let mut max_compression: Option<f32> = None;
     let mut fold_shortening: Option<bool> = None;
+    let mut line_half_length: Option<f32> = None;
     let mut save_traces: Option<std::path::PathBuf> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -71,6 +73,13 @@ fn main() {
                 )
             }
             "--fold-shortening" => fold_shortening = Some(value("--fold-shortening") == "on"),
+            "--line-half-length" => {
+                line_half_length = Some(
+                    value("--line-half-length")
+                        .parse()
+                        .expect("--line-half-length M"),
+                )
+            }
             "--save-traces" => save_traces = Some(value("--save-traces").into()),
             _ => words.push(a),
         }
@@ -99,6 +108,9 @@ fn main() {
         }
         if let Some(f) = fold_shortening {
             scene.params.material.fold_shortening = f;
+        }
+        if let Some(h) = line_half_length {
+            scene.params.grasp.line_half_length = h;
         }
     };
     let started = Instant::now();
