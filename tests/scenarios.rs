@@ -125,7 +125,7 @@ fn fo_h_to_fo_h2_pp_cm() {
 }
 
 #[test]
-#[ignore = "issue 10: 4 edge-through-triangle crossings at rest (peak 4); 5 layers, FO_H2 has 4"]
+#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 5); 5 layers, FO_H2 has 4"]
 fn fo_h_to_fo_h2_ll_m() {
     assert_scenario("fo_h_to_fo_h2_ll_m");
 }
@@ -142,7 +142,7 @@ fn fo_h_to_fo_h_a_pp_cc() {
 }
 
 #[test]
-#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 2); 5 layers, FO_H_A has 4; aspect 2.33, FO_H_A is 4 (±25 %)"]
+#[ignore = "issue 10: 2 edge-through-triangle crossings at rest (peak 2); still moving at 13.9 mm/s 4.00 s after the last release; 5 layers, FO_H_A has 4; aspect 2.28, FO_H_A is 4 (±25 %)"]
 fn fo_h_to_fo_h_a_ll_m() {
     assert_scenario("fo_h_to_fo_h_a_ll_m");
 }

@@ -88,6 +88,14 @@ pub(crate) struct Reverse {
     pub step: f32,
 }
 
+/// The largest move of one vertex by one contact's correction, in penetrations. 1 (no
+/// vertex further than the penetration) left held stacks in second folds pressed into
+/// the layer under them (`fo_h_to_fo_h2_pp_cm` kept moving; 10 of 18 scenarios passed);
+/// 3 gives the scenario suite's results without the cap (11 of 18) and bounds the fling
+/// of a free vertex of a mostly held triangle (generate's `14_2PM_2PCM_02`, which threw a
+/// particle 240 m and diverged).
+const MAX_PUSH: f32 = 3.0;
+
 /// Barycentric coordinates of tolerance: projections this far outside a triangle still
 /// count, so a particle over a shared edge is caught by both triangles.
 const BARY_TOLERANCE: f32 = 0.02;
@@ -418,7 +426,10 @@ impl SelfCollision {
             if denom <= 0.0 {
                 continue;
             }
-            let k = (thickness - dist) / denom;
+            // As for particle-triangle contacts: no end moves further than MAX_PUSH
+            // times the penetration, whatever the free ends' share of the effective mass.
+            let pen = thickness - dist;
+            let k = (pen / denom).min(MAX_PUSH * pen / wa.max(wb).max(wc).max(wd));
             axpy(&mut x[ia], wa * k, n);
             axpy(&mut x[ib], wb * k, n);
             axpy(&mut x[ic], -wc * k, n);
@@ -465,6 +476,11 @@ impl SelfCollision {
             let (d00, d01, d11) = (dot(e0, e0), dot(e0, e1), dot(e1, e1));
             let (d20, d21) = (dot(q, e0), dot(q, e1));
             let den = d00 * d11 - d01 * d01;
+            // A sliver whose Gram determinant rounds to 0 has no barycentric coordinates
+            // (0/0 would make every correction NaN).
+            if den.is_nan() || den <= 0.0 {
+                continue;
+            }
             let bv = (d11 * d20 - d01 * d21) / den;
             let bw = (d00 * d21 - d01 * d20) / den;
             let bu = 1.0 - bv - bw;
@@ -486,7 +502,12 @@ impl SelfCollision {
             } else {
                 pen
             };
-            let k = pen / denom;
+            // No vertex moves further than MAX_PUSH times the penetration: with the
+            // particle and two triangle vertices held (inverse mass 0), the free
+            // vertex's share of the effective mass is `w bu^2` and the plain correction
+            // `pen / bu` flung it metres away when `bu` was small. With free, equal
+            // masses the largest share is 1, so this never binds.
+            let k = (pen / denom).min(MAX_PUSH * pen / wp.max(wa * bu).max(wb * bv).max(wc * bw));
             axpy(&mut x[ip], wp * k, n);
             axpy(&mut x[ia], -wa * bu * k, n);
             axpy(&mut x[ib], -wb * bv * k, n);
@@ -739,5 +760,74 @@ mod tests {
         sc.project(&mut x, &w, 0.003, 0.01, NO_REVERSE);
         let plane = 0.6 * x[0][2] + 0.2 * x[1][2] + 0.2 * x[2][2];
         assert!(x[3][2] - plane > 0.0029, "particle ended at {:?}", x[3]);
+    }
+
+    #[test]
+    fn a_contact_with_held_particles_moves_nothing_further_than_max_push_penetrations() {
+        // The particle (3) and two triangle vertices (1, 2) are held (inverse mass 0);
+        // the particle lies 1 mm below the triangle at barycentric weight 0.02 on the one
+        // free vertex (0). Before the cap, the push on vertex 0 was pen / 0.02 = 0.2 m
+        // (generate's 14_2PM_2PCM_02 flung a particle 240 m this way, then diverged).
+        let tris = [[0u32, 1, 2]];
+        let (a, b, c) = ([0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]);
+        // p = 0.02 a + 0.49 b + 0.49 c, 2 mm above, then carried 1 mm below.
+        let at = |z: f32| [0.049, 0.049, z];
+        let mut x = vec![a, b, c, at(0.002)];
+        let v = vec![[0.0; 3]; 4];
+        let mut sc = SelfCollision::with_capacity(4);
+        sc.gather(&x, &v, &tris, 0.01, 0.5, |a, b| a == b);
+        assert_eq!(sc.candidates.len(), 1);
+        x[3] = at(-0.001);
+        let before = x.clone();
+        let w = [1.0, 0.0, 0.0, 0.0];
+        sc.project(&mut x, &w, 0.003, 0.01, NO_REVERSE);
+        let pen = 0.003 + 0.001;
+        for (i, (p, q)) in x.iter().zip(&before).enumerate() {
+            let moved = norm(sub(*p, *q));
+            assert!(
+                moved.is_finite() && moved <= MAX_PUSH * pen * 1.0001,
+                "vertex {i} moved {moved} m"
+            );
+        }
+        assert!(
+            x[0][2] < -0.9 * pen,
+            "the free vertex is pushed away: {:?}",
+            x[0]
+        );
+    }
+
+    #[test]
+    fn an_edge_contact_with_held_ends_moves_nothing_further_than_max_push_penetrations() {
+        // Edge 0-1 (1 held) lies 2 mm over edge 2-3 (both held) and crosses it near its
+        // held end: the free end 0 has the weight 1 - s = 0.05 of the closest point.
+        let mut x = vec![
+            [-0.095, 0.0, 0.002],
+            [0.005, 0.0, 0.002],
+            [0.0, -0.05, 0.0],
+            [0.0, 0.05, 0.0],
+        ];
+        let v = vec![[0.0; 3]; 4];
+        let mut sc = SelfCollision::with_capacity(4);
+        sc.set_edges(4, &[[0, 1], [2, 3]]);
+        sc.gather(&x, &v, &[], 0.01, 0.05, |a, b| a == b);
+        assert_eq!(sc.edge_candidates.len(), 1);
+        // The held end goes 0.5 mm under: the closest point is 0.375 mm below edge 2-3.
+        x[1][2] = -0.0005;
+        let before = x.clone();
+        sc.project_edges(&mut x, &[1.0, 0.0, 0.0, 0.0], 0.003, 0.01);
+        let pen = 0.003 + 0.000375;
+        for (i, (p, q)) in x.iter().zip(&before).enumerate() {
+            let moved = norm(sub(*p, *q));
+            // Before the cap: 0.0675 m (pen / 0.05) on end 0.
+            assert!(
+                moved.is_finite() && moved <= MAX_PUSH * pen * 1.001,
+                "end {i} moved {moved} m"
+            );
+        }
+        assert!(
+            x[0][2] > before[0][2] + 0.9 * pen,
+            "the free end is pushed up: {:?}",
+            x[0]
+        );
     }
 }
