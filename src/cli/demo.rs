@@ -9,8 +9,9 @@
 //! Then the whole loop of the reference framework on a small dataset: generates a
 //! demonstration of every sequence of the state graph (`generate`), labels their frames
 //! from the intended paths (`label`), extracts dGLI (`extract-dgli`), trains a random
-//! forest on two thirds of the demonstrations and reports its accuracy on the held-out
-//! third, beside the signature labeller that needs no training.
+//! forest on every repetition but the last of each sequence and reports its accuracy on
+//! the held-out last ones (a random third of the demonstrations with one repetition),
+//! beside the signature labeller that needs no training.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -244,7 +245,8 @@ fn dataset_loop(ctx: &Context, args: &DemoArgs) -> anyhow::Result<String> {
     features::write_csv(&dgli_csv, &table, &fopts)
         .with_context(|| format!("writing {}", dgli_csv.display()))?;
 
-    // 4. Train on two thirds of the demonstrations, test on the rest.
+    // 4. Train on all but the held-out demonstrations (the last repetition of every
+    // sequence, or a random third with one repetition), test on those.
     let label_names: Vec<String> = registry
         .labels
         .labels
