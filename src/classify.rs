@@ -4,8 +4,10 @@
 //! accuracy and confusion matrix in the registry's label order.
 //!
 //! The paper's experiment (30 repetitions, three representations, scikit-learn) is
-//! `python -m clothtool.experiments.table2`; this module is the small, dependency-free
-//! version of one repetition.
+//! `python -m clothtool.experiments.table2`; this module is the small version of one
+//! repetition that needs no Python. It trains its own forests; evaluating a forest
+//! exported from scikit-learn (`clothtool serve --model`, `label --model`) is
+//! [`crate::forest`].
 //!
 //! ```
 //! use clothtool::classify::{Forest, ForestOptions};
