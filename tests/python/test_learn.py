@@ -336,6 +336,25 @@ def test_table2_rejects_bad_arguments(tmp_path):
         table2.parse_args(["--train", "x", "--out", str(tmp_path), "--reprs", "pixels"])
     with pytest.raises(ValueError, match="classifier"):
         table2._estimator_factory("nope.Nope", {})
+    for bad in ("0", "-2"):
+        with pytest.raises(SystemExit):
+            table2.parse_args(["--train", "x", "--out", str(tmp_path), "--jobs", bad])
+
+
+def test_table2_jobs_run_the_forest_on_threads_with_the_same_results(data):
+    X, y, groups = learn.dataset(data["train"], "dgli")
+    names = clothtool.label_names()
+    runs = {}
+    for jobs in (1, 2):
+        make = table2._estimator_factory(learn.DEFAULT_ESTIMATOR, {}, jobs)
+        assert make(0).get_params()["n_jobs"] == jobs
+        runs[jobs] = table2.run_protocol(X, y, groups, None, None, make=make,
+                                         label_names=names, repetitions=2)
+    assert runs[1]["test"] == runs[2]["test"]
+    assert (runs[1]["confusion_test"] == runs[2]["confusion_test"]).all()
+    # a classifier's own n_jobs is kept
+    make = table2._estimator_factory(learn.DEFAULT_ESTIMATOR, {"n_jobs": 1}, 2)
+    assert make(0).get_params()["n_jobs"] == 1
 
 
 def _corner_fold_with_a_correction() -> "clothtool.Trace":

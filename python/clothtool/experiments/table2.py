@@ -258,6 +258,9 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     p.add_argument("--classifier-params", default="{}", metavar="JSON",
                    help="constructor arguments of the classifier, as a JSON object")
     p.add_argument("--image-size", type=int, default=64, help="border image side, pixels")
+    p.add_argument("--jobs", type=int, default=-1,
+                   help="worker threads of a classifier that takes n_jobs (default -1: every "
+                   "core; results do not depend on it)")
     p.add_argument("--no-signatures", dest="signatures", action="store_false",
                    help="leave out the signature labeller's column (no training)")
     p.add_argument("--labels", help="label registry file (default: built in)")
@@ -274,6 +277,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
             p.error(f"--splits: unknown split {s!r} (expected {', '.join(SPLITS)})")
     if args.repetitions < 1:
         p.error("--repetitions must be at least 1")
+    if args.jobs == 0 or args.jobs < -1:
+        p.error("--jobs must be -1 (every core) or at least 1")
     if not 0.0 < args.test_size < 1.0:
         p.error("--test-size must be between 0 and 1")
     try:
@@ -285,12 +290,19 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     return args
 
 
-def _estimator_factory(spec: str, params: Dict[str, Any]) -> Callable[[int], Any]:
+def _estimator_factory(spec: str, params: Dict[str, Any], jobs: int = -1) -> Callable[[int], Any]:
+    """``make(seed)`` for :func:`run_protocol`: a fresh estimator seeded with ``seed`` and,
+    when it takes ``n_jobs`` and ``params`` does not set it, running on ``jobs`` threads (a
+    random forest's trees are the same for any ``n_jobs``)."""
     probe = learn.make_estimator(spec, **params)  # fails early on a bad --classifier
-    seeded = "random_state" in probe.get_params() and "random_state" not in params
+    names = probe.get_params()
+    seeded = "random_state" in names and "random_state" not in params
+    threaded = "n_jobs" in names and "n_jobs" not in params
 
     def make(seed: int) -> Any:
-        extra = {"random_state": seed} if seeded else {}
+        extra: Dict[str, Any] = {"random_state": seed} if seeded else {}
+        if threaded:
+            extra["n_jobs"] = jobs
         return learn.make_estimator(spec, **params, **extra)
 
     return make
@@ -301,7 +313,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     os.makedirs(args.out, exist_ok=True)
     registry = {"labels": args.labels, "grasp_types": args.grasp_types, "graph": args.graph}
     names = _native.label_names(args.labels)
-    make = _estimator_factory(args.classifier, args.classifier_params)
+    make = _estimator_factory(args.classifier, args.classifier_params, args.jobs)
     results: Dict[str, Any] = {
         "settings": {
             "classifier": args.classifier,
@@ -310,6 +322,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             "test_size": args.test_size,
             "seed": args.seed,
             "image_size": args.image_size,
+            "jobs": args.jobs,
             "train": args.train,
             "randomized": args.randomized,
             "signatures": args.signatures,
