@@ -96,26 +96,45 @@ pub(super) fn scan_decimal(b: &[u8]) -> Option<(Decimal, usize)> {
 
 impl Decimal {
     /// The correctly rounded f32, or `None` where exactness is not proven.
+    ///
+    /// `m * 10^k` is computed in f64: for `0 <= k <= 22` one multiply of two exact f64s
+    /// (so the f64 is the correctly rounded one), for `-22 <= k < 0` one multiply by the
+    /// f64 nearest `10^k` (no divide: about a third of this function's time went to
+    /// `divsd`), whose two roundings leave it within 2 f64 ulps of the true value. The
+    /// f64 then narrows to the correctly rounded f32 unless an f32 rounding midpoint may
+    /// lie between it and the true value: midpoints are the f64s whose low 29 bits are
+    /// `0x1000_0000`, so any f64 within `MIDPOINT_MARGIN` of that pattern falls back to
+    /// the general parser (about 1 input in 30 million).
     pub(super) fn to_f32(self) -> Option<f32> {
         const POW10: [f64; 23] = [
             1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
             1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
         ];
+        const NEG_POW10: [f64; 23] = [
+            1e0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13,
+            1e-14, 1e-15, 1e-16, 1e-17, 1e-18, 1e-19, 1e-20, 1e-21, 1e-22,
+        ];
+        /// Distance (in f64 bit patterns) from a midpoint under which a result is not
+        /// trusted: the error bound is 2 ulps (4 counted in the binade below a power of
+        /// two), doubled for margin.
+        const MIDPOINT_MARGIN: u64 = 8;
         let Decimal { m, k, neg } = self;
         let mf = m as f64;
-        let d = if m == 0 {
-            0.0
+        let (d, exact) = if m == 0 {
+            (0.0, true)
         } else if (0..=22).contains(&k) {
-            mf * POW10[k as usize]
+            (mf * POW10[k as usize], true)
         } else if (-22..0).contains(&k) {
-            mf / POW10[(-k) as usize]
+            (mf * NEG_POW10[(-k) as usize], false)
         } else {
             return None;
         };
         if d != 0.0 {
-            // Outside the normal f32 range, or exactly halfway between two f32s.
+            let low = d.to_bits() & 0x1FFF_FFFF;
+            let margin = if exact { 0 } else { MIDPOINT_MARGIN };
+            // Outside the normal f32 range, or (near) halfway between two f32s.
             if !(f64::from(f32::MIN_POSITIVE)..=f64::from(f32::MAX)).contains(&d)
-                || d.to_bits() & 0x1FFF_FFFF == 0x1000_0000
+                || low.abs_diff(0x1000_0000) <= margin
             {
                 return None;
             }
@@ -220,6 +239,35 @@ mod tests {
             }
             check(&text);
         }
+    }
+
+    #[test]
+    fn fast_decimal_parse_matches_std_next_to_f32_rounding_midpoints() {
+        // Decimals of 15-16 significant digits (so the mantissa fits 2^53 and the fast
+        // path may take them) within 64 f64 ulps of the point halfway between two
+        // neighbouring f32s, where the multiply by an inexact 10^-k could round the wrong
+        // way: each must parse as std does, the ones nearest the midpoint by falling back.
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut fast = 0;
+        for _ in 0..200_000 {
+            // A normal f32 in [1e-6, 1e6), the midpoint to its successor (exact in f64).
+            let v = f32::from_bits(0x3586_37BD + (next() % 0x1A00_0000) as u32);
+            let up = f32::from_bits(v.to_bits() + 1);
+            let mid = (f64::from(v) + f64::from(up)) / 2.0;
+            let nudge = (next() % 129) as i64 - 64;
+            let near = f64::from_bits((mid.to_bits() as i64 + nudge) as u64);
+            let digits = 15 + (next() % 2) as usize;
+            let text = format!("{:.*e}", digits - 1, near);
+            check(&text);
+            fast += u32::from(parse_decimal_f32(format!("{text}\"").as_bytes()).is_some());
+        }
+        assert!(fast > 100_000, "most of them take the fast path: {fast}");
     }
 
     #[test]

@@ -106,7 +106,7 @@ impl FrameScan {
                     let e = &mut self.elems[open as usize];
                     let name = &b[e.name.0 as usize..e.name.1 as usize];
                     let closing = b[at + 2..end].trim_ascii_end();
-                    if closing != name {
+                    if !same(closing, name) {
                         self.odd = true;
                     }
                     e.close = at as u32;
