@@ -5,7 +5,7 @@
 //! spell them (the shortest text that reads back as the same f32: `-0.2236842`,
 //! `0.0032729574`, `0.25`, `0`), each from the start of a value inside a buffer with a
 //! quote after it, as the reader sees them; both must give the same bits. Criterion
-//! times each, then a best-of-7 loop prints their ratio measured in the same run.
+//! times each, then the two alternate 7 times and the best of each gives their ratio.
 //!
 //! `cargo bench -p dataset --bench decimal`
 
@@ -72,14 +72,10 @@ fn same_bits(text: &[u8], starts: &[usize]) {
     }
 }
 
-fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
-    (0..n)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
+fn seconds(f: impl FnOnce()) -> f64 {
+    let t = Instant::now();
+    f();
+    t.elapsed().as_secs_f64()
 }
 
 fn benches(c: &mut Criterion) {
@@ -102,10 +98,10 @@ fn comparison() {
     let mut theirs = f64::INFINITY;
     // Alternate the two so that a noisy moment hits both alike.
     for _ in 0..7 {
-        ours = ours.min(best_of(1, || {
+        ours = ours.min(seconds(|| {
             black_box(in_tree(&text, &starts));
         }));
-        theirs = theirs.min(best_of(1, || {
+        theirs = theirs.min(seconds(|| {
             black_box(crate_parser(&text, &starts));
         }));
     }
