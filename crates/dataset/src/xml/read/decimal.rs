@@ -256,7 +256,7 @@ mod tests {
         };
         let mut fast = 0;
         for _ in 0..200_000 {
-            // A normal f32 in [1e-6, 1e6), the midpoint to its successor (exact in f64).
+            // A normal f32 in [1e-6, 4.5e9), the midpoint to its successor (exact in f64).
             let v = f32::from_bits(0x3586_37BD + (next() % 0x1A00_0000) as u32);
             let up = f32::from_bits(v.to_bits() + 1);
             let mid = (f64::from(v) + f64::from(up)) / 2.0;
