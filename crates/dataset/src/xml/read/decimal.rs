@@ -186,6 +186,16 @@ fn read_digits(b: &[u8], i: &mut usize, m: &mut u64, digits: &mut u32) -> usize 
 mod tests {
     use super::parse_decimal_f32;
 
+    /// A xorshift64 stream from `seed` (nonzero): reproducible test inputs.
+    fn xorshift(mut x: u64) -> impl FnMut() -> u64 {
+        move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        }
+    }
+
     fn check(text: &str) {
         let quoted = format!("{text}\"");
         let want: f32 = text.parse().expect("valid");
@@ -218,13 +228,7 @@ mod tests {
     #[test]
     fn fast_decimal_parse_matches_std_on_random_decimals() {
         // Random mantissas of 1..=17 digits with random decimal points and exponents.
-        let mut x = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut next = xorshift(0x9E37_79B9_7F4A_7C15);
         for _ in 0..400_000 {
             let digits = 1 + next() % 17;
             let m = next() % 10u64.pow(digits as u32);
@@ -234,7 +238,7 @@ mod tests {
             if text.ends_with('.') {
                 text.push('0');
             }
-            if next() % 3 == 0 {
+            if next().is_multiple_of(3) {
                 text.push_str(&format!("e-{}", next() % 12));
             }
             check(&text);
@@ -247,13 +251,7 @@ mod tests {
         // path may take them) within 64 f64 ulps of the point halfway between two
         // neighbouring f32s, where the multiply by an inexact 10^-k could round the wrong
         // way: each must parse as std does, the ones nearest the midpoint by falling back.
-        let mut x = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut next = xorshift(0x2545_F491_4F6C_DD1D);
         let mut fast = 0;
         for _ in 0..200_000 {
             // A normal f32 in [1e-6, 4.5e9), the midpoint to its successor (exact in f64).
