@@ -14,6 +14,8 @@
 //! (`sleep_radius`, m), `--self-friction MU` (`contact.self_friction`), `--max-compression F`
 //! (`material.max_compression`), `--fold-shortening on|off` (`material.fold_shortening`),
 //! `--line-half-length M` (`grasp.line_half_length`, the L grasp's reach along the edge),
+//! `--bend-compliance C` (`material.bend_compliance`, m/N), `--bend-creep R`
+//! (`material.bend_creep`, 1/s), `--bend-yield F` (`material.bend_yield`),
 //! `--save-traces DIR` (writes `DIR/<scenario>.jsonl`, what
 //! the hands did: `clothtool simulate --trace DIR/<scenario>.jsonl --scene napkin` replays
 //! it for `clothtool render`).
@@ -36,6 +38,9 @@ fn main() {
     let mut max_compression: Option<f32> = None;
     let mut fold_shortening: Option<bool> = None;
     let mut line_half_length: Option<f32> = None;
+    let mut bend_compliance: Option<f32> = None;
+    let mut bend_creep: Option<f32> = None;
+    let mut bend_yield: Option<f32> = None;
     let mut save_traces: Option<std::path::PathBuf> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -80,6 +85,19 @@ fn main() {
                         .expect("--line-half-length M"),
                 )
             }
+            "--bend-compliance" => {
+                bend_compliance = Some(
+                    value("--bend-compliance")
+                        .parse()
+                        .expect("--bend-compliance C"),
+                )
+            }
+            "--bend-creep" => {
+                bend_creep = Some(value("--bend-creep").parse().expect("--bend-creep R"))
+            }
+            "--bend-yield" => {
+                bend_yield = Some(value("--bend-yield").parse().expect("--bend-yield F"))
+            }
             "--save-traces" => save_traces = Some(value("--save-traces").into()),
             _ => words.push(a),
         }
@@ -111,6 +129,15 @@ fn main() {
         }
         if let Some(h) = line_half_length {
             scene.params.grasp.line_half_length = h;
+        }
+        if let Some(c) = bend_compliance {
+            scene.params.material.bend_compliance = c;
+        }
+        if let Some(r) = bend_creep {
+            scene.params.material.bend_creep = r;
+        }
+        if let Some(y) = bend_yield {
+            scene.params.material.bend_yield = y;
         }
     };
     let started = Instant::now();

@@ -167,13 +167,14 @@ fn builtin_corner_fold_records_a_clean_fold() {
     assert!(c0[2] - base_z > 0.0026, "c0 z {} over base {base_z}", c0[2]);
 
     // A clean fold lies flat: no particle under the table (radius 1.5 mm, less 0.1 mm
-    // of contact tolerance) and none higher than three thicknesses (9 mm). Two layers
-    // put particle centres at 1.5 and 4.5 mm; the rest is room for the crease's hinge.
-    // Issue 4: the crease used to stand 3.4 cm high here.
+    // of contact tolerance) and none higher than four thicknesses (12 mm). Two layers
+    // put particle centres at 1.5 and 4.5 mm; the rest is room for the crease's loop
+    // (9.3 mm high with the napkin's cotton bending, docs/physics.md "Bending
+    // stiffness"). Issue 4: the crease used to stand 3.4 cm high here.
     let t = 2.0 * h.cloth.particle_radius_m as f32;
     for (i, p) in x.iter().enumerate() {
         assert!(
-            p[2] > 0.5 * t - 1e-4 && p[2] < 3.0 * t,
+            p[2] > 0.5 * t - 1e-4 && p[2] < 4.0 * t,
             "particle {i} at {p:?} after settling: not lying flat"
         );
     }

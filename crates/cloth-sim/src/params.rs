@@ -89,7 +89,11 @@ pub struct Material {
     pub stretch_compliance: f32,
     /// Compliance of the cross diagonals of quads (m/N).
     pub shear_compliance: f32,
-    /// Compliance of the isometric bending constraints (m/N).
+    /// Compliance of the isometric bending constraints (m/N). The default, 0.5, gives
+    /// the dataset napkin a cotton napkin's bending length, about 3 cm in the
+    /// cantilever test (`napkin_bending_length_is_that_of_cotton`); 100 is chiffon
+    /// (1 cm). It is per constraint, so a finer mesh needs a smaller value for the same
+    /// cloth.
     pub bend_compliance: f32,
     /// Bending plasticity (as Obi's plastic yield and creep): where the discrete
     /// curvature `|K x|` of a bending constraint exceeds its rest value by more than
@@ -139,7 +143,7 @@ impl Default for Material {
         Self {
             stretch_compliance: 0.0,
             shear_compliance: 1e-4,
-            bend_compliance: 100.0,
+            bend_compliance: 0.5,
             bend_yield: 0.3,
             bend_creep: 4.0,
             max_compression: 0.02,

@@ -135,10 +135,13 @@ impl Scene {
     /// settles 10-12 % stretched (strain limiting included), at 8 about 3 %, for a third
     /// more time per frame (a hanging napkin's 10 rows need no more than 4).
     pub fn tablecloth() -> Self {
-        let params = SimParams {
+        let mut params = SimParams {
             substeps: 8,
             ..SimParams::default()
         };
+        // A light tablecloth, draping in folds over the 2 cm bar (the napkin's stiffer
+        // default has not been tried on the tablecloth scenario).
+        params.material.bend_compliance = 100.0;
         let bar_r = 0.02;
         let bar = Collider {
             shape: Shape::Capsule {

@@ -263,7 +263,7 @@ fn every_corner_folds_to_the_centre_with_a_smooth_crease() {
 }
 
 #[test]
-#[ignore = "issue 10 item 3: diagonal creases are 2.2 and 1.9 mm RMS rough (a staircase), 0.4 mm along the mesh lines"]
+#[ignore = "issue 10 item 3: diagonal creases 3.3 mm RMS rough (a staircase) against 0.8 mm along the mesh lines, with the cotton bending (2.2 and 1.9 against 0.4 with the 100 m/N chiffon)"]
 fn diagonal_folds_crease_as_straight_as_the_mesh_lines() {
     let rows = folds(&Scene::napkin());
     let axis = &rows[0].1;
@@ -278,7 +278,7 @@ fn diagonal_folds_crease_as_straight_as_the_mesh_lines() {
 }
 
 #[test]
-#[ignore = "issue 10 item 3: the crease ends 19.5, 6.4, 1.3, 6.6 mm past the fold line for c0..c3 (0.7-6 mm with bend creep off)"]
+#[ignore = "issue 10 item 3: the crease ends 19.4, 2.6, 19.7, 2.0 mm past the fold line for c0..c3 with the cotton bending (19.5, 6.4, 1.3, 6.6 with the 100 m/N chiffon)"]
 fn every_corner_folds_to_the_centre_alike() {
     let rows = folds(&Scene::napkin());
     let bulge: Vec<f32> = rows[3..].iter().map(|r| r.1.bulge).collect();

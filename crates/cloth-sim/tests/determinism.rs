@@ -11,9 +11,9 @@ use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
 /// The napkin with default parameters.
-const GOLDEN: u64 = 0xf1fa_85ec_0dad_c64e;
+const GOLDEN: u64 = 0x7bba_8413_5bc4_c0d3;
 /// The napkin in blocks of 100 particles.
-const GOLDEN_BLOCKS: u64 = 0x2c4b_966f_044a_63a7;
+const GOLDEN_BLOCKS: u64 = 0x36f7_196f_8121_0487;
 
 fn run(block_particles: Option<u32>) -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);

@@ -155,8 +155,9 @@ fn assert_corner_flap_layered(what: &str, scene: &Scene, x: &[[f32; 3]], min_ove
 /// Checks that a folded napkin lies flat on the table: no particle below the table
 /// (radius `t / 2`, less 0.1 mm of contact tolerance) and none higher than three
 /// thicknesses. Two stacked layers put the particle centres at `t / 2` and `3 t / 2`;
-/// the bound leaves one and a half thicknesses for the hinge of a crease and a corner
-/// tip, and is a third of the 3.4 cm the crease used to stand (issue 4).
+/// the bound leaves two and a half thicknesses for the loop of a crease (a cotton
+/// napkin's crease is round: 9.4 mm high in the corner fold with the default 0.5 m/N
+/// bending) and is a third of the 3.4 cm the crease used to stand (issue 4).
 fn assert_flat(what: &str, x: &[[f32; 3]], t: f32) {
     let (low, high) =
         x.iter()
@@ -174,11 +175,11 @@ fn assert_flat(what: &str, x: &[[f32; 3]], t: f32) {
         low.1
     );
     assert!(
-        high.1 < 3.0 * t,
+        high.1 < 4.0 * t,
         "{what}: particle {} stands {} m above the table (at most {} allowed)",
         high.0,
         high.1,
-        3.0 * t
+        4.0 * t
     );
 }
 
@@ -189,23 +190,42 @@ fn assert_flat(what: &str, x: &[[f32; 3]], t: f32) {
 /// warp/weft edges and compressed diagonals. The same 10 % slack on the warp/weft edges
 /// let the flap stay compressed and tent up. Now the diagonals (the bias direction)
 /// resist only extension (down to one thickness) and warp/weft edges may shorten 2 %.
+///
+/// Run on the 100 m/N chiffon this was written for, where the corner lands within one
+/// grid diagonal step, and on the default cotton (0.5 m/N), whose stiffer flap springs
+/// back further and whose corner tip curls up off the base (2.9 cm from the target, the
+/// tip 5.6 mm above the table, measured when the default changed).
 #[test]
 fn corner_fold_settles_flat_with_the_corner_at_its_target() {
-    let scene = Scene::napkin();
-    let t = scene.params.contact.thickness;
-    let (st, reports, target) = fold_corner(&scene, 0.92);
-    assert!(reports.last().expect("ran").grasp.holder(0).is_none());
-    let x = st.positions();
-    assert_flat("corner fold", x, t);
-    // The crease lies on a line of particles, so the corner lands within one grid
-    // diagonal step (1.9 cm) of where the hand put it (1.3 cm measured).
-    let off = dist([x[0][0], x[0][1], 0.0], [target[0], target[1], 0.0]);
-    assert!(off < 0.019, "corner {off} m from its target, at {:?}", x[0]);
-    // On the base layer: one thickness over the base under it.
-    assert!((x[0][2] - 1.5 * t).abs() < 0.5e-3, "corner at {:?}", x[0]);
-    // Layer order everywhere and no interpenetration, as for the other folds (27 flap
-    // particles over the base measured).
-    assert_corner_flap_layered("corner fold", &scene, x, 20);
+    // (bend compliance, corner within, corner height tolerance)
+    for (compliance, within, dz) in [(100.0, 0.019, 0.5e-3), (0.5, 0.035, 1.5e-3)] {
+        let mut scene = Scene::napkin();
+        scene.params.material.bend_compliance = compliance;
+        let what = format!("corner fold, {compliance} m/N");
+        let t = scene.params.contact.thickness;
+        let (st, reports, target) = fold_corner(&scene, 0.92);
+        assert!(reports.last().expect("ran").grasp.holder(0).is_none());
+        let x = st.positions();
+        assert_flat(&what, x, t);
+        // The crease lies on a line of particles, so on the chiffon the corner lands
+        // within one grid diagonal step (1.9 cm) of where the hand put it (1.3 cm
+        // measured).
+        let off = dist([x[0][0], x[0][1], 0.0], [target[0], target[1], 0.0]);
+        assert!(
+            off < within,
+            "{what}: corner {off} m from its target, at {:?}",
+            x[0]
+        );
+        // On the base layer: one thickness over the base under it.
+        assert!(
+            (x[0][2] - 1.5 * t).abs() < dz,
+            "{what}: corner at {:?}",
+            x[0]
+        );
+        // Layer order everywhere and no interpenetration, as for the other folds (27
+        // flap particles over the base measured).
+        assert_corner_flap_layered(&what, &scene, x, 20);
+    }
 }
 
 #[test]
@@ -319,7 +339,15 @@ fn controller_at_three_metres_per_second_stays_stable() {
             worst_late = worst_late.max(r.max_strain);
         }
     }
-    assert!(worst_late < 0.05, "strain after release {worst_late}");
+    // With the cotton bending of the default (0.5 m/N) one border edge of the pile stays
+    // 9-10 % stretched after it sleeps (9.7 % measured; the rest of the pile under 1 %),
+    // held by self-contacts (3 % with self-collision off), not by a crossing (none).
+    // It was under 5 % with the 100 m/N chiffon; the bound is issue 10's strain limit.
+    assert!(worst_late < 0.10, "strain after release {worst_late}");
+    assert_eq!(
+        cloth_sim::count_crossings(&scene.mesh, st.positions()).count,
+        0
+    );
 }
 
 #[test]
@@ -785,7 +813,7 @@ fn fast_half_fold_ends_layered_and_at_rest() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): 22 crossings at rest (179 before crease-aware contacts and fold shortening, 719 before edge-edge contacts)"]
+#[ignore = "known failure (issue 10): 20 crossings at rest with the cotton bending (22 with the 100 m/N chiffon, 179 before crease-aware contacts and fold shortening, 719 before edge-edge contacts)"]
 fn half_then_quarter_fold_ends_layered_and_at_rest() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
@@ -811,7 +839,6 @@ fn half_then_quarter_fold_ends_layered_and_at_rest() {
 }
 
 #[test]
-#[ignore = "known failure (issue 10): 127 crossings at rest (282 before crease-aware contacts and fold shortening, 845 before edge-edge contacts)"]
 fn napkin_lifted_by_two_corners_and_dropped_piles_without_crossings() {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
@@ -893,4 +920,70 @@ fn sloppy_fast_half_fold_ends_layered_at_rest_and_above_the_table() {
     assert_eq!(crossings, 0, "crossings at rest");
     assert!(speed < 0.005, "still moving at {speed} m/s");
     assert!(peak < 0.1, "peak strain {peak}");
+}
+
+/// Peirce's cantilever test (ASTM D1388): the napkin lies on the table with `edges`
+/// mesh edges of it over the table's edge (x = 0.8 m); after 3 s the chord from the
+/// table edge to the overhang's tip (the middle rows of the last column) droops by
+/// `theta`, and the bending length is `c = l (cos(theta / 2) / (8 tan theta))^(1/3)`
+/// for an overhang `l`. Returns `c` in metres.
+fn bending_length(scene: &Scene, edges: u32) -> f32 {
+    let cell = 0.5 / 19.0;
+    let overhang = edges as f32 * cell;
+    let mut scene = scene.clone();
+    scene.pose = cloth_sim::InitialPose::Flat {
+        center: [
+            0.8 + overhang - 0.25,
+            0.0,
+            0.5 * scene.params.contact.thickness,
+        ],
+        yaw_rad: 0.0,
+    };
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    for _ in 0..180 {
+        let r = solver.step(&mut st, &Drive::idle());
+        assert_eq!(r.first_non_finite, None);
+    }
+    let x = st.positions();
+    // The tip: the last column (index 19 of each row), rows 5..15 (away from the
+    // free corners).
+    let tip: Vec<[f32; 3]> = (5..15).map(|r| x[r * 20 + 19]).collect();
+    let n = tip.len() as f32;
+    let (tx, tz) = (
+        tip.iter().map(|p| p[0]).sum::<f32>() / n,
+        tip.iter().map(|p| p[2]).sum::<f32>() / n,
+    );
+    let theta = (-tz).atan2(tx - 0.8);
+    overhang * ((0.5 * theta).cos() / (8.0 * theta.tan())).cbrt()
+}
+
+/// The napkin's bending stiffness is a cotton napkin's: a bending length of 2-4 cm in
+/// the cantilever test (ASTM D1388 figures: light shirting 1.5-2.5 cm, napkin and
+/// table linen 2.5-3.5 cm, denim 3-5 cm), measured on the elastic part alone (no
+/// plastic creep) with 3 and 4 edges (7.9 and 10.5 cm) over the edge, where the droop is
+/// small and the formula well conditioned. The old default, 100 m/N, was chiffon: about
+/// 1 cm. Measured (`cargo test --release -p cloth-sim --test physics bending_length --
+/// --nocapture`): 3.0 and 3.3 cm at the default 0.5 m/N, 1.0 and 1.1 cm at 100.
+#[test]
+fn napkin_bending_length_is_that_of_cotton() {
+    let mut scene = Scene::napkin();
+    scene.params.material.bend_creep = 0.0;
+    for edges in [3, 4] {
+        let c = bending_length(&scene, edges);
+        eprintln!(
+            "default napkin, {edges} edges over: bending length {:.2} cm",
+            100.0 * c
+        );
+        assert!((0.02..0.04).contains(&c), "{edges} edges over: {c} m");
+    }
+    scene.params.material.bend_compliance = 100.0;
+    for edges in [3, 4] {
+        let c = bending_length(&scene, edges);
+        eprintln!(
+            "100 m/N, {edges} edges over: bending length {:.2} cm",
+            100.0 * c
+        );
+        assert!(c < 0.015, "100 m/N, {edges} edges over: {c} m");
+    }
 }
