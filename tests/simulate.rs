@@ -179,8 +179,10 @@ fn builtin_corner_fold_records_a_clean_fold() {
         );
     }
     // c0 lands near its mirror image across the fold line m01-m30 (the script aims 92 %
-    // of the way there): the crease forms on the nearest line of particles, at most one
-    // grid diagonal step (1.9 cm) away.
+    // of the way there): the crease forms on the nearest line of particles, and the
+    // cotton flap springs back (2.9 cm short measured; 1.3 cm with the old 100 m/N
+    // chiffon, which this bound, one grid diagonal step of 1.9 cm, was set for). The
+    // bound is the cloth-sim corner-fold test's for the default cloth.
     let (m01, m30) = (
         rec.frames[0].grasp_points[4].position,
         rec.frames[0].grasp_points[7].position,
@@ -197,7 +199,7 @@ fn builtin_corner_fold_records_a_clean_fold() {
     ];
     let off = (c0[0] - target[0]).hypot(c0[1] - target[1]);
     assert!(
-        off < 0.019,
+        off < 0.035,
         "c0 {c0:?} is {off} m from its target {target:?}"
     );
 }
