@@ -1,5 +1,5 @@
 //! Quick frames/s of the drop scene without criterion, for profiling:
-//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles] [sleep_radius_m] [refine] [crease_reach_m|auto|off] [fold_shortening 0|1]`.
+//! `cargo run --release -p cloth-sim --example drop_timing -- [n|tablecloth] [self_collision 0|1] [repeats] [block_particles] [sleep_radius_m] [refine] [crease_reach_m|auto|off] [fold_shortening 0|1] [bend_compliance]`.
 
 use std::time::Instant;
 
@@ -45,6 +45,9 @@ fn main() {
     }
     if let Some(f) = args.get(8) {
         s.params.material.fold_shortening = f != "0";
+    }
+    if let Some(c) = args.get(9).and_then(|s| s.parse().ok()) {
+        s.params.material.bend_compliance = c;
     }
     let mut best = f64::INFINITY;
     let mut last = None;
