@@ -399,7 +399,12 @@ pub struct FootprintParams {
     /// fraction of the footprint (default 0.02), so a crumpled pleat does not count.
     pub min_layer_fraction: f32,
     /// Outline corners closer than this fraction of `sqrt(hull area)` to the line
-    /// through their neighbours are dropped (default 0.05; 2.5 cm on the 0.5 m napkin).
+    /// through their neighbours are dropped (default 0.08: 4 cm on the flat 0.5 m
+    /// napkin, 2 cm on a quarter fold). A fold's crease is a loop as wide as a few
+    /// thicknesses that bulges up to 2 cm past the flap's edge at the ends of the
+    /// crease; at 0.05 those bulges counted as corners (6 where the quarter fold has 4).
+    /// The smallest true corner of the shipped signatures is 11 cm off its neighbours'
+    /// line (FO_1C's cut).
     pub outline_tolerance: f32,
 }
 
@@ -408,7 +413,7 @@ impl Default for FootprintParams {
         Self {
             cell_m: 0.005,
             min_layer_fraction: 0.02,
-            outline_tolerance: 0.05,
+            outline_tolerance: 0.08,
         }
     }
 }
