@@ -150,7 +150,6 @@ fn fo_h_to_fo_h_a_pp_mm() {
 }
 
 #[test]
-#[ignore = "issue 10: footprint 0.590 of flat, diagonal triangle is 0.5 (±0.08): with the cotton bending the crease forms about 4 cm toward the lifted corner and the hand drags the bottom layer"]
 fn diagonal_fold() {
     assert_scenario("diagonal_fold");
 }
