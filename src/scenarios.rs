@@ -979,8 +979,8 @@ fn strip_pp_mm(l: &Landmarks) -> Plan {
 /// `PP_c`: c0 onto the opposite corner c2, folding about the diagonal c1-c3. The carry
 /// is a half circle about the fold line (apex 35 cm, the corner's distance to it), as a
 /// hand turns a flap this large over whole; on the lower arc of the other folds (0.6 of
-/// that distance, domain.md §7.5) the cotton flap curls, its crease forms 5 cm short of
-/// the diagonal, and laying c0 on c2 drags the bottom layer 4 cm (docs/physics.md,
+/// that distance, domain.md §7.5) the cotton flap curls, its crease forms about 8 cm
+/// short of the diagonal, and laying c0 on c2 drags the bottom layer 4 cm (docs/physics.md,
 /// "Bending stiffness").
 fn diagonal_fold(l: &Landmarks) -> Plan {
     let mut grips = fold(
