@@ -153,7 +153,7 @@ fn assert_corner_flap_layered(what: &str, scene: &Scene, x: &[[f32; 3]], min_ove
 }
 
 /// Checks that a folded napkin lies flat on the table: no particle below the table
-/// (radius `t / 2`, less 0.1 mm of contact tolerance) and none higher than three
+/// (radius `t / 2`, less 0.1 mm of contact tolerance) and none higher than four
 /// thicknesses. Two stacked layers put the particle centres at `t / 2` and `3 t / 2`;
 /// the bound leaves two and a half thicknesses for the loop of a crease (a cotton
 /// napkin's crease is round: 9.4 mm high in the corner fold with the default 0.5 m/N
