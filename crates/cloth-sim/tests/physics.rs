@@ -967,23 +967,22 @@ fn bending_length(scene: &Scene, edges: u32) -> f32 {
 /// --nocapture`): 3.0 and 3.3 cm at the default 0.5 m/N, 1.0 and 1.1 cm at 100.
 #[test]
 fn napkin_bending_length_is_that_of_cotton() {
-    let mut scene = Scene::napkin();
-    scene.params.material.bend_creep = 0.0;
-    for edges in [3, 4] {
-        let c = bending_length(&scene, edges);
-        eprintln!(
-            "default napkin, {edges} edges over: bending length {:.2} cm",
-            100.0 * c
-        );
-        assert!((0.02..0.04).contains(&c), "{edges} edges over: {c} m");
-    }
-    scene.params.material.bend_compliance = 100.0;
-    for edges in [3, 4] {
-        let c = bending_length(&scene, edges);
-        eprintln!(
-            "100 m/N, {edges} edges over: bending length {:.2} cm",
-            100.0 * c
-        );
-        assert!(c < 0.015, "100 m/N, {edges} edges over: {c} m");
+    let default = Scene::napkin().params.material.bend_compliance;
+    // (bend compliance, the bending lengths it must give, m)
+    for (compliance, range) in [(default, 0.02..0.04), (100.0, 0.0..0.015)] {
+        let mut scene = Scene::napkin();
+        scene.params.material.bend_creep = 0.0;
+        scene.params.material.bend_compliance = compliance;
+        for edges in [3, 4] {
+            let c = bending_length(&scene, edges);
+            eprintln!(
+                "{compliance} m/N, {edges} edges over: bending length {:.2} cm",
+                100.0 * c
+            );
+            assert!(
+                range.contains(&c),
+                "{compliance} m/N, {edges} edges over: {c} m"
+            );
+        }
     }
 }
