@@ -48,6 +48,11 @@ fn main() {
             args.next()
                 .unwrap_or_else(|| panic!("{name} needs a value"))
         };
+        let mut number = |name: &str| -> f32 {
+            let v = value(name);
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name} needs a number, got {v:?}"))
+        };
         match a.as_str() {
             "--refine" => refine = Some(value("--refine").parse().expect("--refine N")),
             "--crease-reach" => {
@@ -60,44 +65,14 @@ fn main() {
             }
             "--untangle" => untangle = Some(value("--untangle") == "on"),
             "--substeps" => substeps = Some(value("--substeps").parse().expect("--substeps N")),
-            "--sleep-radius" => {
-                sleep_radius = Some(value("--sleep-radius").parse().expect("--sleep-radius M"))
-            }
-            "--self-friction" => {
-                self_friction = Some(
-                    value("--self-friction")
-                        .parse()
-                        .expect("--self-friction MU"),
-                )
-            }
-            "--max-compression" => {
-                max_compression = Some(
-                    value("--max-compression")
-                        .parse()
-                        .expect("--max-compression F"),
-                )
-            }
+            "--sleep-radius" => sleep_radius = Some(number("--sleep-radius")),
+            "--self-friction" => self_friction = Some(number("--self-friction")),
+            "--max-compression" => max_compression = Some(number("--max-compression")),
             "--fold-shortening" => fold_shortening = Some(value("--fold-shortening") == "on"),
-            "--line-half-length" => {
-                line_half_length = Some(
-                    value("--line-half-length")
-                        .parse()
-                        .expect("--line-half-length M"),
-                )
-            }
-            "--bend-compliance" => {
-                bend_compliance = Some(
-                    value("--bend-compliance")
-                        .parse()
-                        .expect("--bend-compliance C"),
-                )
-            }
-            "--bend-creep" => {
-                bend_creep = Some(value("--bend-creep").parse().expect("--bend-creep R"))
-            }
-            "--bend-yield" => {
-                bend_yield = Some(value("--bend-yield").parse().expect("--bend-yield F"))
-            }
+            "--line-half-length" => line_half_length = Some(number("--line-half-length")),
+            "--bend-compliance" => bend_compliance = Some(number("--bend-compliance")),
+            "--bend-creep" => bend_creep = Some(number("--bend-creep")),
+            "--bend-yield" => bend_yield = Some(number("--bend-yield")),
             "--save-traces" => save_traces = Some(value("--save-traces").into()),
             _ => words.push(a),
         }
