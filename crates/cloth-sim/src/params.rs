@@ -24,7 +24,10 @@ pub struct SimParams {
     /// Frame-level sleeping: while no hand holds the cloth, a free particle that has
     /// stayed within this distance (m) of one point for `sleep_frames` frames is held
     /// there (position kept, velocity zeroed) until a step moves it farther; this stops
-    /// resting layers that jitter in place. 0 disables.
+    /// resting layers that jitter in place. Once every free particle sleeps and none
+    /// has drifted a quarter of this radius over `sleep_frames` frames, the whole cloth
+    /// freezes: steps are skipped (`StepReport::frozen`) until a hand holds it or the
+    /// caller changes the state. 0 disables both.
     pub sleep_radius: f32,
     /// Frames a particle must stay within `sleep_radius` before it sleeps (at 60 Hz,
     /// 15 frames is 0.25 s: with the default 1 mm radius, a mean speed under 4 mm/s,

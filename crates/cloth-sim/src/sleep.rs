@@ -17,11 +17,27 @@ use crate::math::{V3, norm2, sub};
 /// particle moves per frame: at most `FOLLOW * sleep_radius` (0.05 mm, 3 mm/s at 60 Hz).
 const FOLLOW: f32 = 0.25;
 
-/// Where each particle settled and for how many frames it has stayed there.
+/// How far (in `sleep_radius`) any anchor may drift over `sleep_frames` frames with every
+/// particle asleep for the whole cloth to freeze: 0.25 mm in a quarter of a second at the
+/// defaults, 1 mm/s, a third of what one sleeping particle may still creep.
+const FREEZE_DRIFT: f32 = 0.25;
+
+/// Where each particle settled and for how many frames it has stayed there; and the
+/// whole cloth's sleep (an island in rigid-body terms): once every free particle has
+/// slept for `sleep_frames` frames with the anchors drifting less than
+/// `FREEZE_DRIFT * sleep_radius`, the cloth freezes and the solver skips its steps until a
+/// hand holds it or the caller changes the state.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Sleep {
     anchor: Vec<V3>,
     still: Vec<u32>,
+    /// Frames in a row with every free particle asleep, and the anchors at the first.
+    quiet: u32,
+    window: Vec<V3>,
+    /// The positions the cloth froze at, and whether the solver has checked them (a
+    /// cloth with crossings must not freeze: the contacts still have to undo them).
+    frozen: Option<Vec<V3>>,
+    checked: bool,
 }
 
 impl Sleep {
@@ -37,6 +53,7 @@ impl Sleep {
         radius: f32,
         frames: u32,
     ) -> usize {
+        self.frozen = None;
         if radius <= 0.0 || frames == 0 {
             return 0;
         }
@@ -46,7 +63,9 @@ impl Sleep {
         }
         let r2 = radius * radius;
         let mut asleep = 0;
+        let mut free = 0;
         for i in 0..x.len() {
+            free += usize::from(w[i] != 0.0);
             if awake || w[i] == 0.0 || norm2(sub(x[i], self.anchor[i])) > r2 {
                 self.anchor[i] = x[i];
                 self.still[i] = 0;
@@ -66,7 +85,54 @@ impl Sleep {
                 asleep += 1;
             }
         }
+        if awake || free == 0 || asleep < free {
+            self.quiet = 0;
+            return asleep;
+        }
+        if self.quiet == 0 {
+            self.window.clone_from(&self.anchor);
+        }
+        self.quiet += 1;
+        if self.quiet >= frames {
+            let drift = (FREEZE_DRIFT * radius).powi(2);
+            let settled = (0..x.len())
+                .filter(|&i| w[i] != 0.0)
+                .all(|i| norm2(sub(self.anchor[i], self.window[i])) <= drift);
+            if settled {
+                self.frozen = Some(x.to_vec());
+                self.checked = false;
+            } else {
+                // Still creeping: measure a new window from here.
+                self.quiet = 0;
+            }
+        }
         asleep
+    }
+
+    /// True if the cloth froze at exactly `x` and no free particle (inverse mass `w`
+    /// nonzero) has a velocity: the next step would change nothing but a sub-millimetre
+    /// drift, so the solver may skip it. A state the caller moved or pushed wakes it.
+    pub fn frozen_at(&self, x: &[V3], v: &[V3], w: &[f32]) -> bool {
+        self.frozen.as_deref() == Some(x)
+            && v.iter()
+                .zip(w)
+                .all(|(vi, &wi)| wi == 0.0 || *vi == [0.0; 3])
+    }
+
+    /// Whether the frozen state was checked and found fit to stay frozen.
+    pub fn checked(&self) -> bool {
+        self.checked
+    }
+
+    /// The solver's verdict on the frozen state: fit to stay frozen, or not (then the
+    /// cloth wakes and needs another full window of stillness before it may freeze).
+    pub fn check(&mut self, fit: bool) {
+        if fit {
+            self.checked = true;
+        } else {
+            self.frozen = None;
+            self.quiet = 0;
+        }
     }
 }
 

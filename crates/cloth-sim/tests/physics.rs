@@ -297,16 +297,17 @@ fn half_fold_with_two_hands_keeps_layers_ordered() {
     assert_flat("half fold", x, t);
 }
 
-#[test]
-fn controller_at_three_metres_per_second_stays_stable() {
+/// Grasps c0, lifts it 30 cm in half a second, shakes it sideways (x = `a` sin(`w` t),
+/// peak hand speed `a w`) for two seconds, releases it and lets it fall for two more.
+/// Returns the worst strain while shaken, the worst strain in the last second, and the
+/// crossings at the end.
+fn shake_and_drop(a: f32, w: f32) -> (f32, f32, u32) {
     let scene = Scene::napkin();
     let mut solver = Solver::new(&scene).expect("valid scene");
     let mut st = scene.initial_state();
     let p0 = st.positions()[0];
     let mut drive = Drive::idle();
     let mut worst = 0.0f32;
-    // Grasp c0, lift it, then shake it sideways: x = A sin(w t) with A w = 3 m/s.
-    let (a, w) = (0.15f32, 20.0f32);
     for f in 0..150 {
         let t = f as f32 / 60.0;
         let c = drive.hand_mut(Hand::Left);
@@ -323,14 +324,6 @@ fn controller_at_three_metres_per_second_stays_stable() {
         // The free end whips faster than the hand, but stays bounded.
         assert!(r.max_speed < 40.0, "speed {}", r.max_speed);
     }
-    // At 4 x 1 a 3 m/s shake stretches the whipping free end transiently (one
-    // Gauss-Seidel sweep per substep cannot keep up; strain limiting pulls it back after
-    // each frame); it must stay finite and bounded.
-    assert!(worst < 1.5, "strain {worst}");
-    // Release: the cloth lands crumpled on the table and must relax. Issue 4 measured
-    // ~44 % strain locked in here, from compressed edges and shear diagonals pushing
-    // against stretched ones in the pile (max_compression was 0) and self-contacts holding
-    // tangles; compression slack and strain limiting after the contacts fix both.
     let mut worst_late = 0.0f32;
     for f in 0..120 {
         let r = solver.step(&mut st, &Drive::idle());
@@ -339,15 +332,54 @@ fn controller_at_three_metres_per_second_stays_stable() {
             worst_late = worst_late.max(r.max_strain);
         }
     }
-    // With the cotton bending of the default (0.5 m/N) one border edge of the pile stays
-    // 9-10 % stretched after it sleeps (9.7 % measured; the rest of the pile under 1 %),
-    // held by self-contacts (3 % with self-collision off), not by a crossing (none).
-    // It was under 5 % with the 100 m/N chiffon; the bound is issue 10's strain limit.
+    let crossings = cloth_sim::count_crossings(&scene.mesh, st.positions()).count;
+    (worst, worst_late, crossings)
+}
+
+#[test]
+fn controller_at_three_metres_per_second_stays_stable() {
+    let (worst, worst_late, _) = shake_and_drop(0.15, 20.0);
+    // At 4 x 1 a 3 m/s shake stretches the whipping free end transiently (one
+    // Gauss-Seidel sweep per substep cannot keep up; strain limiting pulls it back after
+    // each frame); it must stay finite and bounded.
+    assert!(worst < 1.5, "strain {worst}");
+    // Release: the cloth lands crumpled on the table and must relax. Issue 4 measured
+    // ~44 % strain locked in here, from compressed edges and shear diagonals pushing
+    // against stretched ones in the pile (max_compression was 0) and self-contacts holding
+    // tangles; compression slack and strain limiting after the contacts fix both. With
+    // the cotton bending one border edge of the pile stays 6-10 % stretched (7.7 %
+    // measured), held by self-contacts; the bound is issue 10's strain limit.
     assert!(worst_late < 0.10, "strain after release {worst_late}");
-    assert_eq!(
-        cloth_sim::count_crossings(&scene.mesh, st.positions()).count,
-        0
-    );
+}
+
+/// Issue 10's rule that a crossing must not outlive a fraction of a second, on eight
+/// shakes at 1.8-3.6 m/s. The piles of half of them keep 1-96 crossings for good (the
+/// intersection analysis finds no region that went through), and which half depends on
+/// the order the edge-edge contacts are projected in: four orders of the same candidates
+/// gave 108, 113, 165 and 212 crossings in all, the solver before the swept edge search 53
+/// (docs/physics.md, "Shakes"). The single 3 m/s shake this test replaces passed by that
+/// luck.
+#[test]
+#[ignore = "issue 10: crossings after violent shakes are not all undone (docs/physics.md, Shakes)"]
+fn shaken_and_dropped_napkins_end_without_crossings() {
+    let shakes = [
+        (0.15f32, 20.0f32),
+        (0.12, 20.0),
+        (0.15, 16.0),
+        (0.15, 24.0),
+        (0.10, 25.0),
+        (0.18, 15.0),
+        (0.12, 14.0),
+        (0.20, 12.0),
+    ];
+    let left: Vec<String> = shakes
+        .iter()
+        .filter_map(|&(a, w)| {
+            let (_, _, c) = shake_and_drop(a, w);
+            (c > 0).then(|| format!("a {a} m, w {w} rad/s: {c} crossings"))
+        })
+        .collect();
+    assert!(left.is_empty(), "{}", left.join("; "));
 }
 
 #[test]

@@ -39,16 +39,16 @@ pub(crate) struct SelfCollision {
     /// Positions when the candidates were gathered, and the relative motion of a pair
     /// (m) they stay valid for.
     built_at: Vec<V3>,
-    slack: f32,
+    /// Per particle, the slack (m) of the gathering (see [`SelfCollision::refresh`]).
+    slack_of: Vec<f32>,
     valid: bool,
     /// Contacts pushed apart in the last projection pass, for velocity-level friction.
     contacts: Vec<SelfContact>,
-    /// Mesh edges and, per particle, the edges at it (`inc[inc_start[i]..inc_start[i+1]]`),
-    /// for edge-edge contacts; empty until [`SelfCollision::set_edges`].
+    /// Mesh edges, for edge-edge contacts; empty until [`SelfCollision::set_edges`].
     edges: Vec<[u32; 2]>,
-    inc_start: Vec<u32>,
-    inc: Vec<u32>,
-    edge_stamp: Vec<u32>,
+    /// Per edge, its grown box, and the sweep order (reused by every gathering).
+    edge_boxes: Vec<(V3, V3)>,
+    edge_order: Vec<u32>,
     /// Edge-edge candidates of the current list.
     pub edge_candidates: Vec<EdgeCandidate>,
     /// The last intersection analysis; gathering reverses the sides it says to.
@@ -107,7 +107,6 @@ impl SelfCollision {
             candidates: Vec::with_capacity(4 * n),
             active: 0,
             built_at: Vec::with_capacity(n),
-            slack: 0.0,
             valid: false,
             contacts: Vec::with_capacity(n),
             ..Self::default()
@@ -117,27 +116,8 @@ impl SelfCollision {
     /// Enables edge-edge contacts for the mesh `edges` over `n` particles: two sheets
     /// crossing at an angle can pass an edge through a triangle while every vertex stays
     /// clear of the other sheet's triangles, which particle-triangle contacts miss.
-    pub fn set_edges(&mut self, n: usize, edges: &[[u32; 2]]) {
-        let mut start = vec![0u32; n + 1];
-        for e in edges {
-            start[e[0] as usize + 1] += 1;
-            start[e[1] as usize + 1] += 1;
-        }
-        for i in 0..n {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start.clone();
-        let mut inc = vec![0u32; start[n] as usize];
-        for (k, e) in edges.iter().enumerate() {
-            for &p in e {
-                inc[fill[p as usize] as usize] = k as u32;
-                fill[p as usize] += 1;
-            }
-        }
+    pub fn set_edges(&mut self, edges: &[[u32; 2]]) {
         self.edges = edges.to_vec();
-        self.inc_start = start;
-        self.inc = inc;
-        self.edge_stamp = vec![u32::MAX; edges.len()];
     }
 
     /// Near-neighbour pairs are skipped only when their closest points lie within
@@ -153,11 +133,15 @@ impl SelfCollision {
     }
 
     /// Keeps the candidate list valid for the coming frame, gathering again only when it
-    /// may have gone stale (a Verlet list): the candidates cover every pair within
-    /// `contact_reach + slack` at gathering time, so they stay complete while no pair has
-    /// moved more than `slack` relative to each other. Relative motion is bounded by twice
-    /// the largest displacement relative to the mean one (a rigid drop needs no rebuild)
-    /// plus the frame's motion `2 * max |v - mean v| * dt`, capped at `max_motion`.
+    /// may have gone stale (a Verlet list with a slack per particle). Each particle `i`
+    /// gets a slack `s_i = skin / 2 + m_i` at gathering time, where `m_i = 2 |v_i - mean v|
+    /// dt` (capped at `max_motion`) is what it may move relative to the cloth's mean
+    /// motion in the coming frame; a pair is gathered within `contact_reach + s_p + s_q`.
+    /// The list then stays complete while every particle's displacement relative to the
+    /// mean one, plus its coming motion, is within its own slack: the pair's relative
+    /// motion is at most the sum of the two. A rigid drop needs no rebuild, and one fast
+    /// corner widens only its own pairs (a single slack for all, the largest, made two
+    /// thirds of the candidates of a manipulation pairs more than 15 mm apart).
     /// Returns true if it gathered.
     #[allow(clippy::too_many_arguments)]
     pub fn refresh(
@@ -180,47 +164,37 @@ impl SelfCollision {
             scale(m, 1.0 / n)
         };
         let vmean = mean(&|i| v[i]);
-        let vrel = v
-            .iter()
-            .map(|&vi| norm2(sub(vi, vmean)))
-            .fold(0.0f32, f32::max)
-            .sqrt();
-        let motion = (2.0 * vrel * dt).min(max_motion);
-        if self.valid && self.built_at.len() == x.len() {
+        let motion = |i: usize| (2.0 * norm(sub(v[i], vmean)) * dt).min(max_motion);
+        if self.valid && self.built_at.len() == x.len() && self.slack_of.len() == x.len() {
             let built = &self.built_at;
             let dmean = mean(&|i| sub(x[i], built[i]));
-            let drift = x
-                .iter()
-                .zip(built)
-                .map(|(&xi, &bi)| norm2(sub(sub(xi, bi), dmean)))
-                .fold(0.0f32, f32::max)
-                .sqrt();
-            // NaN drift fails the test and forces a gather, which then finds nothing.
-            if 2.0 * drift + motion <= self.slack {
+            // NaN fails the test and forces a gather, which then finds nothing.
+            let stale = (0..x.len()).any(|i| {
+                let drift = norm(sub(sub(x[i], built[i]), dmean));
+                let need = drift + motion(i);
+                !matches!(
+                    need.partial_cmp(&self.slack_of[i]),
+                    Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+                )
+            });
+            if !stale {
                 return false;
             }
         }
-        let slack = skin + motion;
-        self.gather(
-            x,
-            v,
-            tris,
-            contact_reach + slack,
-            contact_reach + slack,
-            are_neighbours,
-        );
+        let mut slack = std::mem::take(&mut self.slack_of);
+        slack.clear();
+        slack.extend((0..x.len()).map(|i| 0.5 * skin + motion(i)));
+        self.gather_within(x, v, tris, contact_reach, &slack, are_neighbours);
+        self.slack_of = slack;
         self.built_at.clear();
         self.built_at.extend_from_slice(x);
-        self.slack = slack;
         self.valid = x.iter().flatten().all(|c| c.is_finite());
         true
     }
 
-    /// Rebuilds the candidate list. `reach` bounds the particle-triangle distance of
-    /// interest (thickness + margin + motion in one frame), `cell` is the grid cell size.
-    /// Particles sharing an edge with a vertex of the triangle are skipped
-    /// (`are_neighbours`): the stretch and bending constraints already keep them apart, and
-    /// at a tight crease a thickness push between them fights the stretch constraints.
+    /// Rebuilds the candidate list with one `reach` for every pair and grid cells of at
+    /// least `cell` (tests; the solver gathers through [`SelfCollision::refresh`]).
+    #[cfg(test)]
     pub fn gather(
         &mut self,
         x: &[V3],
@@ -230,42 +204,90 @@ impl SelfCollision {
         cell: f32,
         are_neighbours: impl Fn(u32, u32) -> bool,
     ) {
+        let slack = vec![0.0; x.len()];
+        self.gather_in(x, v, tris, reach, &slack, cell, are_neighbours);
+    }
+
+    fn gather_within(
+        &mut self,
+        x: &[V3],
+        v: &[V3],
+        tris: &[[u32; 3]],
+        contact_reach: f32,
+        slack: &[f32],
+        are_neighbours: impl Fn(u32, u32) -> bool,
+    ) {
+        // Cells as large as a pair of resting particles needs: fast particles widen
+        // the query boxes, not the cells (large cells enumerate more particles).
+        let least = slack.iter().copied().fold(f32::INFINITY, f32::min);
+        let cell = contact_reach + 2.0 * least;
+        self.gather_in(x, v, tris, contact_reach, slack, cell, are_neighbours);
+    }
+
+    /// Rebuilds the candidate list. `reach` bounds the particle-triangle distance of
+    /// interest (thickness + margin + motion in one frame), `cell` is the grid cell size.
+    /// Particles sharing an edge with a vertex of the triangle are skipped
+    /// (`are_neighbours`): the stretch and bending constraints already keep them apart, and
+    /// at a tight crease a thickness push between them fights the stretch constraints.
+    /// Rebuilds the candidate list: particle-triangle pairs within `reach + s_p + s_t`
+    /// (`s_t` the largest `slack` of the triangle's vertices), grid cells of at least
+    /// `cell`. `reach` is thickness + margin.
+    #[allow(clippy::too_many_arguments)]
+    fn gather_in(
+        &mut self,
+        x: &[V3],
+        v: &[V3],
+        tris: &[[u32; 3]],
+        reach: f32,
+        slack: &[f32],
+        cell: f32,
+        are_neighbours: impl Fn(u32, u32) -> bool,
+    ) {
         self.candidates.clear();
+        let most = slack.iter().copied().fold(0.0f32, f32::max);
         if !self.grid.build(x, cell.max(reach)) {
             return;
         }
-        let reach2 = reach * reach;
         for t in tris {
             let (a, b, c) = (x[t[0] as usize], x[t[1] as usize], x[t[2] as usize]);
-            let lo = [
-                a[0].min(b[0]).min(c[0]) - reach,
-                a[1].min(b[1]).min(c[1]) - reach,
-                a[2].min(b[2]).min(c[2]) - reach,
-            ];
-            let hi = [
-                a[0].max(b[0]).max(c[0]) + reach,
-                a[1].max(b[1]).max(c[1]) + reach,
-                a[2].max(b[2]).max(c[2]) + reach,
-            ];
+            let st = slack[t[0] as usize]
+                .max(slack[t[1] as usize])
+                .max(slack[t[2] as usize]);
+            let tlo = [0, 1, 2].map(|k| a[k].min(b[k]).min(c[k]));
+            let thi = [0, 1, 2].map(|k| a[k].max(b[k]).max(c[k]));
+            let wide = reach + st + most;
+            let lo = tlo.map(|l| l - wide);
+            let hi = thi.map(|h| h + wide);
             let n = cross(sub(b, a), sub(c, a));
-            // |n| * reach: the plane-distance prefilter compares unnormalised distances.
-            let plane_reach = norm(n) * reach;
+            let nlen = norm(n);
+            // A bounding sphere about the centroid: the cheap rejection of the particles
+            // of the box that are clear of the triangle (most of them, in the same layer).
+            let centre = scale(add(add(a, b), c), 1.0 / 3.0);
+            let radius = norm2(sub(a, centre))
+                .max(norm2(sub(b, centre)))
+                .max(norm2(sub(c, centre)))
+                .sqrt();
             let cands = &mut self.candidates;
             let untangle = &self.untangle;
             let crease = &self.crease;
             self.grid.for_each_in_box(lo, hi, |p| {
                 let xp = x[p as usize];
-                if xp[0] < lo[0]
-                    || xp[0] > hi[0]
-                    || xp[1] < lo[1]
-                    || xp[1] > hi[1]
-                    || xp[2] < lo[2]
-                    || xp[2] > hi[2]
+                let r = reach + st + slack[p as usize];
+                if norm2(sub(xp, centre)) > (radius + r) * (radius + r) {
+                    return;
+                }
+                if xp[0] < tlo[0] - r
+                    || xp[0] > thi[0] + r
+                    || xp[1] < tlo[1] - r
+                    || xp[1] > thi[1] + r
+                    || xp[2] < tlo[2] - r
+                    || xp[2] > thi[2] + r
                 {
                     return;
                 }
                 let d = dot(sub(xp, a), n);
-                if d.abs() > plane_reach || p == t[0] || p == t[1] || p == t[2] {
+                // |n| * r: the plane-distance prefilter compares unnormalised distances.
+                if d.abs() > nlen * r || p == t[0] || p == t[1] || p == t[2] {
                     return;
                 }
                 let near = || {
@@ -277,7 +299,7 @@ impl SelfCollision {
                     return;
                 }
                 let (q, bary) = closest_on_triangle_bary(xp, a, b, c);
-                if norm2(sub(xp, q)) >= reach2 {
+                if norm2(sub(xp, q)) >= r * r {
                     return;
                 }
                 // A pair the analysis reverses is pushed apart even between near
@@ -315,84 +337,130 @@ impl SelfCollision {
                 });
             });
         }
-        self.gather_edges(x, reach, &are_neighbours);
+        self.gather_edges(x, reach, slack, &are_neighbours);
     }
 
     /// Edge-edge candidates: pairs of edges sharing no vertex and no mesh neighbour whose
-    /// closest points are interior to both and within `reach`, where the second edge has
-    /// an end within `reach` of the first's bounding box (the particles the grid of
-    /// `gather` finds there; an edge spanning the box with both ends outside it is missed,
-    /// which keeps the search as cheap as the particle-triangle one).
-    fn gather_edges(&mut self, x: &[V3], reach: f32, are_neighbours: &impl Fn(u32, u32) -> bool) {
+    /// closest points are interior to both and within `reach + s_e + s_f` (`s` the larger
+    /// `slack` of an edge's two ends). The pairs come from a sort and sweep of the edges'
+    /// boxes, each grown by `reach / 2` and its own slack, along the cloth's longest
+    /// extent: a fast edge widens only its own box, and every pair of overlapping boxes
+    /// is found once (a query of the particle grid around every edge, with the largest
+    /// slack for all, cost three quarters of a gathering).
+    fn gather_edges(
+        &mut self,
+        x: &[V3],
+        reach: f32,
+        slack: &[f32],
+        are_neighbours: &impl Fn(u32, u32) -> bool,
+    ) {
         self.edge_candidates.clear();
-        let reach2 = reach * reach;
         let Self {
-            grid,
             edges,
-            inc_start,
-            inc,
-            edge_stamp,
+            edge_boxes: boxes,
+            edge_order: order,
             edge_candidates,
             crease,
             ..
         } = self;
-        for (i, e) in edges.iter().enumerate() {
+        let pad_of = |e: &[u32; 2]| 0.5 * reach + slack[e[0] as usize].max(slack[e[1] as usize]);
+        boxes.clear();
+        boxes.extend(edges.iter().map(|e| {
             let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
-            let lo = [0, 1, 2].map(|k| a[k].min(b[k]) - reach);
-            let hi = [0, 1, 2].map(|k| a[k].max(b[k]) + reach);
-            grid.for_each_in_box(lo, hi, |j| {
-                let (s0, s1) = (
-                    inc_start[j as usize] as usize,
-                    inc_start[j as usize + 1] as usize,
-                );
-                for &k in &inc[s0..s1] {
-                    if (k as usize) <= i || edge_stamp[k as usize] == i as u32 {
-                        continue;
-                    }
-                    edge_stamp[k as usize] = i as u32;
-                    let f = edges[k as usize];
-                    // Edge pairs are never reversed by untangling: at a crossing the
-                    // crossing edge passes through the layer, so it has no side to
-                    // restore (reversing them too made the drop worse, docs/physics.md).
-                    let near = e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q)));
-                    if near && crease.is_none() {
-                        continue;
-                    }
-                    let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
-                    let Some((s, t, diff)) = closest_interior(a, b, c, d) else {
-                        continue;
-                    };
-                    if near && let Some((rest, r)) = crease {
+            let pad = pad_of(e);
+            (
+                [0, 1, 2].map(|k| a[k].min(b[k]) - pad),
+                [0, 1, 2].map(|k| a[k].max(b[k]) + pad),
+            )
+        }));
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        for (l, h) in boxes.iter() {
+            for k in 0..3 {
+                lo[k] = lo[k].min(l[k]);
+                hi[k] = hi[k].max(h[k]);
+            }
+        }
+        if !lo.iter().chain(&hi).all(|c| c.is_finite()) {
+            return;
+        }
+        let ext = [0, 1, 2].map(|k| hi[k] - lo[k]);
+        let ax = if ext[0] >= ext[1] && ext[0] >= ext[2] {
+            0
+        } else if ext[1] >= ext[2] {
+            1
+        } else {
+            2
+        };
+        let (ay, az) = ((ax + 1) % 3, (ax + 2) % 3);
+        order.clear();
+        order.extend(0..edges.len() as u32);
+        order.sort_unstable_by(|&p, &q| {
+            boxes[p as usize].0[ax]
+                .total_cmp(&boxes[q as usize].0[ax])
+                .then(p.cmp(&q))
+        });
+        for (oi, &p) in order.iter().enumerate() {
+            let (pl, ph) = boxes[p as usize];
+            for &q in &order[oi + 1..] {
+                let (ql, qh) = boxes[q as usize];
+                if ql[ax] > ph[ax] {
+                    break;
+                }
+                if ql[ay] > ph[ay] || pl[ay] > qh[ay] || ql[az] > ph[az] || pl[az] > qh[az] {
+                    continue;
+                }
+                let (i, k) = if p < q { (p, q) } else { (q, p) };
+                let (e, f) = (edges[i as usize], edges[k as usize]);
+                if e.iter().any(|v| f.contains(v)) {
+                    continue;
+                }
+                let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
+                let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
+                let r = pad_of(&e) + pad_of(&f);
+                let Some((s, t, diff)) = closest_interior(a, b, c, d) else {
+                    continue;
+                };
+                if norm2(diff) >= r * r {
+                    continue;
+                }
+                // Edge pairs are never reversed by untangling: at a crossing the
+                // crossing edge passes through the layer, so it has no side to
+                // restore (reversing them too made the drop worse, docs/physics.md).
+                let near = e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q)));
+                match crease {
+                    None if near => continue,
+                    Some((rest, cr)) if near => {
                         let at = |g: [u32; 2], u: f32| {
                             let (g0, g1) = (rest[g[0] as usize], rest[g[1] as usize]);
                             add(g0, scale(sub(g1, g0), u))
                         };
-                        if norm2(sub(at(*e, s), at(f, t))) < *r * *r {
+                        if norm2(sub(at(e, s), at(f, t))) < *cr * *cr {
                             continue;
                         }
                     }
-                    if norm2(diff) >= reach2 {
-                        continue;
-                    }
-                    let nn = cross(sub(b, a), sub(d, c));
-                    let l = norm(nn);
-                    if l.is_nan() || l <= 1e-9 {
-                        continue;
-                    }
-                    let n0 = scale(nn, 1.0 / l);
-                    let dd = dot(diff, n0);
-                    if dd == 0.0 {
-                        continue;
-                    }
-                    edge_candidates.push(EdgeCandidate {
-                        e: *e,
-                        f,
-                        n0,
-                        side: dd.signum(),
-                    });
+                    _ => {}
                 }
-            });
+                let nn = cross(sub(b, a), sub(d, c));
+                let l = norm(nn);
+                if l.is_nan() || l <= 1e-9 {
+                    continue;
+                }
+                let n0 = scale(nn, 1.0 / l);
+                let dd = dot(diff, n0);
+                if dd == 0.0 {
+                    continue;
+                }
+                edge_candidates.push(EdgeCandidate {
+                    e,
+                    f,
+                    n0,
+                    side: dd.signum(),
+                });
+            }
         }
+        // In edge order, whatever order the sweep found them in.
+        edge_candidates.sort_unstable_by_key(|c| (c.e, c.f));
     }
 
     /// One pass over the edge-edge candidates: the closest points of the two edges are
@@ -700,7 +768,7 @@ mod tests {
         ];
         let v = vec![[0.0; 3]; 4];
         let mut sc = SelfCollision::with_capacity(4);
-        sc.set_edges(4, &[[0, 1], [2, 3]]);
+        sc.set_edges(&[[0, 1], [2, 3]]);
         sc.gather(&x, &v, &[], 0.01, 0.05, |a, b| a == b);
         assert_eq!(sc.edge_candidates.len(), 1);
         x[0][2] = -0.002;
@@ -808,7 +876,7 @@ mod tests {
         ];
         let v = vec![[0.0; 3]; 4];
         let mut sc = SelfCollision::with_capacity(4);
-        sc.set_edges(4, &[[0, 1], [2, 3]]);
+        sc.set_edges(&[[0, 1], [2, 3]]);
         sc.gather(&x, &v, &[], 0.01, 0.05, |a, b| a == b);
         assert_eq!(sc.edge_candidates.len(), 1);
         // The held end goes 0.5 mm under: the closest point is 0.375 mm below edge 2-3.

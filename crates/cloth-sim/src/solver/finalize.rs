@@ -230,5 +230,6 @@ pub(super) fn report(s: &mut Solver, state: &ClothState, step: u64) -> StepRepor
         self_contact_count: s.self_collision.active,
         min_gap,
         grasp: GraspRegistry::from_state(&s.held_zones, state),
+        frozen: false,
     }
 }

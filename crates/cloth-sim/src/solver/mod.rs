@@ -47,6 +47,9 @@ pub struct StepReport {
     pub min_gap: Option<f32>,
     /// Which controller holds each grasp point.
     pub grasp: GraspRegistry,
+    /// The whole cloth was asleep and the step skipped: every free particle stayed put
+    /// (`sleep_radius`, `sleep_frames`; see [`SimParams::sleep_radius`]).
+    pub frozen: bool,
 }
 
 /// XPBD cloth solver for one scene. Validated at construction; [`Solver::step`] cannot
@@ -277,7 +280,7 @@ impl Solver {
             mesh,
             params,
         };
-        solver.self_collision.set_edges(n, solver.mesh.edges());
+        solver.self_collision.set_edges(solver.mesh.edges());
         let reach = solver.params.contact.crease_reach.unwrap_or_else(|| {
             let shortest = edge_rest.iter().map(|e| e.2).fold(f32::INFINITY, f32::min);
             AUTO_CREASE_REACH * shortest
@@ -379,6 +382,18 @@ impl Solver {
         self.step_here(state, drive)
     }
 
+    /// Whether a cloth that froze at `x` may stay frozen: only without crossings (with
+    /// self-collision on), which the contacts must still undo. Counted once per freeze.
+    fn frozen_is_clean(&mut self, x: &[V3]) -> bool {
+        if self.sleep.checked() {
+            return true;
+        }
+        let clean = !self.params.contact.self_collision
+            || crate::diagnostics::count_crossings(&self.mesh, x).count == 0;
+        self.sleep.check(clean);
+        clean
+    }
+
     fn step_here(&mut self, state: &mut ClothState, drive: &Drive) -> StepReport {
         assert_eq!(
             state.x.len(),
@@ -393,7 +408,6 @@ impl Solver {
             let held: Vec<u32> = state.holds.iter().map(|h| h.particle).collect();
             self.rebuild_attachments(&held);
         }
-        let p = &self.params;
         self.w.copy_from_slice(&self.base_w);
         for hold in &state.holds {
             self.w[hold.particle as usize] = 0.0;
@@ -402,6 +416,22 @@ impl Solver {
             let end = grasp::pose_of(drive, hand);
             (state.last_pose[hand.index()].unwrap_or(end), end)
         });
+        if state.holds.is_empty()
+            && !self.self_collision.untangle.tangled
+            && self.sleep.frozen_at(&state.x, &state.v, &self.base_w)
+            && self.frozen_is_clean(&state.x)
+        {
+            // The whole cloth sleeps (crate::sleep): nothing to solve this frame.
+            for hand in Hand::BOTH {
+                state.last_pose[hand.index()] = Some(poses[hand.index()].1);
+            }
+            let step = state.steps;
+            state.steps += 1;
+            let mut report = finalize::report(self, state, step);
+            report.frozen = true;
+            return report;
+        }
+        let p = &self.params;
 
         predict::aerodynamics(
             &mut self.accel,
