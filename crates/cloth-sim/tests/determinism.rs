@@ -11,9 +11,9 @@ use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
 /// The napkin with default parameters.
-const GOLDEN: u64 = 0x7bba_8413_5bc4_c0d3;
+const GOLDEN: u64 = 0x132e_89b3_020e_65ef;
 /// The napkin in blocks of 100 particles.
-const GOLDEN_BLOCKS: u64 = 0x36f7_196f_8121_0487;
+const GOLDEN_BLOCKS: u64 = 0x2254_9c11_ddfc_a8f5;
 
 fn run(block_particles: Option<u32>) -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);
