@@ -382,6 +382,85 @@ fn shaken_and_dropped_napkins_end_without_crossings() {
     assert!(left.is_empty(), "{}", left.join("; "));
 }
 
+/// The whole-cloth sleep: a napkin lying on the table freezes (its steps are skipped and
+/// change no bit of the positions), a grasp wakes it, and so does a push.
+#[test]
+fn a_resting_napkin_freezes_and_a_grasp_or_a_push_wakes_it() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let mut st = scene.initial_state();
+    let idle = Drive::idle();
+    let first = (0..120).find(|_| solver.step(&mut st, &idle).frozen);
+    // Every particle sleeps after 15 still frames, and the cloth freezes 15 frames later.
+    let first = first.expect("a napkin flat on the table freezes within 2 s");
+    assert!((25..=60).contains(&first), "froze at frame {first}");
+    let at = st.positions().to_vec();
+    for _ in 0..30 {
+        assert!(solver.step(&mut st, &idle).frozen);
+    }
+    assert_eq!(st.positions(), &at[..]);
+    assert!(st.velocities().iter().all(|v| *v == [0.0; 3]));
+
+    // A push on one particle wakes the cloth, which then settles and freezes again.
+    st.velocities_mut()[210] = [0.0, 0.0, 0.5];
+    assert!(!solver.step(&mut st, &idle).frozen);
+    assert_ne!(st.positions(), &at[..]);
+    assert!((0..120).any(|_| solver.step(&mut st, &idle).frozen));
+
+    // A hand pinching the corner wakes it and lifts the corner.
+    let c0 = st.positions()[0];
+    let mut drive = Drive::idle();
+    for f in 0..30 {
+        let c = drive.hand_mut(Hand::Left);
+        c.trigger = 1.0;
+        c.mode = GraspMode::Point;
+        c.position = [c0[0], c0[1], c0[2] + 0.005 * f as f32];
+        assert!(!solver.step(&mut st, &drive).frozen, "frame {f}");
+    }
+    assert!(
+        st.positions()[0][2] > c0[2] + 0.1,
+        "{:?}",
+        st.positions()[0]
+    );
+}
+
+/// A cloth with crossings never freezes while they last: the contacts and the
+/// intersection analysis still have to undo them. The top layer of a half-folded napkin
+/// has one particle pushed under the bottom layer.
+#[test]
+fn a_napkin_with_crossings_does_not_freeze() {
+    let scene = Scene::napkin();
+    let mut solver = Solver::new(&scene).expect("valid scene");
+    let rest = scene.initial_state().positions().to_vec();
+    let cols = 20;
+    let y = |i: usize| rest[i][1];
+    let mid = 0.5 * (y(9 * cols) + y(10 * cols));
+    let mut x = rest.clone();
+    for (i, p) in x.iter_mut().enumerate() {
+        if i / cols >= 10 {
+            p[1] = 2.0 * mid - p[1];
+            p[2] += 0.006;
+        }
+    }
+    let under = 14 * cols + 10;
+    x[under][2] = rest[under][2] - 0.001;
+    let mut st = ClothState::from_positions(&scene.mesh, x).expect("valid positions");
+    let at_start = cloth_sim::count_crossings(&scene.mesh, st.positions()).count;
+    assert!(
+        at_start > 0,
+        "the pushed-under particle's edges cross the bottom layer"
+    );
+    let idle = Drive::idle();
+    for f in 0..240 {
+        let crossed = cloth_sim::count_crossings(&scene.mesh, st.positions()).count;
+        let r = solver.step(&mut st, &idle);
+        assert!(
+            !(r.frozen && crossed > 0),
+            "froze with {crossed} crossings at frame {f}"
+        );
+    }
+}
+
 #[test]
 fn line_grasp_takes_an_edge_segment_and_rotation_is_followed() {
     let scene = Scene::napkin();

@@ -756,6 +756,74 @@ mod tests {
         );
     }
 
+    /// The sort and sweep finds exactly the edge pairs a test of every pair finds, with a
+    /// different slack per particle, on an 8 x 8 sheet folded over itself and perturbed.
+    #[test]
+    fn swept_edge_pairs_are_those_of_an_all_pairs_search() {
+        let (rows, cols, h) = (8usize, 8usize, 0.026f32);
+        let mut x = Vec::new();
+        for r in 0..rows {
+            for c in 0..cols {
+                let wob = ((r * 7 + c * 13) % 11) as f32 * 0.0007;
+                let (px, pz) = if c < 4 {
+                    (c as f32 * h, 0.0)
+                } else {
+                    ((7 - c) as f32 * h + 0.3 * h, 0.004 + wob)
+                };
+                x.push([px + wob, r as f32 * h + 0.3 * wob, pz + wob]);
+            }
+        }
+        let id = |r: usize, c: usize| (r * cols + c) as u32;
+        let mut edges = Vec::new();
+        for r in 0..rows {
+            for c in 0..cols {
+                if c + 1 < cols {
+                    edges.push([id(r, c), id(r, c + 1)]);
+                }
+                if r + 1 < rows {
+                    edges.push([id(r, c), id(r + 1, c)]);
+                }
+                if r + 1 < rows && c + 1 < cols {
+                    edges.push([id(r, c), id(r + 1, c + 1)]);
+                }
+            }
+        }
+        edges.sort_unstable();
+        let slack: Vec<f32> = (0..x.len()).map(|i| 0.001 * (i % 5) as f32).collect();
+        let reach = 0.008;
+        let mut sc = SelfCollision::with_capacity(x.len());
+        sc.set_edges(&edges);
+        sc.gather_edges(&x, reach, &slack, &|a: u32, b: u32| a == b);
+        let found: Vec<([u32; 2], [u32; 2])> =
+            sc.edge_candidates.iter().map(|c| (c.e, c.f)).collect();
+        let pad = |e: [u32; 2]| 0.5 * reach + slack[e[0] as usize].max(slack[e[1] as usize]);
+        let mut all = Vec::new();
+        for (i, &e) in edges.iter().enumerate() {
+            for &f in &edges[i + 1..] {
+                if e.iter().any(|v| f.contains(v)) {
+                    continue;
+                }
+                let [a, b, c, d] = [e[0], e[1], f[0], f[1]].map(|k| x[k as usize]);
+                let Some((_, _, diff)) = closest_interior(a, b, c, d) else {
+                    continue;
+                };
+                let l = norm(cross(sub(b, a), sub(d, c)));
+                let r = pad(e) + pad(f);
+                if norm2(diff) < r * r && l > 1e-9 && dot(diff, cross(sub(b, a), sub(d, c))) != 0.0
+                {
+                    all.push((e, f));
+                }
+            }
+        }
+        all.sort_unstable();
+        assert!(
+            all.len() > 20,
+            "a folded sheet has edge pairs: {}",
+            all.len()
+        );
+        assert_eq!(found, all);
+    }
+
     #[test]
     fn keeps_crossing_edges_on_their_sides() {
         // Edge 0-1 along x at z = 0.002 above edge 2-3 along y at z = 0; a substep then
