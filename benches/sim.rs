@@ -46,6 +46,10 @@ fn scene(n: u32, substeps: u32, iterations: u32, self_collision: bool) -> Scene 
     s.params.substeps = substeps;
     s.params.iterations = iterations;
     s.params.contact.self_collision = self_collision;
+    // Every frame solved, as MuJoCo does: the whole-cloth sleep (on by default) would
+    // skip most of the episode's resting seconds. `real_time_factors` also reports the
+    // napkin with it on.
+    s.params.freeze = false;
     s
 }
 
@@ -171,6 +175,15 @@ fn real_time_factors() {
             fps / FPS
         );
     }
+    let mut frozen = scene(20, 4, 1, true);
+    frozen.params.freeze = true;
+    let fps = episode_fps(&frozen, 1, 5);
+    println!(
+        "sim/real_time: drop {} with whole-cloth sleep (the default) {fps:.0} frames/s = \
+         {:.1}x real time",
+        id(20, 4, 1, true, 1),
+        fps / FPS
+    );
 }
 
 /// What untangling (issue 10, `contact.untangle`) costs the headline row: the same

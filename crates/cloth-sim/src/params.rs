@@ -24,15 +24,18 @@ pub struct SimParams {
     /// Frame-level sleeping: while no hand holds the cloth, a free particle that has
     /// stayed within this distance (m) of one point for `sleep_frames` frames is held
     /// there (position kept, velocity zeroed) until a step moves it farther; this stops
-    /// resting layers that jitter in place. Once every free particle sleeps and none
-    /// has drifted a quarter of this radius over `sleep_frames` frames, the whole cloth
-    /// freezes: steps are skipped (`StepReport::frozen`) until a hand holds it or the
-    /// caller changes the state. 0 disables both.
+    /// resting layers that jitter in place (and, with `freeze`, the whole cloth sleeps
+    /// once every particle does). 0 disables both.
     pub sleep_radius: f32,
     /// Frames a particle must stay within `sleep_radius` before it sleeps (at 60 Hz,
     /// 15 frames is 0.25 s: with the default 1 mm radius, a mean speed under 4 mm/s,
     /// below the 5 mm/s the scenario suite calls resting).
     pub sleep_frames: u32,
+    /// Whole-cloth sleep: once every free particle sleeps and none has drifted a quarter
+    /// of `sleep_radius` over `sleep_frames` frames (and the cloth has no crossings), the
+    /// steps are skipped until a hand holds the cloth or the caller changes the state
+    /// (`StepReport::frozen`). Off, a resting cloth is solved every frame as before.
+    pub freeze: bool,
     /// Cloth material.
     pub material: Material,
     /// Air drag and lift.
@@ -72,6 +75,7 @@ impl Default for SimParams {
             sleep_threshold: 0.002,
             sleep_radius: 0.001,
             sleep_frames: 15,
+            freeze: true,
             material: Material::default(),
             aero: Aero::default(),
             contact: ContactParams::default(),

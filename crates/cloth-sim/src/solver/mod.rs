@@ -416,7 +416,8 @@ impl Solver {
             let end = grasp::pose_of(drive, hand);
             (state.last_pose[hand.index()].unwrap_or(end), end)
         });
-        if state.holds.is_empty()
+        if self.params.freeze
+            && state.holds.is_empty()
             && !self.self_collision.untangle.tangled
             && self.sleep.frozen_at(&state.x, &state.v, &self.base_w)
             && self.frozen_is_clean(&state.x)
