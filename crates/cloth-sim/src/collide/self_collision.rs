@@ -49,6 +49,7 @@ pub(crate) struct SelfCollision {
     /// Per edge, its grown box, and the sweep order (reused by every gathering).
     edge_boxes: Vec<(V3, V3)>,
     edge_order: Vec<u32>,
+    edge_sorted: Vec<[f32; 6]>,
     /// Edge-edge candidates of the current list.
     pub edge_candidates: Vec<EdgeCandidate>,
     /// The last intersection analysis; gathering reverses the sides it says to.
@@ -359,6 +360,7 @@ impl SelfCollision {
             edges,
             edge_boxes: boxes,
             edge_order: order,
+            edge_sorted: sorted,
             edge_candidates,
             crease,
             ..
@@ -400,16 +402,22 @@ impl SelfCollision {
                 .total_cmp(&boxes[q as usize].0[ax])
                 .then(p.cmp(&q))
         });
+        // The boxes in sweep order, sweep axis first: the inner loop reads memory in order.
+        sorted.clear();
+        sorted.extend(order.iter().map(|&p| {
+            let (l, h) = boxes[p as usize];
+            [l[ax], h[ax], l[ay], h[ay], l[az], h[az]]
+        }));
         for (oi, &p) in order.iter().enumerate() {
-            let (pl, ph) = boxes[p as usize];
-            for &q in &order[oi + 1..] {
-                let (ql, qh) = boxes[q as usize];
-                if ql[ax] > ph[ax] {
+            let pb = sorted[oi];
+            for (oj, qb) in sorted.iter().enumerate().skip(oi + 1) {
+                if qb[0] > pb[1] {
                     break;
                 }
-                if ql[ay] > ph[ay] || pl[ay] > qh[ay] || ql[az] > ph[az] || pl[az] > qh[az] {
+                if qb[2] > pb[3] || pb[2] > qb[3] || qb[4] > pb[5] || pb[4] > qb[5] {
                     continue;
                 }
+                let q = order[oj];
                 let (i, k) = if p < q { (p, q) } else { (q, p) };
                 let (e, f) = (edges[i as usize], edges[k as usize]);
                 if e.iter().any(|v| f.contains(v)) {
