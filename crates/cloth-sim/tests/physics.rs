@@ -354,7 +354,8 @@ fn controller_at_three_metres_per_second_stays_stable() {
 
 /// Issue 10's rule that a crossing must not outlive a fraction of a second, on eight
 /// shakes at 1.8-3.6 m/s. The piles of half of them keep 1-96 crossings for good (the
-/// intersection analysis finds no region that went through), and which half depends on
+/// contacts keep a crossing once they have taken it in, and the intersection analysis,
+/// off by default, ends them with 282 in all when on), and which half depends on
 /// the order the edge-edge contacts are projected in: four orders of the same candidates
 /// gave 108, 113, 165 and 212 crossings in all, the solver before the swept edge search 53
 /// (docs/physics.md, "Shakes"). The single 3 m/s shake this test replaces passed by that
