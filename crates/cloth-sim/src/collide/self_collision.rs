@@ -36,8 +36,7 @@ pub(crate) struct SelfCollision {
     pub candidates: Vec<Candidate>,
     /// Contacts that were active in the last projection pass.
     pub active: u32,
-    /// Positions when the candidates were gathered, and the relative motion of a pair
-    /// (m) they stay valid for.
+    /// Positions when the candidates were gathered.
     built_at: Vec<V3>,
     /// Per particle, the slack (m) of the gathering (see [`SelfCollision::refresh`]).
     slack_of: Vec<f32>,
@@ -114,7 +113,7 @@ impl SelfCollision {
         }
     }
 
-    /// Enables edge-edge contacts for the mesh `edges` over `n` particles: two sheets
+    /// Enables edge-edge contacts for the mesh `edges`: two sheets
     /// crossing at an angle can pass an edge through a triangle while every vertex stays
     /// clear of the other sheet's triangles, which particle-triangle contacts miss.
     pub fn set_edges(&mut self, edges: &[[u32; 2]]) {
@@ -172,11 +171,9 @@ impl SelfCollision {
             // NaN fails the test and forces a gather, which then finds nothing.
             let stale = (0..x.len()).any(|i| {
                 let drift = norm(sub(sub(x[i], built[i]), dmean));
-                let need = drift + motion(i);
-                !matches!(
-                    need.partial_cmp(&self.slack_of[i]),
-                    Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
-                )
+                (drift + motion(i))
+                    .partial_cmp(&self.slack_of[i])
+                    .is_none_or(|o| o.is_gt())
             });
             if !stale {
                 return false;
@@ -185,7 +182,11 @@ impl SelfCollision {
         let mut slack = std::mem::take(&mut self.slack_of);
         slack.clear();
         slack.extend((0..x.len()).map(|i| 0.5 * skin + motion(i)));
-        self.gather_within(x, v, tris, contact_reach, &slack, are_neighbours);
+        // Cells as large as a pair of resting particles needs: fast particles widen
+        // the query boxes, not the cells (large cells enumerate more particles).
+        let least = slack.iter().copied().fold(f32::INFINITY, f32::min);
+        let cell = contact_reach + 2.0 * least;
+        self.gather_in(x, v, tris, contact_reach, &slack, cell, are_neighbours);
         self.slack_of = slack;
         self.built_at.clear();
         self.built_at.extend_from_slice(x);
@@ -209,30 +210,12 @@ impl SelfCollision {
         self.gather_in(x, v, tris, reach, &slack, cell, are_neighbours);
     }
 
-    fn gather_within(
-        &mut self,
-        x: &[V3],
-        v: &[V3],
-        tris: &[[u32; 3]],
-        contact_reach: f32,
-        slack: &[f32],
-        are_neighbours: impl Fn(u32, u32) -> bool,
-    ) {
-        // Cells as large as a pair of resting particles needs: fast particles widen
-        // the query boxes, not the cells (large cells enumerate more particles).
-        let least = slack.iter().copied().fold(f32::INFINITY, f32::min);
-        let cell = contact_reach + 2.0 * least;
-        self.gather_in(x, v, tris, contact_reach, slack, cell, are_neighbours);
-    }
-
-    /// Rebuilds the candidate list. `reach` bounds the particle-triangle distance of
-    /// interest (thickness + margin + motion in one frame), `cell` is the grid cell size.
-    /// Particles sharing an edge with a vertex of the triangle are skipped
-    /// (`are_neighbours`): the stretch and bending constraints already keep them apart, and
-    /// at a tight crease a thickness push between them fights the stretch constraints.
     /// Rebuilds the candidate list: particle-triangle pairs within `reach + s_p + s_t`
-    /// (`s_t` the largest `slack` of the triangle's vertices), grid cells of at least
-    /// `cell`. `reach` is thickness + margin.
+    /// (`reach` is thickness + margin, `s_t` the largest `slack` of the triangle's
+    /// vertices), on grid cells of at least `cell`. Particles sharing an edge with a
+    /// vertex of the triangle are skipped (`are_neighbours`): the stretch and bending
+    /// constraints already keep them apart, and at a tight crease a thickness push between
+    /// them fights the stretch constraints.
     #[allow(clippy::too_many_arguments)]
     fn gather_in(
         &mut self,
@@ -261,22 +244,12 @@ impl SelfCollision {
             let hi = thi.map(|h| h + wide);
             let n = cross(sub(b, a), sub(c, a));
             let nlen = norm(n);
-            // A bounding sphere about the centroid: the cheap rejection of the particles
-            // of the box that are clear of the triangle (most of them, in the same layer).
-            let centre = scale(add(add(a, b), c), 1.0 / 3.0);
-            let radius = norm2(sub(a, centre))
-                .max(norm2(sub(b, centre)))
-                .max(norm2(sub(c, centre)))
-                .sqrt();
             let cands = &mut self.candidates;
             let untangle = &self.untangle;
             let crease = &self.crease;
             self.grid.for_each_in_box(lo, hi, |p| {
                 let xp = x[p as usize];
                 let r = reach + st + slack[p as usize];
-                if norm2(sub(xp, centre)) > (radius + r) * (radius + r) {
-                    return;
-                }
                 if xp[0] < tlo[0] - r
                     || xp[0] > thi[0] + r
                     || xp[1] < tlo[1] - r

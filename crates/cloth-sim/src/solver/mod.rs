@@ -48,7 +48,7 @@ pub struct StepReport {
     /// Which controller holds each grasp point.
     pub grasp: GraspRegistry,
     /// The whole cloth was asleep and the step skipped: every free particle stayed put
-    /// (`sleep_radius`, `sleep_frames`; see [`SimParams::sleep_radius`]).
+    /// (see [`SimParams::freeze`]).
     pub frozen: bool,
 }
 
