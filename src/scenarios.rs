@@ -537,6 +537,25 @@ fn fold_carry(to: [f32; 3], travel: f32, to_line: f32, roll: f32) -> Vec<Move> {
     ]
 }
 
+/// Two hands' landing points no farther apart than the points they hold (`span`, on
+/// the table plane): a person carrying an edge by two corners feels it go taut and
+/// does not stretch it, so independent landing errors that would pull the hands apart
+/// bring both in, half each, along the line between them. Closer landings are kept (a
+/// slack edge is what a person makes).
+fn keep_span(legs: &mut [([f32; 3], f32, f32)], span: f32) {
+    let [(a, ..), (b, ..)] = legs else { return };
+    let d = dist_xy(*a, *b);
+    if d <= span || d <= 1e-9 {
+        return;
+    }
+    let s = 0.5 * (d - span) / d;
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    a[0] += s * dx;
+    a[1] += s * dy;
+    b[0] -= s * dx;
+    b[1] -= s * dy;
+}
+
 /// A point or line fold of several grasped points about the line `a`-`b`, carried in
 /// step (the transport time of the longest travel for all).
 fn fold(
@@ -545,7 +564,7 @@ fn fold(
     b: [f32; 3],
     l: &Landmarks,
 ) -> Vec<Grip> {
-    let legs: Vec<([f32; 3], f32, f32)> = grips
+    let mut legs: Vec<([f32; 3], f32, f32)> = grips
         .iter()
         .map(|&(hand, p, _, _)| {
             let (m, to_line) = mirror(p, a, b);
@@ -556,6 +575,11 @@ fn fold(
             (to, dist_xy(p, to), to_line)
         })
         .collect();
+    if let [(_, p, ..), (_, q, ..)] = grips {
+        keep_span(&mut legs, dist_xy(*p, *q));
+        legs[0].1 = dist_xy(*p, legs[0].0);
+        legs[1].1 = dist_xy(*q, legs[1].0);
+    }
     let travel = legs.iter().map(|g| g.1).fold(0.0, f32::max);
     let to_line = legs.iter().map(|g| g.2).fold(0.0, f32::max);
     grips
@@ -828,14 +852,42 @@ fn half_fold_pp_mm(l: &Landmarks) -> Plan {
     }
 }
 
+/// How far inside a corner stack's inner corner, toward the cloth's centre, a hand
+/// pinches it, m.
+const STACK_PINCH_INSET: f32 = 0.005;
+
+/// Corners of a stack farther apart than this (m, table plane) are pinched at the
+/// inner one: a pinch between them would be more than the 2 cm pinch radius from
+/// each once the hand's height is counted.
+const STACK_APART: f32 = 0.02;
+
 /// The short edges of FO_H made by [`half_fold_pp_cc`]: (corner stack, fold-end
 /// midpoint) on the left (c0 on c3, m30) and on the right (c1 on c2, m12).
 fn fo_h_short_edges(l: &Landmarks) -> [([f32; 3], [f32; 3]); 2] {
-    // A hand pinches a corner stack where its layers are: between the two corners (a
-    // fold laid down in the air leaves them a few cm apart), at the top one's height.
+    // A hand pinches a corner stack where all its layers are, at the top one's height:
+    // between its two corners when they are close. A fold laid down in the air can
+    // leave them a few cm apart, and a pinch between them then takes one (3.5 cm apart,
+    // it took one and the other was left behind). The layers overlap inside the inner
+    // corner (the one nearer the cloth's centre), so a person pinches there, 5 mm in.
     let stack = |a: usize, b: usize| {
-        let m = mid(l.points[a], l.points[b]);
-        [m[0], m[1], l.top(&[a, b])[2]]
+        let (pa, pb) = (l.points[a], l.points[b]);
+        let top = l.top(&[a, b])[2];
+        if dist_xy(pa, pb) <= STACK_APART {
+            let m = mid(pa, pb);
+            return [m[0], m[1], top];
+        }
+        let inner = if dist_xy(pa, l.center) <= dist_xy(pb, l.center) {
+            pa
+        } else {
+            pb
+        };
+        let d = dist_xy(inner, l.center).max(1e-9);
+        let s = STACK_PINCH_INSET / d;
+        [
+            inner[0] + s * (l.center[0] - inner[0]),
+            inner[1] + s * (l.center[1] - inner[1]),
+            top,
+        ]
     };
     [
         (stack(C0, C3), l.points[M30]),
@@ -1938,6 +1990,69 @@ mod tests {
         let (m, d) = mirror([-0.25, -0.25, 0.1], [0.0, -0.25, 0.0], [-0.25, 0.0, 0.0]);
         assert!(m[0].abs() < 1e-6 && m[1].abs() < 1e-6 && m[2] == 0.1);
         assert!((d - 0.125 * 2f32.sqrt()).abs() < 1e-6);
+    }
+
+    /// The largest distance between the two hands (table plane) while both hold.
+    fn widest_two_hand_hold(plan: &Plan) -> f32 {
+        plan.trace
+            .samples()
+            .iter()
+            .filter(|s| s.hands.iter().all(|h| h.trigger >= 1.0))
+            .map(|s| dist_xy(s.hands[0].position, s.hands[1].position))
+            .fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn two_hands_never_carry_an_edge_wider_than_it_is() {
+        let scene = Scene::napkin();
+        let st = scene.initial_state();
+        let mut l = Landmarks::read(&scene.mesh, st.positions(), 0.003);
+        // c0 and c1 are 0.5 m apart along x; errors pulling the landings 6 cm apart.
+        l.style.landing_error = [[-0.03, 0.01], [0.03, -0.01]];
+        let wide = widest_two_hand_hold(&half_fold_pp_cc(&l));
+        assert!(wide > 0.49 && wide <= 0.5 + 1e-4, "hands {wide} m apart");
+        // Errors bringing them 4 cm closer are kept: a slack edge is human.
+        l.style.landing_error = [[0.02, 0.0], [-0.02, 0.0]];
+        let plan = half_fold_pp_cc(&l);
+        let last_hold = plan
+            .trace
+            .samples()
+            .iter()
+            .rfind(|s| s.hands.iter().all(|h| h.trigger >= 1.0))
+            .expect("a two-hand hold");
+        let d = dist_xy(last_hold.hands[0].position, last_hold.hands[1].position);
+        assert!((d - 0.46).abs() < 2e-3, "hands {d} m apart at the landing");
+        // Each hand comes in by half the excess, along the line between them.
+        let mut legs = vec![([0.0, 0.0, 0.0], 0.0, 0.0), ([0.3, 0.4, 0.0], 0.0, 0.0)];
+        keep_span(&mut legs, 0.4);
+        assert!((dist_xy(legs[0].0, legs[1].0) - 0.4).abs() < 1e-6);
+        assert!((legs[0].0[0] - 0.03).abs() < 1e-6 && (legs[0].0[1] - 0.04).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_corner_stack_is_pinched_where_both_layers_are() {
+        // FO_H: the left short edge at x = 0, c0 on c3 at the bottom; the cloth's
+        // centre at (0.125, 0).
+        let mut l = Landmarks {
+            points: [[0.0; 3]; 8],
+            center: [0.125, 0.0, 0.0],
+            thickness: 0.003,
+            cloth: Vec::new(),
+            style: Style::default(),
+        };
+        l.points[C0] = [0.0, -0.25, 0.002];
+        l.points[C3] = [0.004, -0.248, 0.005];
+        let [(stack, _), _] = fo_h_short_edges(&l);
+        // 4.5 mm apart: between them, at the top layer's height.
+        assert_eq!(stack, [0.002, -0.249, 0.005]);
+        // 3.5 cm apart (c3 inward): at c3, 5 mm toward the centre.
+        l.points[C3] = [0.035, -0.25, 0.005];
+        let [(stack, _), _] = fo_h_short_edges(&l);
+        let d = dist_xy(l.points[C3], l.center);
+        let s = 0.005 / d;
+        let want = [0.035 + s * 0.09, -0.25 + s * 0.25];
+        assert!((stack[0] - want[0]).abs() < 1e-6 && (stack[1] - want[1]).abs() < 1e-6);
+        assert_eq!(stack[2], 0.005);
     }
 
     #[test]
