@@ -177,6 +177,33 @@ impl Landmarks {
             })
     }
 
+    /// Where a hand takes the stack of grasp points `a` and `b` (two layers' corners or
+    /// edge midpoints after a fold) so that it holds both layers, at the top one's
+    /// height: between them when they are close. A fold laid down in the air can leave
+    /// them a few cm apart, and a pinch between them then takes one (3.5 cm apart, it
+    /// took one and the other was left behind). The layers overlap inside the inner
+    /// point (the one nearer the cloth's centre), so a person takes it there, 5 mm in.
+    fn stack(&self, a: usize, b: usize) -> [f32; 3] {
+        let (pa, pb) = (self.points[a], self.points[b]);
+        let top = self.top(&[a, b])[2];
+        if dist_xy(pa, pb) <= STACK_APART {
+            let m = mid(pa, pb);
+            return [m[0], m[1], top];
+        }
+        let c = self.center;
+        let inner = if dist_xy(pa, c) <= dist_xy(pb, c) {
+            pa
+        } else {
+            pb
+        };
+        let s = STACK_PINCH_INSET / dist_xy(inner, c).max(1e-9);
+        [
+            inner[0] + s * (c[0] - inner[0]),
+            inner[1] + s * (c[1] - inner[1]),
+            top,
+        ]
+    }
+
     /// The highest of the given grasp points (the top of a stack of layers).
     fn top(&self, ids: &[usize]) -> [f32; 3] {
         ids.iter()
@@ -537,18 +564,23 @@ fn fold_carry(to: [f32; 3], travel: f32, to_line: f32, roll: f32) -> Vec<Move> {
     ]
 }
 
+/// How much closer than the points they hold two hands may land, m (§7.5: the
+/// distance between the hands is kept within 2 cm, edge taut, light sag).
+const SPAN_SLACK: f32 = 0.02;
+
 /// Two hands' landing points no farther apart than the points they hold (`span`, on
-/// the table plane): a person carrying an edge by two corners feels it go taut and
-/// does not stretch it, so independent landing errors that would pull the hands apart
-/// bring both in, half each, along the line between them. Closer landings are kept (a
-/// slack edge is what a person makes).
+/// the table plane) and no more than [`SPAN_SLACK`] closer: a person carrying an edge
+/// by two corners feels it go taut and does not stretch it, nor lets it sag much
+/// (§7.5). Independent landing errors that break this move both landings, half each,
+/// along the line between them.
 fn keep_span(legs: &mut [([f32; 3], f32, f32)], span: f32) {
     let [(a, ..), (b, ..)] = legs else { return };
     let d = dist_xy(*a, *b);
-    if d <= span || d <= 1e-9 {
+    let want = d.clamp((span - SPAN_SLACK).max(0.0), span);
+    if want == d || d <= 1e-9 {
         return;
     }
-    let s = 0.5 * (d - span) / d;
+    let s = 0.5 * (d - want) / d;
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     a[0] += s * dx;
     a[1] += s * dy;
@@ -864,34 +896,9 @@ const STACK_APART: f32 = 0.02;
 /// The short edges of FO_H made by [`half_fold_pp_cc`]: (corner stack, fold-end
 /// midpoint) on the left (c0 on c3, m30) and on the right (c1 on c2, m12).
 fn fo_h_short_edges(l: &Landmarks) -> [([f32; 3], [f32; 3]); 2] {
-    // A hand pinches a corner stack where all its layers are, at the top one's height:
-    // between its two corners when they are close. A fold laid down in the air can
-    // leave them a few cm apart, and a pinch between them then takes one (3.5 cm apart,
-    // it took one and the other was left behind). The layers overlap inside the inner
-    // corner (the one nearer the cloth's centre), so a person pinches there, 5 mm in.
-    let stack = |a: usize, b: usize| {
-        let (pa, pb) = (l.points[a], l.points[b]);
-        let top = l.top(&[a, b])[2];
-        if dist_xy(pa, pb) <= STACK_APART {
-            let m = mid(pa, pb);
-            return [m[0], m[1], top];
-        }
-        let inner = if dist_xy(pa, l.center) <= dist_xy(pb, l.center) {
-            pa
-        } else {
-            pb
-        };
-        let d = dist_xy(inner, l.center).max(1e-9);
-        let s = STACK_PINCH_INSET / d;
-        [
-            inner[0] + s * (l.center[0] - inner[0]),
-            inner[1] + s * (l.center[1] - inner[1]),
-            top,
-        ]
-    };
     [
-        (stack(C0, C3), l.points[M30]),
-        (stack(C1, C2), l.points[M12]),
+        (l.stack(C0, C3), l.points[M30]),
+        (l.stack(C1, C2), l.points[M12]),
     ]
 }
 
@@ -1000,7 +1007,7 @@ fn strip_ll_m(l: &Landmarks) -> Plan {
     let grips = fold(
         &[(
             Hand::Right,
-            l.top(&[M01, M23]),
+            l.stack(M01, M23),
             PinchMode::Line,
             yaw_of(sl, sr),
         )],
@@ -2011,17 +2018,25 @@ mod tests {
         l.style.landing_error = [[-0.03, 0.01], [0.03, -0.01]];
         let wide = widest_two_hand_hold(&half_fold_pp_cc(&l));
         assert!(wide > 0.49 && wide <= 0.5 + 1e-4, "hands {wide} m apart");
-        // Errors bringing them 4 cm closer are kept: a slack edge is human.
+        // Errors bringing them 1.5 cm closer are kept (light sag); 4 cm closer come
+        // back to 2 cm.
+        let landed = |l: &Landmarks| {
+            let plan = half_fold_pp_cc(l);
+            let last_hold = plan
+                .trace
+                .samples()
+                .iter()
+                .rfind(|s| s.hands.iter().all(|h| h.trigger >= 1.0))
+                .expect("a two-hand hold")
+                .hands;
+            dist_xy(last_hold[0].position, last_hold[1].position)
+        };
+        l.style.landing_error = [[0.0075, 0.0], [-0.0075, 0.0]];
+        let d = landed(&l);
+        assert!((d - 0.485).abs() < 2e-3, "hands {d} m apart at the landing");
         l.style.landing_error = [[0.02, 0.0], [-0.02, 0.0]];
-        let plan = half_fold_pp_cc(&l);
-        let last_hold = plan
-            .trace
-            .samples()
-            .iter()
-            .rfind(|s| s.hands.iter().all(|h| h.trigger >= 1.0))
-            .expect("a two-hand hold");
-        let d = dist_xy(last_hold.hands[0].position, last_hold.hands[1].position);
-        assert!((d - 0.46).abs() < 2e-3, "hands {d} m apart at the landing");
+        let d = landed(&l);
+        assert!((d - 0.48).abs() < 2e-3, "hands {d} m apart at the landing");
         // Each hand comes in by half the excess, along the line between them.
         let mut legs = vec![([0.0, 0.0, 0.0], 0.0, 0.0), ([0.3, 0.4, 0.0], 0.0, 0.0)];
         keep_span(&mut legs, 0.4);
