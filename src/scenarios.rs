@@ -1534,6 +1534,10 @@ pub struct HoldCheck {
     pub expected: ExpectedHold,
     /// It was seen at some step of the manipulation.
     pub seen: bool,
+    /// How far its grasp points moved on the table plane from where the hand last held
+    /// them to the end of the manipulation (after the settle), m: the release slip of a
+    /// placed corner or edge. `None` if the hand never held them.
+    pub slip_m: Option<f32>,
 }
 
 /// What a scenario measured.
@@ -1668,6 +1672,8 @@ pub fn run_observed(
     for (k, planner) in scenario.steps.iter().enumerate() {
         let plan = planner(&Landmarks::read(mesh, state.positions(), thickness));
         let mut seen = vec![false; plan.holds.len()];
+        // Each expected hold's grasp points where its hand last held them.
+        let mut let_go: Vec<Option<Vec<[f32; 3]>>> = vec![None; plan.holds.len()];
         let steps = (plan.trace.duration_s() / dt).ceil() as u64;
         for n in 1..=steps {
             let hands = plan.trace.at(n as f64 * dt);
@@ -1697,25 +1703,41 @@ pub fn run_observed(
             if any {
                 last_held = Some(speeds.len() - 1);
             }
-            for (s, e) in seen.iter_mut().zip(&plan.holds) {
-                *s |= if e.points.is_empty() {
+            for ((s, e), at) in seen.iter_mut().zip(&plan.holds).zip(&mut let_go) {
+                let held = if e.points.is_empty() {
                     state.held_particles(e.hand).next().is_some()
                 } else {
                     e.points
                         .iter()
                         .any(|&p| report.grasp.holder(p) == Some(e.hand))
                 };
+                *s |= held;
+                if held && !e.points.is_empty() {
+                    *at = Some(grasp_point_positions(mesh, x, &e.points));
+                }
             }
         }
+        let x = state.positions();
         holds.extend(
             plan.holds
                 .into_iter()
                 .zip(seen)
-                .map(|(expected, seen)| HoldCheck {
-                    manipulation: k,
-                    grasp: plan.grasp,
-                    expected,
-                    seen,
+                .zip(let_go)
+                .map(|((expected, seen), at)| {
+                    let slip_m = at.map(|at| {
+                        grasp_point_positions(mesh, x, &expected.points)
+                            .iter()
+                            .zip(&at)
+                            .map(|(now, then)| dist_xy(*now, *then))
+                            .fold(0.0, f32::max)
+                    });
+                    HoldCheck {
+                        manipulation: k,
+                        grasp: plan.grasp,
+                        expected,
+                        seen,
+                        slip_m,
+                    }
                 }),
         );
     }
@@ -1747,6 +1769,29 @@ pub fn run_observed(
         holds,
         played: Trace::new(played)?,
     })
+}
+
+/// The positions of grasp points `ids` (mean of each one's particles) at `x`.
+fn grasp_point_positions(mesh: &ClothMesh, x: &[[f32; 3]], ids: &[usize]) -> Vec<[f32; 3]> {
+    ids.iter()
+        .map(|&i| {
+            let gp = &mesh.grasp_points()[i];
+            let mut s = [0.0f32; 3];
+            for &p in &gp.particles {
+                for k in 0..3 {
+                    s[k] += x[p as usize][k];
+                }
+            }
+            s.map(|v| v / gp.particles.len().max(1) as f32)
+        })
+        .collect()
+}
+
+impl Outcome {
+    /// The largest release slip of any hold (see [`HoldCheck::slip_m`]), m.
+    pub fn max_slip_m(&self) -> Option<f32> {
+        self.holds.iter().filter_map(|h| h.slip_m).reduce(f32::max)
+    }
 }
 
 /// Compares an outcome with the issue 10 thresholds: zero crossings at rest, at rest
@@ -1853,13 +1898,13 @@ pub fn check(scenario: &Scenario, o: &Outcome) -> Vec<String> {
 pub fn render_table(rows: &[(Scenario, Result<Outcome, PipelineError>)]) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    s.push_str("| scenario | crossings at rest (peak) | rest after release | peak strain | footprint / flat (want) | layers (want) | outline, aspect (want) | grasp flags | lowest z | verdict |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| scenario | crossings at rest (peak) | rest after release | peak strain | footprint / flat (want) | layers (want) | outline, aspect (want) | grasp flags | release slip | lowest z | verdict |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (sc, r) in rows {
         let o = match r {
             Ok(o) => o,
             Err(e) => {
-                let _ = writeln!(s, "| {} | error: {e} | | | | | | | | fail |", sc.name);
+                let _ = writeln!(s, "| {} | error: {e} | | | | | | | | | fail |", sc.name);
                 continue;
             }
         };
@@ -1894,6 +1939,9 @@ pub fn render_table(rows: &[(Scenario, Result<Outcome, PipelineError>)]) -> Stri
             ),
         };
         let seen = o.holds.iter().filter(|h| h.seen).count();
+        let slip = o
+            .max_slip_m()
+            .map_or("-".to_owned(), |m| format!("{:.1} cm", 100.0 * m));
         let failures = check(sc, o);
         let verdict = if failures.is_empty() {
             "pass".to_owned()
@@ -1902,7 +1950,7 @@ pub fn render_table(rows: &[(Scenario, Result<Outcome, PipelineError>)]) -> Stri
         };
         let _ = writeln!(
             s,
-            "| {} | {} ({}){} | {rest} | {:.1} % | {:.3} ({want_fp}) | {} ({want_layers}) | {}, {:.2} ({want_shape}) | {seen}/{} | {:.1} mm | {verdict} |",
+            "| {} | {} ({}){} | {rest} | {:.1} % | {:.3} ({want_fp}) | {} ({want_layers}) | {}, {:.2} ({want_shape}) | {seen}/{} | {slip} | {:.1} mm | {verdict} |",
             sc.name,
             o.crossings_at_rest,
             o.peak_crossings,

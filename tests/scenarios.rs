@@ -144,7 +144,7 @@ fn fo_h_to_fo_h_a_ll_m() {
 }
 
 #[test]
-#[ignore = "issue 10: 12 edge-through-triangle crossings at rest (peak 13); aspect 2.81, FO_H_A is 4 (±25 %)"]
+#[ignore = "issue 10: aspect 2.81, FO_H_A is 4 (±25 %)"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }
@@ -160,7 +160,7 @@ fn fast_sloppy_half_fold() {
 }
 
 #[test]
-#[ignore = "issue 10: 47 edge-through-triangle crossings at rest (peak 75); still moving at 354.1 mm/s 3.98 s after the last release"]
+#[ignore = "issue 10: 18 edge-through-triangle crossings at rest (peak 25); peak strain 10.8 % (limit 10 %)"]
 fn lift_and_drop() {
     assert_scenario("lift_and_drop");
 }
@@ -171,7 +171,46 @@ fn pinch_off_corner() {
 }
 
 #[test]
-#[ignore = "issue 10: 27 edge-through-triangle crossings at rest (peak 36); still moving at 166.9 mm/s 4.50 s after the last release; peak strain 21.0 % (limit 10 %); footprint 0.730 of flat, spread needs at least 0.8"]
+#[ignore = "issue 10: 50 edge-through-triangle crossings at rest (peak 51); still moving at 324.2 mm/s 4.50 s after the last release; peak strain 21.0 % (limit 10 %); footprint 0.757 of flat, spread needs at least 0.8"]
 fn tablecloth_off_the_bar() {
     assert_scenario("tablecloth_off_the_bar");
+}
+
+/// The largest release slip of scenario `name` (how far a held grasp point moved from
+/// where its hand let go to the end of the manipulation), m.
+fn release_slip(name: &str) -> f32 {
+    let s = scenarios::find(name).expect("a built-in scenario");
+    let o = scenarios::run(&s).unwrap_or_else(|e| panic!("{name}: {e}"));
+    o.max_slip_m().expect("the scenario holds grasp points")
+}
+
+/// A fold laid down along mesh lines stays where the hand left it: the half folds'
+/// corners and edge move under 1 cm after the release (measured 0.3 and 0.5 cm).
+#[test]
+fn a_half_fold_stays_where_the_hand_left_it() {
+    for name in ["fl_to_fo_h_pp_cc", "fl_to_fo_h_ll_m"] {
+        let slip = release_slip(name);
+        assert!(
+            slip < 0.01,
+            "{name}: slipped {:.1} cm after the release",
+            100.0 * slip
+        );
+    }
+}
+
+/// A corner folded to the centre should stay there too (a cotton napkin's corner does),
+/// but its crease (through two edge midpoints, 45° to the mesh and through no particle)
+/// is a staircase of whole-folded quads, and the corner springs back 4.5 cm when the
+/// hand lets go (4.5-4.9 cm on the four corner scenarios, 5.1 cm pinched off the
+/// corner). A 39 x 39 simulated mesh (`SimParams::refine = 2`) gives 0.6 cm, at four
+/// times the cost and 11.3 % peak strain.
+#[test]
+#[ignore = "issue 10: a corner folded to the centre springs back 4.5 cm at the release"]
+fn a_corner_fold_stays_where_the_hand_left_it() {
+    let slip = release_slip("fl_to_fo_1c_pp_c");
+    assert!(
+        slip < 0.015,
+        "slipped {:.1} cm after the release",
+        100.0 * slip
+    );
 }
