@@ -42,7 +42,104 @@ pub(super) struct Decimal {
 }
 
 /// Scans `-?digits[.digits][e[+-]digits]` at the start of `b` (see [`parse_decimal_f32`]).
+// Inlined whole into the vertex loop: returned through memory, the scanned value
+// cost a store-forwarding stall on every coordinate (perf annotate).
+#[inline(always)]
 pub(super) fn scan_decimal(b: &[u8]) -> Option<(Decimal, usize)> {
+    match scan_short_decimal(b) {
+        Some(hit) => hit,
+        None => scan_decimal_general(b),
+    }
+}
+
+/// [`scan_decimal_general`] for the common shape, a number of at most 16 digits with
+/// no exponent and eight bytes readable from the start of each run of digits (as in an
+/// attribute value with a tag after it), with no loop over digits: each
+/// run of digits (the integer part, then up to two pieces of the fraction) is read
+/// eight bytes at a time, its length found from a mask of the bytes that are not
+/// digits. `None` when `b` is not of that shape (the general scanner then reads it);
+/// otherwise the general scanner's result, to the bit (the tests compare them).
+///
+/// With at most 16 digits the mantissa is exact in a `u64` and the general scanner's
+/// digit count (at most 16) never reaches its limit of 19, so its only rejection left
+/// is the same `m >= 2^53`.
+#[inline(always)]
+fn scan_short_decimal(b: &[u8]) -> Option<Option<(Decimal, usize)>> {
+    const POW10: [u64; 9] = [
+        1,
+        10,
+        100,
+        1_000,
+        10_000,
+        100_000,
+        1_000_000,
+        10_000_000,
+        100_000_000,
+    ];
+    let neg = *b.first()? == b'-';
+    let mut i = usize::from(neg);
+    let (int, int_len) = digits8(b.get(i..i + 8)?);
+    if int_len == 8 {
+        return None;
+    }
+    i += int_len;
+    let mut m = int;
+    let mut frac_len = 0;
+    if b[i] == b'.' {
+        i += 1;
+        let (f, n) = digits8(b.get(i..i + 8)?);
+        m = m * POW10[n] + f;
+        i += n;
+        frac_len = n;
+        if n == 8 {
+            let (f, n) = digits8(b.get(i..i + 8)?);
+            if n == 8 || int_len + frac_len + n > 16 {
+                return None;
+            }
+            m = m * POW10[n] + f;
+            i += n;
+            frac_len += n;
+        }
+    }
+    if matches!(b.get(i)?, b'e' | b'E') || int_len + frac_len > 16 {
+        return None;
+    }
+    if int_len + frac_len == 0 || m >= 1 << 53 {
+        return Some(None);
+    }
+    Some(Some((
+        Decimal {
+            m,
+            k: -(frac_len as i32),
+            neg,
+        },
+        i,
+    )))
+}
+
+/// The leading decimal digits of `chunk` (up to all eight) as a number, and how many.
+#[inline(always)]
+fn digits8(chunk: &[u8]) -> (u64, usize) {
+    let v = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+    // Byte by byte: `d = c ^ '0'` is the digit's value for `'0'..='9'`; a byte is a
+    // digit when `d < 10`, that is when its top bit is clear and its low seven bits
+    // plus 0x76 stay below 0x80 (no carry crosses bytes: 0x7F + 0x76 < 0x100).
+    let d = v ^ 0x3030_3030_3030_3030;
+    let not_digit =
+        (((d & 0x7F7F_7F7F_7F7F_7F7F) + 0x7676_7676_7676_7676) | d) & 0x8080_8080_8080_8080;
+    let n = (not_digit.trailing_zeros() / 8) as usize;
+    if n == 0 {
+        return (0, 0);
+    }
+    // The `n` digits moved to the top bytes (dropping the bytes after them), as if
+    // after `8 - n` leading zeros; the first digit, the lowest byte, is the most
+    // significant.
+    (swar8(d << (8 * (8 - n))), n)
+}
+
+/// The scanner for any decimal of the grammar (see [`parse_decimal_f32`]).
+#[inline(never)]
+fn scan_decimal_general(b: &[u8]) -> Option<(Decimal, usize)> {
     let mut i = 0;
     let neg = b.first() == Some(&b'-');
     if neg {
@@ -94,6 +191,16 @@ pub(super) fn scan_decimal(b: &[u8]) -> Option<(Decimal, usize)> {
     Some((Decimal { m, k, neg }, i))
 }
 
+/// Eight digit values (0..=9), one per byte, the lowest byte most significant, as a
+/// number.
+#[inline]
+fn swar8(v: u64) -> u64 {
+    let v = v.wrapping_mul(10) + (v >> 8);
+    ((v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32))
+        + ((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32)))
+        >> 32
+}
+
 impl Decimal {
     /// The correctly rounded f32, or `None` where exactness is not proven.
     ///
@@ -105,6 +212,7 @@ impl Decimal {
     /// lie between it and the true value: midpoints are the f64s whose low 29 bits are
     /// `0x1000_0000`, so any f64 within `MIDPOINT_MARGIN` of that pattern falls back to
     /// the general parser (about 1 input in 30 million).
+    #[inline]
     pub(super) fn to_f32(self) -> Option<f32> {
         const POW10: [f64; 23] = [
             1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
@@ -160,11 +268,7 @@ fn read_digits(b: &[u8], i: &mut usize, m: &mut u64, digits: &mut u32) -> usize 
         if !all_digits {
             break;
         }
-        let v = v - 0x3030_3030_3030_3030;
-        let v = v.wrapping_mul(10) + (v >> 8);
-        let v = ((v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32))
-            + ((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32)))
-            >> 32;
+        let v = swar8(v - 0x3030_3030_3030_3030);
         *m = m.wrapping_mul(100_000_000).wrapping_add(v);
         if *m != 0 {
             *digits += 8;
@@ -184,7 +288,68 @@ fn read_digits(b: &[u8], i: &mut usize, m: &mut u64, digits: &mut u32) -> usize 
 
 #[cfg(test)]
 mod tests {
-    use super::parse_decimal_f32;
+    use super::{parse_decimal_f32, scan_decimal, scan_decimal_general, scan_short_decimal};
+
+    /// The scanner's result as plain values, to compare.
+    fn scanned(r: Option<(super::Decimal, usize)>) -> Option<(u64, i32, bool, usize)> {
+        r.map(|(d, n)| (d.m, d.k, d.neg, n))
+    }
+
+    #[test]
+    fn the_short_decimal_scanner_is_the_general_one() {
+        // Random digits, points, signs, exponents and other bytes, each cut at every
+        // length so the eight-byte reads meet the end of the input everywhere.
+        let mut next = xorshift(0x0123_4567_89AB_CDEF);
+        let alphabet = b"0123456789000.-eE+\"x /\xff";
+        let mut texts: Vec<Vec<u8>> = vec![
+            b"0.0032729574\"/>".to_vec(),
+            b"-0.118421055\" y=\"-0.25\"/>".to_vec(),
+            b"1234567.12345678\"".to_vec(),
+            b"1234567.123456789\"".to_vec(),
+            b"12345678.5\"".to_vec(),
+            b"9007199254740993\"".to_vec(),
+            b"9007199254740992\"".to_vec(),
+            b".12345678901234567\"".to_vec(),
+            b"-.5e3\"".to_vec(),
+            b"1.\"".to_vec(),
+            b"-\"".to_vec(),
+            b".\"".to_vec(),
+        ];
+        for _ in 0..200_000 {
+            let len = (next() % 28) as usize;
+            let mut t: Vec<u8> = (0..len)
+                .map(|_| alphabet[(next() % alphabet.len() as u64) as usize])
+                .collect();
+            if next().is_multiple_of(2) {
+                // Mostly numbers: digits, a point, more digits.
+                let int = (next() % 10) as usize;
+                let frac = (next() % 19) as usize;
+                let mut n: Vec<u8> = (0..int).map(|_| b'0' + (next() % 10) as u8).collect();
+                n.push(b'.');
+                n.extend((0..frac).map(|_| b'0' + (next() % 10) as u8));
+                n.extend_from_slice(&t);
+                t = n;
+            }
+            texts.push(t);
+        }
+        let mut short = 0;
+        for t in &texts {
+            for cut in 0..=t.len() {
+                let b = &t[..cut];
+                short += u32::from(matches!(scan_short_decimal(b), Some(Some(_))));
+                assert_eq!(
+                    scanned(scan_decimal(b)),
+                    scanned(scan_decimal_general(b)),
+                    "{:?}",
+                    String::from_utf8_lossy(b)
+                );
+            }
+        }
+        assert!(
+            short > 200_000,
+            "the short scanner reads many of them: {short}"
+        );
+    }
 
     /// A xorshift64 stream from `seed` (nonzero): reproducible test inputs.
     fn xorshift(mut x: u64) -> impl FnMut() -> u64 {
