@@ -40,6 +40,17 @@ pub(super) struct Elem {
     next_sibling: u32,
     /// One past the last descendant's index in the table (descendants are contiguous).
     desc_end: u32,
+    /// Index of the element's first attribute in [`FrameScan::attrs`] (its attributes
+    /// end where the next element's start; an element that is not `plain` has none).
+    attrs: u32,
+}
+
+/// One attribute of a `plain` element, by byte offsets into the frame's bytes: the
+/// value starts two bytes after the name (`="`) and ends at its closing quote.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Attr {
+    name: (u32, u32),
+    value_end: u32,
 }
 
 /// Outcome of feeding bytes to the [`FrameScan`].
@@ -56,6 +67,9 @@ pub(super) struct FrameScan {
     /// The frame's bytes so far.
     pub bytes: Vec<u8>,
     pub elems: Vec<Elem>,
+    /// The attributes of the `plain` elements, as [`plain_tag`] checked them, so the
+    /// vertices are read without scanning their tags again.
+    attrs: Vec<Attr>,
     /// `(element, last child)` of the open elements.
     stack: Vec<(u32, u32)>,
     pos: usize,
@@ -72,6 +86,7 @@ impl FrameScan {
     pub(super) fn reset(&mut self) {
         self.bytes.clear();
         self.elems.clear();
+        self.attrs.clear();
         self.stack.clear();
         self.pos = 0;
         self.odd = false;
@@ -150,7 +165,8 @@ impl FrameScan {
                     let name_end = i;
                     // Most tags are plain `name="value"` lists: check their syntax
                     // while looking for the `>`, so the vertices need no second pass.
-                    let (gt, plain) = match plain_tag(b, name_end) {
+                    let first_attr = self.attrs.len() as u32;
+                    let (gt, plain) = match plain_tag(b, name_end, &mut self.attrs) {
                         Tag::End(gt) => (Some(gt), true),
                         Tag::More => (None, true),
                         Tag::Odd => (find_tag_end(b, name_end, &mut self.odd), false),
@@ -174,6 +190,7 @@ impl FrameScan {
                         first_child: NONE,
                         next_sibling: NONE,
                         desc_end: idx + 1,
+                        attrs: first_attr,
                     });
                     if let Some((parent, last)) = self.stack.last_mut() {
                         if *last == NONE {
@@ -268,10 +285,20 @@ impl FrameScan {
             {
                 return None;
             }
-            let xyz = plain_xyz(self.attr_bytes(p), names)?;
+            let xyz = plain_xyz(&self.bytes, self.attrs_of(p), names)?;
             out.push(xyz);
         }
         Some(())
+    }
+
+    /// The attributes of element `e` as the tokenizer found them (none unless `plain`).
+    fn attrs_of(&self, e: u32) -> &[Attr] {
+        let from = self.elems[e as usize].attrs as usize;
+        let to = self
+            .elems
+            .get(e as usize + 1)
+            .map_or(self.attrs.len(), |next| next.attrs as usize);
+        &self.attrs[from..to]
     }
 
     fn attr_bytes(&self, e: u32) -> &[u8] {
@@ -401,10 +428,19 @@ enum Tag {
 /// accepting exactly what [`each_attr`] and its callers accept: whitespace separated
 /// `name="value"` pairs (either quote, no `<` in a value), at most 16 of them and no
 /// name twice, then optional whitespace and `>` or `/>`.
+/// The attributes go to the end of `attrs` when the tag is plain (`Tag::End`).
 #[inline]
-fn plain_tag(b: &[u8], mut i: usize) -> Tag {
-    let mut names = [(0usize, 0usize); 16];
-    let mut n = 0;
+fn plain_tag(b: &[u8], i: usize, attrs: &mut Vec<Attr>) -> Tag {
+    let first = attrs.len();
+    let tag = plain_tag_attrs(b, i, attrs, first);
+    if !matches!(tag, Tag::End(_)) {
+        attrs.truncate(first);
+    }
+    tag
+}
+
+#[inline]
+fn plain_tag_attrs(b: &[u8], mut i: usize, attrs: &mut Vec<Attr>, first: usize) -> Tag {
     loop {
         let mut j = i;
         while j < b.len() && is(b[j], WS) {
@@ -423,7 +459,7 @@ fn plain_tag(b: &[u8], mut i: usize) -> Tag {
                 None => Tag::More,
             };
         }
-        if j == i || n == names.len() {
+        if j == i || attrs.len() - first == 16 {
             return Tag::Odd;
         }
         let mut k = j;
@@ -437,17 +473,22 @@ fn plain_tag(b: &[u8], mut i: usize) -> Tag {
             return Tag::Odd;
         }
         let name = &b[j..k];
-        if names[..n].iter().any(|&(a, z)| same(&b[a..z], name)) {
+        if attrs[first..]
+            .iter()
+            .any(|a| same(&b[a.name.0 as usize..a.name.1 as usize], name))
+        {
             return Tag::Odd;
         }
-        names[n] = (j, k);
-        n += 1;
         let Some(end) = value_end(b, k + 2, quote) else {
             return Tag::More;
         };
         if b[end] == b'<' {
             return Tag::Odd;
         }
+        attrs.push(Attr {
+            name: (j as u32, k as u32),
+            value_end: end as u32,
+        });
         i = end + 1;
     }
 }
@@ -536,51 +577,33 @@ fn parse(v: &[u8]) -> Option<f32> {
     x.is_finite().then_some(x)
 }
 
-/// The values of attributes `names` in the plain attribute list `b` (checked by
-/// [`plain_tag`]), as coordinates; `None` when one is missing or its value is not
-/// one the fast parser takes.
-fn plain_xyz(b: &[u8], names: [&[u8]; 3]) -> Option<[f32; 3]> {
+/// The values of attributes `names` among `attrs` (as [`plain_tag`] found them in
+/// `frame`), as coordinates; `None` when one is missing or its value is not one the
+/// fast parser takes.
+fn plain_xyz(frame: &[u8], attrs: &[Attr], names: [&[u8]; 3]) -> Option<[f32; 3]> {
     let mut xyz = [0f32; 3];
     let mut found = 0u8;
-    let mut i = 0;
-    loop {
-        while i < b.len() && matches!(b[i], b' ' | b'\t' | b'\r' | b'\n') {
-            i += 1;
-        }
-        if i == b.len() {
-            break;
-        }
-        let eq = i + b[i..].iter().position(|&c| c == b'=')?;
-        let name = &b[i..eq];
-        let quote = *b.get(eq + 1)?;
-        let start = eq + 2;
-        let slot = names.iter().position(|want| same(name, want));
-        let end = match slot {
-            Some(k) => {
-                // Most values are plain decimals: scan and convert in one pass.
-                let (x, end) = match super::decimal::scan_decimal(b.get(start..)?) {
-                    Some((d, n)) if b.get(start + n) == Some(&quote) => match d.to_f32() {
-                        Some(x) => (x, start + n),
-                        None => {
-                            let x = fast_float2::parse(&b[start..start + n]).ok()?;
-                            (x, start + n)
-                        }
-                    },
-                    _ => {
-                        let n = b.get(start..)?.iter().position(|&c| c == quote)?;
-                        (parse(&b[start..start + n])?, start + n)
-                    }
-                };
-                if !x.is_finite() {
-                    return None;
-                }
-                xyz[k] = x;
-                found |= 1 << k;
-                end
-            }
-            None => start + b.get(start..)?.iter().position(|&c| c == quote)?,
+    for a in attrs {
+        let name = &frame[a.name.0 as usize..a.name.1 as usize];
+        let Some(k) = names.iter().position(|want| same(name, want)) else {
+            continue;
         };
-        i = end + 1;
+        let (start, end) = (a.name.1 as usize + 2, a.value_end as usize);
+        // Most values are plain decimals: scan and convert in one pass. The scanner
+        // may look past the value (a number stops at the quote), which lets it read
+        // eight bytes at a time up to the last value's quote.
+        let x = match super::decimal::scan_decimal(&frame[start..]) {
+            Some((d, n)) if start + n == end => match d.to_f32() {
+                Some(x) => x,
+                None => fast_float2::parse(&frame[start..end]).ok()?,
+            },
+            _ => parse(&frame[start..end])?,
+        };
+        if !x.is_finite() {
+            return None;
+        }
+        xyz[k] = x;
+        found |= 1 << k;
     }
     (found == 7).then_some(xyz)
 }
