@@ -442,36 +442,48 @@ fn plain_tag(b: &[u8], i: usize, attrs: &mut Vec<Attr>) -> Tag {
 #[inline]
 fn plain_tag_attrs(b: &[u8], mut i: usize, attrs: &mut Vec<Attr>, first: usize) -> Tag {
     loop {
-        let mut j = i;
-        while j < b.len() && is(b[j], WS) {
-            j += 1;
-        }
-        let Some(&c) = b.get(j) else {
-            return Tag::More;
+        let (j, k, quote) = match short_attr(b, i) {
+            Short::End(gt) => return Tag::End(gt),
+            Short::Attr(j, k, quote) => {
+                if attrs.len() - first == 16 {
+                    return Tag::Odd;
+                }
+                (j, k, quote)
+            }
+            Short::Other => {
+                let mut j = i;
+                while j < b.len() && is(b[j], WS) {
+                    j += 1;
+                }
+                let Some(&c) = b.get(j) else {
+                    return Tag::More;
+                };
+                if c == b'>' {
+                    return Tag::End(j);
+                }
+                if c == b'/' {
+                    return match b.get(j + 1) {
+                        Some(b'>') => Tag::End(j + 1),
+                        Some(_) => Tag::Odd,
+                        None => Tag::More,
+                    };
+                }
+                if j == i || attrs.len() - first == 16 {
+                    return Tag::Odd;
+                }
+                let mut k = j;
+                while k < b.len() && is(b[k], NAME) {
+                    k += 1;
+                }
+                let (Some(&eq), Some(&quote)) = (b.get(k), b.get(k + 1)) else {
+                    return Tag::More;
+                };
+                if k == j || eq != b'=' || (quote != b'"' && quote != b'\'') {
+                    return Tag::Odd;
+                }
+                (j, k, quote)
+            }
         };
-        if c == b'>' {
-            return Tag::End(j);
-        }
-        if c == b'/' {
-            return match b.get(j + 1) {
-                Some(b'>') => Tag::End(j + 1),
-                Some(_) => Tag::Odd,
-                None => Tag::More,
-            };
-        }
-        if j == i || attrs.len() - first == 16 {
-            return Tag::Odd;
-        }
-        let mut k = j;
-        while k < b.len() && is(b[k], NAME) {
-            k += 1;
-        }
-        let (Some(&eq), Some(&quote)) = (b.get(k), b.get(k + 1)) else {
-            return Tag::More;
-        };
-        if k == j || eq != b'=' || (quote != b'"' && quote != b'\'') {
-            return Tag::Odd;
-        }
         let name = &b[j..k];
         if attrs[first..]
             .iter()
@@ -493,17 +505,61 @@ fn plain_tag_attrs(b: &[u8], mut i: usize, attrs: &mut Vec<Attr>, first: usize) 
     }
 }
 
+/// What [`short_attr`] found.
+enum Short {
+    /// The tag ends with the `>` at this offset.
+    End(usize),
+    /// An attribute: its name `j..k`, then `=` and this opening quote.
+    Attr(usize, usize, u8),
+    /// Anything else: the byte-by-byte scan decides.
+    Other,
+}
+
+/// The common next step of a plain tag, from one eight-byte word at `i`: the tag's end
+/// (`>` or `/>`), or ` name="` with a single space and a name of one to five bytes.
+/// The byte-by-byte scan in [`plain_tag_attrs`] would find the same, but there every
+/// byte's class is a load that waits for the one before, and the offsets of one
+/// attribute wait for the end of the last value; here they come from one load and a
+/// few register operations, so the chain from value to value is shorter.
+#[inline(always)]
+fn short_attr(b: &[u8], i: usize) -> Short {
+    let Some(chunk) = b.get(i..i + 8) else {
+        return Short::Other;
+    };
+    let w = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+    match w as u8 {
+        b'>' => Short::End(i),
+        b'/' if (w >> 8) as u8 == b'>' => Short::End(i + 1),
+        b' ' => {
+            // The first `=` (byte 0 is the space, so the lowest mark is a true one).
+            let p = (marks(w, b'=').trailing_zeros() / 8) as usize;
+            if !(2..=6).contains(&p) {
+                return Short::Other;
+            }
+            let quote = chunk[p + 1];
+            if (quote == b'"' || quote == b'\'') && chunk[1..p].iter().all(|&c| is(c, NAME)) {
+                Short::Attr(i + 1, i + p, quote)
+            } else {
+                Short::Other
+            }
+        }
+        _ => Short::Other,
+    }
+}
+
+/// The bytes of `w` equal to `c`, as their high bits; a false mark can only follow a
+/// true one, so the lowest mark is the first match.
+#[inline(always)]
+fn marks(w: u64, c: u8) -> u64 {
+    const LO: u64 = 0x0101_0101_0101_0101;
+    const HI: u64 = 0x8080_8080_8080_8080;
+    let x = w ^ (LO * u64::from(c));
+    x.wrapping_sub(LO) & !x & HI
+}
+
 /// The offset of the first `quote` or `<` at or after `i`, eight bytes at a time.
 #[inline]
 fn value_end(b: &[u8], mut i: usize, quote: u8) -> Option<usize> {
-    const LO: u64 = 0x0101_0101_0101_0101;
-    const HI: u64 = 0x8080_8080_8080_8080;
-    // Bytes equal to `c` show as set high bits; a false mark can only follow a true
-    // one, so the lowest mark is the first match.
-    let marks = |w: u64, c: u8| {
-        let x = w ^ (LO * u64::from(c));
-        x.wrapping_sub(LO) & !x & HI
-    };
     while let Some(chunk) = b.get(i..i + 8) {
         let mut word = [0u8; 8];
         word.copy_from_slice(chunk);
@@ -950,17 +1006,31 @@ mod tests {
             return false;
         };
         s.bytes.truncate(n);
-        // The tokenizer's attribute check is the splitter's.
+        // The tokenizer's attribute check is the splitter's, and so are the attribute
+        // spans it keeps.
         for e in 0..s.elems.len() as u32 {
-            let mut seen: Vec<&[u8]> = Vec::new();
-            let split = each_attr(s.attr_bytes(e), |k, _| {
-                if seen.len() == 16 || seen.contains(&k) {
+            let mut seen: Vec<(&[u8], &[u8])> = Vec::new();
+            let split = each_attr(s.attr_bytes(e), |k, v| {
+                if seen.len() == 16 || seen.iter().any(|&(s, _)| s == k) {
                     return None;
                 }
-                seen.push(k);
+                seen.push((k, v));
                 Some(())
             });
             assert_eq!(s.elems[e as usize].plain, split.is_some(), "{text:?}");
+            let kept: Vec<(&[u8], &[u8])> = s
+                .attrs_of(e)
+                .iter()
+                .map(|a| {
+                    let (j, k) = (a.name.0 as usize, a.name.1 as usize);
+                    (&s.bytes[j..k], &s.bytes[k + 2..a.value_end as usize])
+                })
+                .collect();
+            if split.is_some() {
+                assert_eq!(kept, seen, "{text:?}");
+            } else {
+                assert!(kept.is_empty(), "{text:?}");
+            }
         }
         // Cut out the content of the last element that has no newline in it, so
         // quick-xml sees the same lines and columns.
