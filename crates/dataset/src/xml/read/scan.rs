@@ -560,6 +560,22 @@ fn marks(w: u64, c: u8) -> u64 {
 /// The offset of the first `quote` or `<` at or after `i`, eight bytes at a time.
 #[inline]
 fn value_end(b: &[u8], mut i: usize, quote: u8) -> Option<usize> {
+    // Values of up to 15 bytes (all coordinates) from two words, the offset picked by
+    // a select: whether a value ends in the first word or the second varies from value
+    // to value, and a branch on it would often be mispredicted.
+    if let Some(chunk) = b.get(i..i + 16) {
+        let word = |k: usize| u64::from_le_bytes(chunk[k..k + 8].try_into().expect("8 bytes"));
+        let (w1, w2) = (word(0), word(8));
+        let m1 = marks(w1, quote) | marks(w1, b'<');
+        let m2 = marks(w2, quote) | marks(w2, b'<');
+        let in_first = (m1.trailing_zeros() / 8) as usize;
+        let in_second = 8 + (m2.trailing_zeros() / 8) as usize;
+        let at = if m1 != 0 { in_first } else { in_second };
+        if at < 16 {
+            return Some(i + at);
+        }
+        i += 16;
+    }
     while let Some(chunk) = b.get(i..i + 8) {
         let mut word = [0u8; 8];
         word.copy_from_slice(chunk);
@@ -907,6 +923,35 @@ mod tests {
             }
         }
         panic!("frame did not end");
+    }
+
+    #[test]
+    fn value_end_is_the_first_quote_or_lt_at_every_offset_and_length() {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut rand = |n: usize| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n as u64) as usize
+        };
+        let alphabet = b"\"'<0123456789.-ax \xe9";
+        for len in 0..80 {
+            for _ in 0..40 {
+                // Sparse ends, so values of every length up to the tail occur.
+                let b: Vec<u8> = (0..len)
+                    .map(|_| match rand(12) {
+                        0 => alphabet[rand(3)],
+                        _ => alphabet[3 + rand(alphabet.len() - 3)],
+                    })
+                    .collect();
+                for i in 0..=len {
+                    for quote in [b'"', b'\''] {
+                        let want = (i..len).find(|&k| b[k] == quote || b[k] == b'<');
+                        assert_eq!(value_end(&b, i, quote), want, "{i} in {b:?}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
