@@ -531,6 +531,13 @@ fn short_attr(b: &[u8], i: usize) -> Short {
         b'>' => Short::End(i),
         b'/' if (w >> 8) as u8 == b'>' => Short::End(i + 1),
         b' ' => {
+            // A one-byte name first, on its own path: the offsets are then known
+            // from `i` alone while the bytes are checked, so the next value's search
+            // need not wait for the load and the search for `=`.
+            let quote = chunk[3];
+            if chunk[2] == b'=' && is(chunk[1], NAME) && (quote == b'"' || quote == b'\'') {
+                return Short::Attr(i + 1, i + 2, quote);
+            }
             // The first `=` (byte 0 is the space, so the lowest mark is a true one).
             let p = (marks(w, b'=').trailing_zeros() / 8) as usize;
             if !(2..=6).contains(&p) {
