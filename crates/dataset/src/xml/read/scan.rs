@@ -40,6 +40,17 @@ pub(super) struct Elem {
     next_sibling: u32,
     /// One past the last descendant's index in the table (descendants are contiguous).
     desc_end: u32,
+    /// Index of the element's first attribute in [`FrameScan::attrs`] (its attributes
+    /// end where the next element's start; an element that is not `plain` has none).
+    attrs: u32,
+}
+
+/// One attribute of a `plain` element, by byte offsets into the frame's bytes: the
+/// value starts two bytes after the name (`="`) and ends at its closing quote.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Attr {
+    name: (u32, u32),
+    value_end: u32,
 }
 
 /// Outcome of feeding bytes to the [`FrameScan`].
@@ -56,6 +67,9 @@ pub(super) struct FrameScan {
     /// The frame's bytes so far.
     pub bytes: Vec<u8>,
     pub elems: Vec<Elem>,
+    /// The attributes of the `plain` elements, as [`plain_tag`] checked them, so the
+    /// vertices are read without scanning their tags again.
+    attrs: Vec<Attr>,
     /// `(element, last child)` of the open elements.
     stack: Vec<(u32, u32)>,
     pos: usize,
@@ -72,6 +86,7 @@ impl FrameScan {
     pub(super) fn reset(&mut self) {
         self.bytes.clear();
         self.elems.clear();
+        self.attrs.clear();
         self.stack.clear();
         self.pos = 0;
         self.odd = false;
@@ -150,7 +165,8 @@ impl FrameScan {
                     let name_end = i;
                     // Most tags are plain `name="value"` lists: check their syntax
                     // while looking for the `>`, so the vertices need no second pass.
-                    let (gt, plain) = match plain_tag(b, name_end) {
+                    let first_attr = self.attrs.len() as u32;
+                    let (gt, plain) = match plain_tag(b, name_end, &mut self.attrs) {
                         Tag::End(gt) => (Some(gt), true),
                         Tag::More => (None, true),
                         Tag::Odd => (find_tag_end(b, name_end, &mut self.odd), false),
@@ -174,6 +190,7 @@ impl FrameScan {
                         first_child: NONE,
                         next_sibling: NONE,
                         desc_end: idx + 1,
+                        attrs: first_attr,
                     });
                     if let Some((parent, last)) = self.stack.last_mut() {
                         if *last == NONE {
@@ -268,10 +285,20 @@ impl FrameScan {
             {
                 return None;
             }
-            let xyz = plain_xyz(self.attr_bytes(p), names)?;
+            let xyz = plain_xyz(&self.bytes, self.attrs_of(p), names)?;
             out.push(xyz);
         }
         Some(())
+    }
+
+    /// The attributes of element `e` as the tokenizer found them (none unless `plain`).
+    fn attrs_of(&self, e: u32) -> &[Attr] {
+        let from = self.elems[e as usize].attrs as usize;
+        let to = self
+            .elems
+            .get(e as usize + 1)
+            .map_or(self.attrs.len(), |next| next.attrs as usize);
+        &self.attrs[from..to]
     }
 
     fn attr_bytes(&self, e: u32) -> &[u8] {
@@ -401,68 +428,161 @@ enum Tag {
 /// accepting exactly what [`each_attr`] and its callers accept: whitespace separated
 /// `name="value"` pairs (either quote, no `<` in a value), at most 16 of them and no
 /// name twice, then optional whitespace and `>` or `/>`.
+/// The attributes go to the end of `attrs` when the tag is plain (`Tag::End`).
 #[inline]
-fn plain_tag(b: &[u8], mut i: usize) -> Tag {
-    let mut names = [(0usize, 0usize); 16];
-    let mut n = 0;
+fn plain_tag(b: &[u8], i: usize, attrs: &mut Vec<Attr>) -> Tag {
+    let first = attrs.len();
+    let tag = plain_tag_attrs(b, i, attrs, first);
+    if !matches!(tag, Tag::End(_)) {
+        attrs.truncate(first);
+    }
+    tag
+}
+
+#[inline]
+fn plain_tag_attrs(b: &[u8], mut i: usize, attrs: &mut Vec<Attr>, first: usize) -> Tag {
     loop {
-        let mut j = i;
-        while j < b.len() && is(b[j], WS) {
-            j += 1;
-        }
-        let Some(&c) = b.get(j) else {
-            return Tag::More;
+        let (j, k, quote) = match short_attr(b, i) {
+            Short::End(gt) => return Tag::End(gt),
+            Short::Attr(j, k, quote) => {
+                if attrs.len() - first == 16 {
+                    return Tag::Odd;
+                }
+                (j, k, quote)
+            }
+            Short::Other => {
+                let mut j = i;
+                while j < b.len() && is(b[j], WS) {
+                    j += 1;
+                }
+                let Some(&c) = b.get(j) else {
+                    return Tag::More;
+                };
+                if c == b'>' {
+                    return Tag::End(j);
+                }
+                if c == b'/' {
+                    return match b.get(j + 1) {
+                        Some(b'>') => Tag::End(j + 1),
+                        Some(_) => Tag::Odd,
+                        None => Tag::More,
+                    };
+                }
+                if j == i || attrs.len() - first == 16 {
+                    return Tag::Odd;
+                }
+                let mut k = j;
+                while k < b.len() && is(b[k], NAME) {
+                    k += 1;
+                }
+                let (Some(&eq), Some(&quote)) = (b.get(k), b.get(k + 1)) else {
+                    return Tag::More;
+                };
+                if k == j || eq != b'=' || (quote != b'"' && quote != b'\'') {
+                    return Tag::Odd;
+                }
+                (j, k, quote)
+            }
         };
-        if c == b'>' {
-            return Tag::End(j);
-        }
-        if c == b'/' {
-            return match b.get(j + 1) {
-                Some(b'>') => Tag::End(j + 1),
-                Some(_) => Tag::Odd,
-                None => Tag::More,
-            };
-        }
-        if j == i || n == names.len() {
-            return Tag::Odd;
-        }
-        let mut k = j;
-        while k < b.len() && is(b[k], NAME) {
-            k += 1;
-        }
-        let (Some(&eq), Some(&quote)) = (b.get(k), b.get(k + 1)) else {
-            return Tag::More;
-        };
-        if k == j || eq != b'=' || (quote != b'"' && quote != b'\'') {
-            return Tag::Odd;
-        }
         let name = &b[j..k];
-        if names[..n].iter().any(|&(a, z)| same(&b[a..z], name)) {
+        if attrs[first..]
+            .iter()
+            .any(|a| same(&b[a.name.0 as usize..a.name.1 as usize], name))
+        {
             return Tag::Odd;
         }
-        names[n] = (j, k);
-        n += 1;
         let Some(end) = value_end(b, k + 2, quote) else {
             return Tag::More;
         };
         if b[end] == b'<' {
             return Tag::Odd;
         }
+        attrs.push(Attr {
+            name: (j as u32, k as u32),
+            value_end: end as u32,
+        });
         i = end + 1;
     }
+}
+
+/// What [`short_attr`] found.
+enum Short {
+    /// The tag ends with the `>` at this offset.
+    End(usize),
+    /// An attribute: its name `j..k`, then `=` and this opening quote.
+    Attr(usize, usize, u8),
+    /// Anything else: the byte-by-byte scan decides.
+    Other,
+}
+
+/// The common next step of a plain tag, from one eight-byte word at `i`: the tag's end
+/// (`>` or `/>`), or ` name="` with a single space and a name of one to five bytes.
+/// The byte-by-byte scan in [`plain_tag_attrs`] would find the same, but there every
+/// byte's class is a load that waits for the one before, and the offsets of one
+/// attribute wait for the end of the last value; here they come from one load and a
+/// few register operations, so the chain from value to value is shorter.
+#[inline(always)]
+fn short_attr(b: &[u8], i: usize) -> Short {
+    let Some(chunk) = b.get(i..i + 8) else {
+        return Short::Other;
+    };
+    let w = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+    match w as u8 {
+        b'>' => Short::End(i),
+        b'/' if (w >> 8) as u8 == b'>' => Short::End(i + 1),
+        b' ' => {
+            // A one-byte name first, on its own path: the offsets are then known
+            // from `i` alone while the bytes are checked, so the next value's search
+            // need not wait for the load and the search for `=`.
+            let quote = chunk[3];
+            if chunk[2] == b'=' && is(chunk[1], NAME) && (quote == b'"' || quote == b'\'') {
+                return Short::Attr(i + 1, i + 2, quote);
+            }
+            // The first `=` (byte 0 is the space, so the lowest mark is a true one).
+            let p = (marks(w, b'=').trailing_zeros() / 8) as usize;
+            if !(2..=6).contains(&p) {
+                return Short::Other;
+            }
+            let quote = chunk[p + 1];
+            if (quote == b'"' || quote == b'\'') && chunk[1..p].iter().all(|&c| is(c, NAME)) {
+                Short::Attr(i + 1, i + p, quote)
+            } else {
+                Short::Other
+            }
+        }
+        _ => Short::Other,
+    }
+}
+
+/// The bytes of `w` equal to `c`, as their high bits; a false mark can only follow a
+/// true one, so the lowest mark is the first match.
+#[inline(always)]
+fn marks(w: u64, c: u8) -> u64 {
+    const LO: u64 = 0x0101_0101_0101_0101;
+    const HI: u64 = 0x8080_8080_8080_8080;
+    let x = w ^ (LO * u64::from(c));
+    x.wrapping_sub(LO) & !x & HI
 }
 
 /// The offset of the first `quote` or `<` at or after `i`, eight bytes at a time.
 #[inline]
 fn value_end(b: &[u8], mut i: usize, quote: u8) -> Option<usize> {
-    const LO: u64 = 0x0101_0101_0101_0101;
-    const HI: u64 = 0x8080_8080_8080_8080;
-    // Bytes equal to `c` show as set high bits; a false mark can only follow a true
-    // one, so the lowest mark is the first match.
-    let marks = |w: u64, c: u8| {
-        let x = w ^ (LO * u64::from(c));
-        x.wrapping_sub(LO) & !x & HI
-    };
+    // Values of up to 15 bytes (all coordinates) from two words, the offset picked by
+    // a select: whether a value ends in the first word or the second varies from value
+    // to value, and a branch on it would often be mispredicted.
+    if let Some(chunk) = b.get(i..i + 16) {
+        let word = |k: usize| u64::from_le_bytes(chunk[k..k + 8].try_into().expect("8 bytes"));
+        let (w1, w2) = (word(0), word(8));
+        let m1 = marks(w1, quote) | marks(w1, b'<');
+        let m2 = marks(w2, quote) | marks(w2, b'<');
+        let in_first = (m1.trailing_zeros() / 8) as usize;
+        let in_second = 8 + (m2.trailing_zeros() / 8) as usize;
+        let at = if m1 != 0 { in_first } else { in_second };
+        if at < 16 {
+            return Some(i + at);
+        }
+        i += 16;
+    }
     while let Some(chunk) = b.get(i..i + 8) {
         let mut word = [0u8; 8];
         word.copy_from_slice(chunk);
@@ -536,51 +656,33 @@ fn parse(v: &[u8]) -> Option<f32> {
     x.is_finite().then_some(x)
 }
 
-/// The values of attributes `names` in the plain attribute list `b` (checked by
-/// [`plain_tag`]), as coordinates; `None` when one is missing or its value is not
-/// one the fast parser takes.
-fn plain_xyz(b: &[u8], names: [&[u8]; 3]) -> Option<[f32; 3]> {
+/// The values of attributes `names` among `attrs` (as [`plain_tag`] found them in
+/// `frame`), as coordinates; `None` when one is missing or its value is not one the
+/// fast parser takes.
+fn plain_xyz(frame: &[u8], attrs: &[Attr], names: [&[u8]; 3]) -> Option<[f32; 3]> {
     let mut xyz = [0f32; 3];
     let mut found = 0u8;
-    let mut i = 0;
-    loop {
-        while i < b.len() && matches!(b[i], b' ' | b'\t' | b'\r' | b'\n') {
-            i += 1;
-        }
-        if i == b.len() {
-            break;
-        }
-        let eq = i + b[i..].iter().position(|&c| c == b'=')?;
-        let name = &b[i..eq];
-        let quote = *b.get(eq + 1)?;
-        let start = eq + 2;
-        let slot = names.iter().position(|want| same(name, want));
-        let end = match slot {
-            Some(k) => {
-                // Most values are plain decimals: scan and convert in one pass.
-                let (x, end) = match super::decimal::scan_decimal(b.get(start..)?) {
-                    Some((d, n)) if b.get(start + n) == Some(&quote) => match d.to_f32() {
-                        Some(x) => (x, start + n),
-                        None => {
-                            let x = fast_float2::parse(&b[start..start + n]).ok()?;
-                            (x, start + n)
-                        }
-                    },
-                    _ => {
-                        let n = b.get(start..)?.iter().position(|&c| c == quote)?;
-                        (parse(&b[start..start + n])?, start + n)
-                    }
-                };
-                if !x.is_finite() {
-                    return None;
-                }
-                xyz[k] = x;
-                found |= 1 << k;
-                end
-            }
-            None => start + b.get(start..)?.iter().position(|&c| c == quote)?,
+    for a in attrs {
+        let name = &frame[a.name.0 as usize..a.name.1 as usize];
+        let Some(k) = names.iter().position(|want| same(name, want)) else {
+            continue;
         };
-        i = end + 1;
+        let (start, end) = (a.name.1 as usize + 2, a.value_end as usize);
+        // Most values are plain decimals: scan and convert in one pass. The scanner
+        // may look past the value (a number stops at the quote), which lets it read
+        // eight bytes at a time up to the last value's quote.
+        let x = match super::decimal::scan_decimal(&frame[start..]) {
+            Some((d, n)) if start + n == end => match d.to_f32() {
+                Some(x) => x,
+                None => fast_float2::parse(&frame[start..end]).ok()?,
+            },
+            _ => parse(&frame[start..end])?,
+        };
+        if !x.is_finite() {
+            return None;
+        }
+        xyz[k] = x;
+        found |= 1 << k;
     }
     (found == 7).then_some(xyz)
 }
@@ -831,6 +933,35 @@ mod tests {
     }
 
     #[test]
+    fn value_end_is_the_first_quote_or_lt_at_every_offset_and_length() {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut rand = |n: usize| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n as u64) as usize
+        };
+        let alphabet = b"\"'<0123456789.-ax \xe9";
+        for len in 0..80 {
+            for _ in 0..40 {
+                // Sparse ends, so values of every length up to the tail occur.
+                let b: Vec<u8> = (0..len)
+                    .map(|_| match rand(12) {
+                        0 => alphabet[rand(3)],
+                        _ => alphabet[3 + rand(alphabet.len() - 3)],
+                    })
+                    .collect();
+                for i in 0..=len {
+                    for quote in [b'"', b'\''] {
+                        let want = (i..len).find(|&k| b[k] == quote || b[k] == b'<');
+                        assert_eq!(value_end(&b, i, quote), want, "{i} in {b:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn reads_vertices_across_any_chunking() {
         let text = r#"<F><a/><b k='1'><c/></b><M><O><L><V><C y="2" x="1" z="3"/><N n="q"/></V><V> <C z="6" x="4" y="5" /></V></L><S/></O></M></F>"#;
         for chunk in [1, 2, 3, 7, 1000] {
@@ -927,17 +1058,31 @@ mod tests {
             return false;
         };
         s.bytes.truncate(n);
-        // The tokenizer's attribute check is the splitter's.
+        // The tokenizer's attribute check is the splitter's, and so are the attribute
+        // spans it keeps.
         for e in 0..s.elems.len() as u32 {
-            let mut seen: Vec<&[u8]> = Vec::new();
-            let split = each_attr(s.attr_bytes(e), |k, _| {
-                if seen.len() == 16 || seen.contains(&k) {
+            let mut seen: Vec<(&[u8], &[u8])> = Vec::new();
+            let split = each_attr(s.attr_bytes(e), |k, v| {
+                if seen.len() == 16 || seen.iter().any(|&(s, _)| s == k) {
                     return None;
                 }
-                seen.push(k);
+                seen.push((k, v));
                 Some(())
             });
             assert_eq!(s.elems[e as usize].plain, split.is_some(), "{text:?}");
+            let kept: Vec<(&[u8], &[u8])> = s
+                .attrs_of(e)
+                .iter()
+                .map(|a| {
+                    let (j, k) = (a.name.0 as usize, a.name.1 as usize);
+                    (&s.bytes[j..k], &s.bytes[k + 2..a.value_end as usize])
+                })
+                .collect();
+            if split.is_some() {
+                assert_eq!(kept, seen, "{text:?}");
+            } else {
+                assert!(kept.is_empty(), "{text:?}");
+            }
         }
         // Cut out the content of the last element that has no newline in it, so
         // quick-xml sees the same lines and columns.
