@@ -126,24 +126,26 @@ pub const SYMMETRIES: [[usize; 8]; 8] = [
     [3, 2, 1, 0, 6, 5, 4, 7],
 ];
 
+/// The mean of positions `x[i]` over `ids` (summed in f64), or the origin for none.
+fn mean_position(x: &[[f32; 3]], ids: &mut dyn Iterator<Item = usize>) -> [f32; 3] {
+    let (mut s, mut n) = ([0.0f64; 3], 0.0f64);
+    for i in ids {
+        for k in 0..3 {
+            s[k] += f64::from(x[i][k]);
+        }
+        n += 1.0;
+    }
+    s.map(|v| (v / n.max(1.0)) as f32)
+}
+
 impl Landmarks {
     /// Reads the landmarks of `mesh` at positions `x`. A mesh without 8 grasp points uses
     /// the centre for the missing ones.
     pub fn read(mesh: &ClothMesh, x: &[[f32; 3]], thickness: f32) -> Self {
-        let mean = |ids: &mut dyn Iterator<Item = usize>| {
-            let (mut s, mut n) = ([0.0f64; 3], 0.0f64);
-            for i in ids {
-                for k in 0..3 {
-                    s[k] += f64::from(x[i][k]);
-                }
-                n += 1.0;
-            }
-            s.map(|v| (v / n.max(1.0)) as f32)
-        };
-        let center = mean(&mut (0..mesh.particle_count()));
+        let center = mean_position(x, &mut (0..mesh.particle_count()));
         let mut points = [center; 8];
         for (slot, gp) in points.iter_mut().zip(mesh.grasp_points()) {
-            *slot = mean(&mut gp.particles.iter().map(|&p| p as usize));
+            *slot = mean_position(x, &mut gp.particles.iter().map(|&p| p as usize));
         }
         Self {
             points,
@@ -1771,18 +1773,12 @@ pub fn run_observed(
     })
 }
 
-/// The positions of grasp points `ids` (mean of each one's particles) at `x`.
+/// The positions of grasp points `ids` at `x`, as [`Landmarks::read`] has them.
 fn grasp_point_positions(mesh: &ClothMesh, x: &[[f32; 3]], ids: &[usize]) -> Vec<[f32; 3]> {
     ids.iter()
         .map(|&i| {
             let gp = &mesh.grasp_points()[i];
-            let mut s = [0.0f32; 3];
-            for &p in &gp.particles {
-                for k in 0..3 {
-                    s[k] += x[p as usize][k];
-                }
-            }
-            s.map(|v| v / gp.particles.len().max(1) as f32)
+            mean_position(x, &mut gp.particles.iter().map(|&p| p as usize))
         })
         .collect()
 }
