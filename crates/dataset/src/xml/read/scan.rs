@@ -932,15 +932,19 @@ mod tests {
         panic!("frame did not end");
     }
 
-    #[test]
-    fn value_end_is_the_first_quote_or_lt_at_every_offset_and_length() {
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut rand = |n: usize| {
+    /// A seeded xorshift stream of numbers below `n` (`rand(n)`).
+    fn below(mut state: u64) -> impl FnMut(usize) -> usize {
+        move |n| {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
             (state % n as u64) as usize
-        };
+        }
+    }
+
+    #[test]
+    fn value_end_is_the_first_quote_or_lt_at_every_offset_and_length() {
+        let mut rand = below(0x2545_F491_4F6C_DD1D);
         let alphabet = b"\"'<0123456789.-ax \xe9";
         for len in 0..80 {
             for _ in 0..40 {
@@ -1159,13 +1163,7 @@ mod tests {
         // Random edits of the usual frame: wherever the table gives a tree, it is
         // quick-xml's.
         let alphabet = b"<>/=\"' \t\n\r&;#!?-ax01.:]";
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut rand = |n: usize| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % n as u64) as usize
-        };
+        let mut rand = below(0x9E37_79B9_7F4A_7C15);
         let (mut built, mut tried) = (0, 0);
         for _ in 0..20_000 {
             let mut b = base.as_bytes().to_vec();
