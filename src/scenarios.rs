@@ -575,8 +575,7 @@ const SPAN_SLACK: f32 = 0.02;
 /// by two corners feels it go taut and does not stretch it, nor lets it sag much
 /// (§7.5). Independent landing errors that break this move both landings, half each,
 /// along the line between them.
-fn keep_span(legs: &mut [([f32; 3], f32, f32)], span: f32) {
-    let [(a, ..), (b, ..)] = legs else { return };
+fn keep_span(a: &mut [f32; 3], b: &mut [f32; 3], span: f32) {
     let d = dist_xy(*a, *b);
     let want = d.clamp((span - SPAN_SLACK).max(0.0), span);
     if want == d || d <= 1e-9 {
@@ -598,7 +597,8 @@ fn fold(
     b: [f32; 3],
     l: &Landmarks,
 ) -> Vec<Grip> {
-    let mut legs: Vec<([f32; 3], f32, f32)> = grips
+    // (landing point, distance of the grasped point to the fold line) per grip.
+    let mut legs: Vec<([f32; 3], f32)> = grips
         .iter()
         .map(|&(hand, p, _, _)| {
             let (m, to_line) = mirror(p, a, b);
@@ -606,20 +606,22 @@ fn fold(
             let e = l.style.landing_error[hand as usize];
             to[0] += e[0];
             to[1] += e[1];
-            (to, dist_xy(p, to), to_line)
+            (to, to_line)
         })
         .collect();
-    if let [(_, p, ..), (_, q, ..)] = grips {
-        keep_span(&mut legs, dist_xy(*p, *q));
-        legs[0].1 = dist_xy(*p, legs[0].0);
-        legs[1].1 = dist_xy(*q, legs[1].0);
+    if let ([(_, p, ..), (_, q, ..)], [(to_p, _), (to_q, _)]) = (grips, legs.as_mut_slice()) {
+        keep_span(to_p, to_q, dist_xy(*p, *q));
     }
-    let travel = legs.iter().map(|g| g.1).fold(0.0, f32::max);
-    let to_line = legs.iter().map(|g| g.2).fold(0.0, f32::max);
+    let travel = grips
+        .iter()
+        .zip(&legs)
+        .map(|(g, (to, _))| dist_xy(g.1, *to))
+        .fold(0.0, f32::max);
+    let to_line = legs.iter().map(|g| g.1).fold(0.0, f32::max);
     grips
         .iter()
         .zip(legs)
-        .map(|(&(hand, at, mode, yaw), (to, _, _))| Grip {
+        .map(|(&(hand, at, mode, yaw), (to, _))| Grip {
             hand,
             at,
             mode,
@@ -2082,10 +2084,10 @@ mod tests {
         let d = landed(&l);
         assert!((d - 0.48).abs() < 2e-3, "hands {d} m apart at the landing");
         // Each hand comes in by half the excess, along the line between them.
-        let mut legs = vec![([0.0, 0.0, 0.0], 0.0, 0.0), ([0.3, 0.4, 0.0], 0.0, 0.0)];
-        keep_span(&mut legs, 0.4);
-        assert!((dist_xy(legs[0].0, legs[1].0) - 0.4).abs() < 1e-6);
-        assert!((legs[0].0[0] - 0.03).abs() < 1e-6 && (legs[0].0[1] - 0.04).abs() < 1e-6);
+        let (mut a, mut b) = ([0.0, 0.0, 0.0], [0.3, 0.4, 0.0]);
+        keep_span(&mut a, &mut b, 0.4);
+        assert!((dist_xy(a, b) - 0.4).abs() < 1e-6);
+        assert!((a[0] - 0.03).abs() < 1e-6 && (a[1] - 0.04).abs() < 1e-6);
     }
 
     #[test]
