@@ -14,6 +14,7 @@
 //! (`sleep_radius`, m), `--self-friction MU` (`contact.self_friction`), `--max-compression F`
 //! (`material.max_compression`), `--fold-shortening on|off` (`material.fold_shortening`),
 //! `--line-half-length M` (`grasp.line_half_length`, the L grasp's reach along the edge),
+//! `--pinch-radius M` (`grasp.pinch_radius`, what a P grasp takes around its point),
 //! `--bend-compliance C` (`material.bend_compliance`, m/N), `--bend-creep R`
 //! (`material.bend_creep`, 1/s), `--bend-yield F` (`material.bend_yield`),
 //! `--save-traces DIR` (writes `DIR/<scenario>.jsonl`, what
@@ -38,6 +39,7 @@ fn main() {
     let mut max_compression: Option<f32> = None;
     let mut fold_shortening: Option<bool> = None;
     let mut line_half_length: Option<f32> = None;
+    let mut pinch_radius: Option<f32> = None;
     let mut bend_compliance: Option<f32> = None;
     let mut bend_creep: Option<f32> = None;
     let mut bend_yield: Option<f32> = None;
@@ -70,6 +72,7 @@ fn main() {
             "--max-compression" => max_compression = Some(number("--max-compression")),
             "--fold-shortening" => fold_shortening = Some(value("--fold-shortening") == "on"),
             "--line-half-length" => line_half_length = Some(number("--line-half-length")),
+            "--pinch-radius" => pinch_radius = Some(number("--pinch-radius")),
             "--bend-compliance" => bend_compliance = Some(number("--bend-compliance")),
             "--bend-creep" => bend_creep = Some(number("--bend-creep")),
             "--bend-yield" => bend_yield = Some(number("--bend-yield")),
@@ -101,6 +104,9 @@ fn main() {
         }
         if let Some(f) = fold_shortening {
             scene.params.material.fold_shortening = f;
+        }
+        if let Some(r) = pinch_radius {
+            scene.params.grasp.pinch_radius = r;
         }
         if let Some(h) = line_half_length {
             scene.params.grasp.line_half_length = h;
