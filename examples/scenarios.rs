@@ -17,6 +17,8 @@
 //! `--pinch-radius M` (`grasp.pinch_radius`, what a P grasp takes around its point),
 //! `--bend-compliance C` (`material.bend_compliance`, m/N), `--bend-creep R`
 //! (`material.bend_creep`, 1/s), `--bend-yield F` (`material.bend_yield`),
+//! `--bend-creep-gate V` (`material.bend_creep_gate`, m/s), `--bend-set-whole`
+//! (`material.bend_set_whole`),
 //! `--save-traces DIR` (writes `DIR/<scenario>.jsonl`, what
 //! the hands did: `clothtool simulate --trace DIR/<scenario>.jsonl --scene napkin` replays
 //! it for `clothtool render`).
@@ -40,6 +42,8 @@ fn main() {
     let mut fold_shortening: Option<bool> = None;
     let mut line_half_length: Option<f32> = None;
     let mut pinch_radius: Option<f32> = None;
+    let mut creep_gate: Option<f32> = None;
+    let mut set_whole = false;
     let mut bend_compliance: Option<f32> = None;
     let mut bend_creep: Option<f32> = None;
     let mut bend_yield: Option<f32> = None;
@@ -73,6 +77,8 @@ fn main() {
             "--fold-shortening" => fold_shortening = Some(value("--fold-shortening") == "on"),
             "--line-half-length" => line_half_length = Some(number("--line-half-length")),
             "--pinch-radius" => pinch_radius = Some(number("--pinch-radius")),
+            "--bend-creep-gate" => creep_gate = Some(number("--bend-creep-gate")),
+            "--bend-set-whole" => set_whole = true,
             "--bend-compliance" => bend_compliance = Some(number("--bend-compliance")),
             "--bend-creep" => bend_creep = Some(number("--bend-creep")),
             "--bend-yield" => bend_yield = Some(number("--bend-yield")),
@@ -107,6 +113,12 @@ fn main() {
         }
         if let Some(r) = pinch_radius {
             scene.params.grasp.pinch_radius = r;
+        }
+        if creep_gate.is_some() {
+            scene.params.material.bend_creep_gate = creep_gate;
+        }
+        if set_whole {
+            scene.params.material.bend_set_whole = true;
         }
         if let Some(h) = line_half_length {
             scene.params.grasp.line_half_length = h;

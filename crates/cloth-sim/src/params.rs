@@ -110,6 +110,20 @@ pub struct Material {
     pub bend_yield: f32,
     /// Creep rate of bending plasticity (1/s); 0 disables plasticity.
     pub bend_creep: f32,
+    /// Deformation-rate gate of the bending creep (m/s; `None`, the default, creeps
+    /// everywhere): a bending element creeps only while each of its four particles
+    /// moves within this speed of their mean velocity. A fold carried rigidly still
+    /// sets; the rolling loop of a flap being laid (one wing moving, the other lying
+    /// still) does not leave plastic memory on every line it passes, which pulls the
+    /// crease back toward the corner after the release (docs/physics.md, "Release
+    /// slip"). 0.02 with `bend_set_whole` and `bend_yield` 0.1 reaches 110 of 123
+    /// generated demonstrations (101 with the defaults) but fails 4 more scenarios.
+    pub bend_creep_gate: Option<f32>,
+    /// Past the yield, creep the whole excess while an element bends further (a held
+    /// crease sets completely), not only the part over `bend_yield` (the default,
+    /// false: a held crease keeps an elastic excess of exactly the yield). Unbending
+    /// creeps as before.
+    pub bend_set_whole: bool,
     /// Fraction of the rest length a warp or weft edge (a mesh edge that is not a quad
     /// diagonal) may shorten without resistance (0..1). Cloth buckles instead of resisting
     /// compression; with 0, a cloth that lands crumpled keeps compressed edges pushing
@@ -153,6 +167,8 @@ impl Default for Material {
             bend_compliance: 0.5,
             bend_yield: 0.3,
             bend_creep: 4.0,
+            bend_creep_gate: None,
+            bend_set_whole: false,
             max_compression: 0.02,
             diagonal_compression: 1.0,
             fold_shortening: true,
@@ -370,6 +386,9 @@ impl SimParams {
             "material.diagonal_compression",
             dc as f64,
         )?;
+        if let Some(g) = m.bend_creep_gate {
+            check(fin(g) && g >= 0.0, "material.bend_creep_gate", g as f64)?;
+        }
         if let Some(s) = m.strain_limit {
             check(fin(s) && s >= 0.0, "material.strain_limit", s as f64)?;
         }
@@ -436,5 +455,29 @@ impl SimParams {
             check(fin(t), "grasp.tool_offset", t as f64)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::SimError;
+
+    #[test]
+    fn a_bad_creep_gate_is_named() {
+        for bad in [f32::NAN, f32::INFINITY, -0.01] {
+            let mut p = SimParams::default();
+            p.material.bend_creep_gate = Some(bad);
+            match p.validate() {
+                Err(SimError::InvalidParam { name, .. }) => {
+                    assert_eq!(name, "material.bend_creep_gate")
+                }
+                other => panic!("{bad}: {other:?}"),
+            }
+        }
+        let mut p = SimParams::default();
+        p.material.bend_creep_gate = Some(0.02);
+        p.material.bend_set_whole = true;
+        assert!(p.validate().is_ok());
     }
 }

@@ -7,7 +7,16 @@
 
 use super::Constraint;
 use super::blocked::Local;
-use crate::math::{V3, axpy, cross, dot, norm, scale, sub};
+use crate::math::{V3, add, axpy, cross, dot, norm, norm2, scale, sub};
+
+/// The plasticity rule of [`Bend::creep`] (`material.bend_yield`, `bend_creep_gate`,
+/// `bend_set_whole`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Creep {
+    pub yield_ratio: f32,
+    pub gate: Option<f32>,
+    pub set_whole: bool,
+}
 
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Bend {
@@ -77,19 +86,36 @@ impl Bend {
     }
 
     /// Plastic creep: where `|K x|` differs from the rest value by more than
-    /// `yield_ratio * edge`, the rest value moves toward it by `fraction` of the excess.
+    /// `c.yield_ratio * edge`, the rest value moves toward it by `fraction` of the
+    /// excess over the yield (of the whole excess while bending further with
+    /// `c.set_whole`). With `c.gate`, nothing creeps while one of the four particles'
+    /// velocities `vel` differs from their mean by more than the gate.
     #[inline]
-    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32) {
-        let (_, v) = self.kx(x);
+    pub fn creep(&mut self, x: &[V3], vel: &[V3], c: &Creep, fraction: f32) {
+        let (ii, v) = self.kx(x);
         let l2 = dot(v, v);
-        let y = yield_ratio * self.edge;
+        let y = c.yield_ratio * self.edge;
         // Flat rest and within the yield: the common case, without a square root.
         if self.rest == 0.0 && l2 <= y * y {
             return;
         }
+        if let Some(gate) = c.gate {
+            let mut mean = [0.0f32; 3];
+            for &i in &ii {
+                mean = add(mean, scale(vel[i], 0.25));
+            }
+            if ii.iter().any(|&i| norm2(sub(vel[i], mean)) > gate * gate) {
+                return;
+            }
+        }
         let excess = l2.sqrt() - self.rest;
         if excess.abs() > y {
-            self.rest = (self.rest + fraction * (excess - y.copysign(excess))).max(0.0);
+            let kept = if c.set_whole && excess > 0.0 {
+                0.0
+            } else {
+                y.copysign(excess)
+            };
+            self.rest = (self.rest + fraction * (excess - kept)).max(0.0);
         }
     }
 }
@@ -177,5 +203,74 @@ mod tests {
         // Corrections conserve momentum (weights sum to zero).
         let s: f32 = (0..4).map(|i| d[i][2]).sum();
         assert!(s.abs() < 1e-5);
+    }
+
+    /// The unit patch of `flat_patch_is_at_rest_and_fold_is_not`, its wing `o1` turned
+    /// 90° about the shared edge, and that patch's `|K x|`.
+    fn folded() -> (Bend, Vec<V3>, f32) {
+        let flat = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.4, 1.0, 0.0],
+            [0.6, -1.0, 0.0],
+        ];
+        let b = Bend::new(0, 1, 2, 3, &flat, 0.0);
+        let mut x = flat;
+        x[3] = [0.6, 0.0, 1.0];
+        let (_, v) = b.kx(&x);
+        (b, x, norm(v))
+    }
+
+    const RULE: Creep = Creep {
+        yield_ratio: 0.3,
+        gate: None,
+        set_whole: false,
+    };
+
+    #[test]
+    fn a_held_crease_keeps_the_yield_unless_it_sets_whole() {
+        let (mut b, x, k) = folded();
+        let still = [[0.0; 3]; 4];
+        b.creep(&x, &still, &RULE, 1.0);
+        assert!((b.rest - (k - 0.3)).abs() < 1e-5, "{} vs {k}", b.rest);
+        let (mut whole, x, k) = folded();
+        let rule = Creep {
+            set_whole: true,
+            ..RULE
+        };
+        whole.creep(&x, &still, &rule, 1.0);
+        assert!((whole.rest - k).abs() < 1e-5, "{} vs {k}", whole.rest);
+        // Unbending is the same rule for both: flat again, the rest value creeps down
+        // to the yield.
+        let flat = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.4, 1.0, 0.0],
+            [0.6, -1.0, 0.0],
+        ];
+        whole.creep(&flat, &still, &rule, 1.0);
+        assert!((whole.rest - 0.3).abs() < 1e-5, "{}", whole.rest);
+    }
+
+    #[test]
+    fn the_gate_stops_creep_while_the_element_deforms_not_while_it_is_carried() {
+        let rule = Creep {
+            gate: Some(0.02),
+            ..RULE
+        };
+        // Carried: every particle at 1 m/s, the same velocity.
+        let (mut b, x, k) = folded();
+        b.creep(&x, &[[1.0, 0.0, 0.0]; 4], &rule, 1.0);
+        assert!((b.rest - (k - 0.3)).abs() < 1e-5, "{}", b.rest);
+        // Deforming: one wing moves 5 cm/s against the rest.
+        let (mut b, x, _) = folded();
+        let mut vel = [[0.0; 3]; 4];
+        vel[3] = [0.0, -0.05, 0.0];
+        b.creep(&x, &vel, &rule, 1.0);
+        assert_eq!(b.rest, 0.0);
+        // Without the gate the same element creeps.
+        let (mut b, x, _) = folded();
+        b.creep(&x, &vel, &RULE, 1.0);
+        assert!(b.rest > 0.0);
     }
 }

@@ -115,11 +115,19 @@ impl Blocked<super::bend::Bend> {
     /// Plastic creep of every bending constraint (see [`super::bend::Bend::creep`]).
     /// Each constraint only changes itself, so with `par` (and the `parallel` feature)
     /// the blocks run on the rayon pool, with the same result.
-    pub fn creep(&mut self, x: &[V3], yield_ratio: f32, fraction: f32, par: bool) {
+    pub fn creep(
+        &mut self,
+        x: &[V3],
+        vel: &[V3],
+        rule: &super::bend::Creep,
+        fraction: f32,
+        par: bool,
+    ) {
         let creep = |b: &mut Block<super::bend::Bend>| {
             let x = &x[b.lo..b.hi];
+            let vel = &vel[b.lo..b.hi];
             for c in &mut b.c.items {
-                c.creep(x, yield_ratio, fraction);
+                c.creep(x, vel, rule, fraction);
             }
         };
         #[cfg(feature = "parallel")]

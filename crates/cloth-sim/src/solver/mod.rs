@@ -8,7 +8,7 @@ mod refine;
 use crate::collide::self_collision::SelfCollision;
 use crate::collide::{Collider, Contacts};
 use crate::constraints::Colored;
-use crate::constraints::bend::Bend;
+use crate::constraints::bend::{Bend, Creep};
 use crate::constraints::blocked::Blocked;
 use crate::constraints::pin::Attach;
 use crate::constraints::stretch::Distance;
@@ -547,8 +547,13 @@ impl Solver {
         if m.bend_creep > 0.0 && state.steps.is_multiple_of(CREEP_EVERY) {
             let per_step = (m.bend_creep * p.dt).min(1.0);
             let fraction = 1.0 - (1.0 - per_step).powi(CREEP_EVERY as i32);
+            let rule = Creep {
+                yield_ratio: m.bend_yield,
+                gate: m.bend_creep_gate,
+                set_whole: m.bend_set_whole,
+            };
             self.bend
-                .creep(&state.x, m.bend_yield, fraction, self.parallel_blocks);
+                .creep(&state.x, &state.v, &rule, fraction, self.parallel_blocks);
         }
         let awake = !state.holds.is_empty();
         let (x, v) = (&mut state.x, &mut state.v);
