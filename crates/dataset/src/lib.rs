@@ -70,8 +70,6 @@ pub use registry::{
 pub use segment::{
     Cleaned, CleaningOptions, Correction, CorrectionReason, Interval, Manipulation, Segmenter,
 };
-#[doc(hidden)]
-pub use xml::bench_parse_decimal_f32;
 pub use xml::{ReadMode, ReadOptions, WriteSummary, XmlReader, XmlWriter};
 /// Layout profiles for positional XML (`docs/format-xml.md`, "Layout profiles").
 pub mod layout {

@@ -13,5 +13,5 @@ pub use layout::{
     ChildPath, ControllerPlace, Controllers, Document, GraspPointPlaces, GraspedFlags,
     LAYOUT_VERSION, Layout, Scalar, Step, Time, Vector, Vertices,
 };
-pub use read::{ReadMode, ReadOptions, XmlReader, bench_parse_decimal_f32};
+pub use read::{ReadMode, ReadOptions, XmlReader};
 pub use write::{WriteSummary, XmlWriter};

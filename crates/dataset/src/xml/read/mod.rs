@@ -14,14 +14,6 @@ mod scan;
 mod strict;
 mod vertex;
 
-/// The reader's decimal parser (`-?digits[.digits][e[+-]digits]` at the start of `b`,
-/// correctly rounded to f32, with the bytes it used), public only so that
-/// `crates/dataset/benches/decimal.rs` can compare it with `fast-float2`; not an API.
-#[doc(hidden)]
-pub fn bench_parse_decimal_f32(b: &[u8]) -> Option<(f32, usize)> {
-    decimal::parse_decimal_f32(b)
-}
-
 pub(crate) use attrs::first_duplicate;
 
 use std::collections::BTreeSet;

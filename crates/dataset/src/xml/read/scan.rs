@@ -649,10 +649,7 @@ fn find_short(needle: u8, b: &[u8]) -> Option<usize> {
 /// A coordinate value, correctly rounded; `None` for anything the tree path's parser
 /// might treat differently (it then decides).
 fn parse(v: &[u8]) -> Option<f32> {
-    let x = match super::decimal::parse_decimal_f32(v) {
-        Some((x, n)) if n == v.len() => x,
-        _ => fast_float2::parse(v).ok()?,
-    };
+    let x: f32 = fast_float2::parse(v).ok()?;
     x.is_finite().then_some(x)
 }
 
@@ -668,20 +665,7 @@ fn plain_xyz(frame: &[u8], attrs: &[Attr], names: [&[u8]; 3]) -> Option<[f32; 3]
             continue;
         };
         let (start, end) = (a.name.1 as usize + 2, a.value_end as usize);
-        // Most values are plain decimals: scan and convert in one pass. The scanner
-        // may look past the value (a number stops at the quote), which lets it read
-        // eight bytes at a time up to the last value's quote.
-        let x = match super::decimal::scan_decimal(&frame[start..]) {
-            Some((d, n)) if start + n == end => match d.to_f32() {
-                Some(x) => x,
-                None => fast_float2::parse(&frame[start..end]).ok()?,
-            },
-            _ => parse(&frame[start..end])?,
-        };
-        if !x.is_finite() {
-            return None;
-        }
-        xyz[k] = x;
+        xyz[k] = parse(&frame[start..end])?;
         found |= 1 << k;
     }
     (found == 7).then_some(xyz)

@@ -4,7 +4,7 @@
 use std::io::BufRead;
 
 use super::XmlReader;
-use super::decimal::scan_decimal;
+use super::decimal::parse_prefix_f32;
 use crate::model::Frame;
 
 impl<R: BufRead> XmlReader<R> {
@@ -70,15 +70,13 @@ fn scan_canonical(b: &[u8], i: usize) -> Option<(usize, [f32; 3])> {
         (b.get(i..i + N)? == want).then_some(i + N)
     }
     let i = lit(b, i, b"<v><p x=\"")?;
-    let (x, n) = scan_decimal(b.get(i..)?)?;
+    let (x, n) = parse_prefix_f32(b.get(i..)?)?;
     let i = lit(b, i + n, b"\" y=\"")?;
-    let (y, n) = scan_decimal(b.get(i..)?)?;
+    let (y, n) = parse_prefix_f32(b.get(i..)?)?;
     let i = lit(b, i + n, b"\" z=\"")?;
-    let (z, n) = scan_decimal(b.get(i..)?)?;
+    let (z, n) = parse_prefix_f32(b.get(i..)?)?;
     let i = lit(b, i + n, b"\"/></v>")?;
-    // Converting after scanning lets the three divisions overlap in the pipeline.
-    let (x, y, z) = (x.to_f32(), y.to_f32(), z.to_f32());
-    Some((i, [x?, y?, z?]))
+    Some((i, [x, y, z]))
 }
 
 /// Any attribute order, extra attributes, whitespace, either quote.
