@@ -617,7 +617,7 @@ impl SelfCollision {
 /// Closest points `a + s (b - a)` and `c + t (d - c)` of two segments and their
 /// difference, if both lie strictly inside their segments (otherwise a vertex is closest,
 /// which particle-triangle contacts handle) and the segments are not parallel.
-#[inline]
+#[inline(always)]
 fn closest_interior(a: V3, b: V3, c: V3, d: V3) -> Option<(f32, f32, V3)> {
     let d1 = sub(b, a);
     let d2 = sub(d, c);
@@ -629,8 +629,15 @@ fn closest_interior(a: V3, b: V3, c: V3, d: V3) -> Option<(f32, f32, V3)> {
     if denom.is_nan() || denom <= 1e-12 * aa * e {
         return None;
     }
-    let s = (bb * f - cc * e) / denom;
-    let t = (aa * f - bb * cc) / denom;
+    let (sn, tn) = (bb * f - cc * e, aa * f - bb * cc);
+    // The same verdict as the test below, without the divisions, for most pairs (an end
+    // is closest): `denom > 0` here and rounding is monotonic, so `sn <= 0` gives
+    // `s <= 0` and `sn >= denom` gives `s >= 1` (a NaN passes on to the test).
+    if sn <= 0.0 || sn >= denom || tn <= 0.0 || tn >= denom {
+        return None;
+    }
+    let s = sn / denom;
+    let t = tn / denom;
     if !(s > 0.0 && s < 1.0 && t > 0.0 && t < 1.0) {
         return None;
     }
@@ -724,6 +731,83 @@ mod tests {
         depth: 0.0,
         step: 0.0,
     };
+
+    /// The reference: [`closest_interior`] as it was before its division-free rejection.
+    fn closest_interior_by_division(a: V3, b: V3, c: V3, d: V3) -> Option<(f32, f32, V3)> {
+        let d1 = sub(b, a);
+        let d2 = sub(d, c);
+        let r = sub(a, c);
+        let (aa, e, f) = (dot(d1, d1), dot(d2, d2), dot(d2, r));
+        let cc = dot(d1, r);
+        let bb = dot(d1, d2);
+        let denom = aa * e - bb * bb;
+        if denom.is_nan() || denom <= 1e-12 * aa * e {
+            return None;
+        }
+        let s = (bb * f - cc * e) / denom;
+        let t = (aa * f - bb * cc) / denom;
+        if !(s > 0.0 && s < 1.0 && t > 0.0 && t < 1.0) {
+            return None;
+        }
+        let p = add(a, scale(d1, s));
+        let q = add(c, scale(d2, t));
+        Some((s, t, sub(p, q)))
+    }
+
+    /// A small deterministic generator (xorshift) for the randomised comparisons.
+    struct Xs(u64);
+    impl Xs {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+        /// Uniform in `[-1, 1)`.
+        fn unit(&mut self) -> f32 {
+            (self.next() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+        }
+    }
+
+    /// The division-free rejection of `closest_interior` changes no verdict and no bit:
+    /// random segment pairs, nearly parallel ones, touching ends, degenerate ones and
+    /// non-finite coordinates give what the division first gave.
+    #[test]
+    fn closest_interior_equals_the_division_first_version() {
+        let mut rng = Xs(0x9e37_79b9_7f4a_7c15);
+        let v3 = |rng: &mut Xs, s: f32| [rng.unit() * s, rng.unit() * s, rng.unit() * s];
+        let (mut some, mut none) = (0, 0);
+        for k in 0..200_000 {
+            let a = v3(&mut rng, 0.05);
+            let b = match k % 5 {
+                // Degenerate and tiny segments.
+                0 => a,
+                1 => add(a, v3(&mut rng, 1e-6)),
+                _ => add(a, v3(&mut rng, 0.03)),
+            };
+            let c = add(a, v3(&mut rng, 0.02));
+            let d = match k % 7 {
+                // Nearly parallel to `a`-`b`, shifted.
+                0 => add(c, add(sub(b, a), v3(&mut rng, 1e-5))),
+                // Sharing an end.
+                1 => b,
+                2 => [f32::NAN, c[1], c[2]],
+                3 => [f32::INFINITY, c[1], c[2]],
+                _ => add(c, v3(&mut rng, 0.03)),
+            };
+            let old = closest_interior_by_division(a, b, c, d);
+            let new = closest_interior(a, b, c, d);
+            let bits = |r: Option<(f32, f32, V3)>| {
+                r.map(|(s, t, v)| [s, t, v[0], v[1], v[2]].map(f32::to_bits))
+            };
+            assert_eq!(bits(old), bits(new), "{a:?} {b:?} {c:?} {d:?}");
+            if old.is_some() { some += 1 } else { none += 1 }
+        }
+        assert!(
+            some > 10_000 && none > 10_000,
+            "{some} interior, {none} not"
+        );
+    }
 
     #[test]
     fn closest_point_regions() {
