@@ -45,10 +45,16 @@ pub(crate) struct SelfCollision {
     contacts: Vec<SelfContact>,
     /// Mesh edges, for edge-edge contacts; empty until [`SelfCollision::set_edges`].
     edges: Vec<[u32; 2]>,
-    /// Per edge, its grown box, and the sweep order (reused by every gathering).
+    /// The edges are strictly sorted (then candidates in index order are in edge order).
+    edges_sorted: bool,
+    /// Per edge, its grown box; the strips that pair the boxes, and the candidates found
+    /// with their index pair (reused by every gathering).
     edge_boxes: Vec<(V3, V3)>,
-    edge_order: Vec<u32>,
-    edge_sorted: Vec<[f32; 6]>,
+    edge_strips: EdgeStrips,
+    edge_found: Vec<(u64, EdgeCandidate)>,
+    /// The counting sort of the candidates: per edge, its start; per candidate, its key.
+    edge_bucket: Vec<u32>,
+    edge_keys: Vec<u64>,
     /// Edge-edge candidates of the current list.
     pub edge_candidates: Vec<EdgeCandidate>,
     /// The last intersection analysis; gathering reverses the sides it says to.
@@ -118,6 +124,7 @@ impl SelfCollision {
     /// clear of the other sheet's triangles, which particle-triangle contacts miss.
     pub fn set_edges(&mut self, edges: &[[u32; 2]]) {
         self.edges = edges.to_vec();
+        self.edges_sorted = edges.windows(2).all(|w| w[0] < w[1]);
     }
 
     /// Near-neighbour pairs are skipped only when their closest points lie within
@@ -316,11 +323,12 @@ impl SelfCollision {
 
     /// Edge-edge candidates: pairs of edges sharing no vertex and no mesh neighbour whose
     /// closest points are interior to both and within `reach + s_e + s_f` (`s` the larger
-    /// `slack` of an edge's two ends). The pairs come from a sort and sweep of the edges'
-    /// boxes, each grown by `reach / 2` and its own slack, along the cloth's longest
-    /// extent: a fast edge widens only its own box, and every pair of overlapping boxes
-    /// is found once (a query of the particle grid around every edge, with the largest
-    /// slack for all, cost three quarters of a gathering).
+    /// `slack` of an edge's two ends). The pairs come from the edges' boxes, each grown by
+    /// `reach / 2` and its own slack: a fast edge widens only its own box, and every pair
+    /// of overlapping boxes is looked at once (a query of the particle grid around every
+    /// edge, with the largest slack for all, cost three quarters of a gathering). The
+    /// boxes are cut into strips across the cloth's second longest extent, each strip
+    /// sorted and swept along the longest one (see [`EdgeStrips`]).
     fn gather_edges(
         &mut self,
         x: &[V3],
@@ -331,9 +339,12 @@ impl SelfCollision {
         self.edge_candidates.clear();
         let Self {
             edges,
+            edges_sorted,
             edge_boxes: boxes,
-            edge_order: order,
-            edge_sorted: sorted,
+            edge_strips: strips,
+            edge_found: found,
+            edge_bucket: bucket,
+            edge_keys: keys,
             edge_candidates,
             crease,
             ..
@@ -348,100 +359,93 @@ impl SelfCollision {
                 [0, 1, 2].map(|k| a[k].max(b[k]) + pad),
             )
         }));
-        let mut lo = [f32::INFINITY; 3];
-        let mut hi = [f32::NEG_INFINITY; 3];
-        for (l, h) in boxes.iter() {
-            for k in 0..3 {
-                lo[k] = lo[k].min(l[k]);
-                hi[k] = hi[k].max(h[k]);
+        found.clear();
+        strips.for_each_overlap(boxes, |p, q| {
+            let (i, k) = if p < q { (p, q) } else { (q, p) };
+            let (e, f) = (edges[i as usize], edges[k as usize]);
+            if e.iter().any(|v| f.contains(v)) {
+                return;
             }
-        }
-        if !lo.iter().chain(&hi).all(|c| c.is_finite()) {
+            let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
+            let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
+            let r = pad_of(&e) + pad_of(&f);
+            let Some((s, t, diff)) = closest_interior(a, b, c, d) else {
+                return;
+            };
+            if norm2(diff) >= r * r {
+                return;
+            }
+            // Edge pairs are never reversed by untangling: at a crossing the crossing
+            // edge passes through the layer, so it has no side to restore (reversing
+            // them too made the drop worse, docs/physics.md).
+            let near = e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q)));
+            match crease {
+                None if near => return,
+                Some((rest, cr)) if near => {
+                    let at = |g: [u32; 2], u: f32| {
+                        let (g0, g1) = (rest[g[0] as usize], rest[g[1] as usize]);
+                        add(g0, scale(sub(g1, g0), u))
+                    };
+                    if norm2(sub(at(e, s), at(f, t))) < *cr * *cr {
+                        return;
+                    }
+                }
+                _ => {}
+            }
+            let nn = cross(sub(b, a), sub(d, c));
+            let l = norm(nn);
+            if l.is_nan() || l <= 1e-9 {
+                return;
+            }
+            let n0 = scale(nn, 1.0 / l);
+            let dd = dot(diff, n0);
+            if dd == 0.0 {
+                return;
+            }
+            let c = EdgeCandidate {
+                e,
+                f,
+                n0,
+                side: dd.signum(),
+            };
+            found.push(((u64::from(i) << 32) | u64::from(k), c));
+        });
+        // In edge order, whatever order the strips found them in: for strictly sorted
+        // edges (a mesh's) the order of `(e, f)` is that of the indices `(i, k)`, so a
+        // counting sort by `i` and an insertion sort of each edge's few pairs by `k`.
+        if !*edges_sorted {
+            edge_candidates.extend(found.iter().map(|f| f.1));
+            edge_candidates.sort_unstable_by_key(|c| (c.e, c.f));
             return;
         }
-        let ext = [0, 1, 2].map(|k| hi[k] - lo[k]);
-        let ax = if ext[0] >= ext[1] && ext[0] >= ext[2] {
-            0
-        } else if ext[1] >= ext[2] {
-            1
-        } else {
-            2
+        let Some(&(_, fill)) = found.first() else {
+            return;
         };
-        let (ay, az) = ((ax + 1) % 3, (ax + 2) % 3);
-        order.clear();
-        order.extend(0..edges.len() as u32);
-        order.sort_unstable_by(|&p, &q| {
-            boxes[p as usize].0[ax]
-                .total_cmp(&boxes[q as usize].0[ax])
-                .then(p.cmp(&q))
-        });
-        // The boxes in sweep order, sweep axis first: the inner loop reads memory in order.
-        sorted.clear();
-        sorted.extend(order.iter().map(|&p| {
-            let (l, h) = boxes[p as usize];
-            [l[ax], h[ax], l[ay], h[ay], l[az], h[az]]
-        }));
-        for (oi, &p) in order.iter().enumerate() {
-            let pb = sorted[oi];
-            for (oj, qb) in sorted.iter().enumerate().skip(oi + 1) {
-                if qb[0] > pb[1] {
-                    break;
-                }
-                if qb[2] > pb[3] || pb[2] > qb[3] || qb[4] > pb[5] || pb[4] > qb[5] {
-                    continue;
-                }
-                let q = order[oj];
-                let (i, k) = if p < q { (p, q) } else { (q, p) };
-                let (e, f) = (edges[i as usize], edges[k as usize]);
-                if e.iter().any(|v| f.contains(v)) {
-                    continue;
-                }
-                let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
-                let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
-                let r = pad_of(&e) + pad_of(&f);
-                let Some((s, t, diff)) = closest_interior(a, b, c, d) else {
-                    continue;
-                };
-                if norm2(diff) >= r * r {
-                    continue;
-                }
-                // Edge pairs are never reversed by untangling: at a crossing the
-                // crossing edge passes through the layer, so it has no side to
-                // restore (reversing them too made the drop worse, docs/physics.md).
-                let near = e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q)));
-                match crease {
-                    None if near => continue,
-                    Some((rest, cr)) if near => {
-                        let at = |g: [u32; 2], u: f32| {
-                            let (g0, g1) = (rest[g[0] as usize], rest[g[1] as usize]);
-                            add(g0, scale(sub(g1, g0), u))
-                        };
-                        if norm2(sub(at(e, s), at(f, t))) < *cr * *cr {
-                            continue;
-                        }
-                    }
-                    _ => {}
-                }
-                let nn = cross(sub(b, a), sub(d, c));
-                let l = norm(nn);
-                if l.is_nan() || l <= 1e-9 {
-                    continue;
-                }
-                let n0 = scale(nn, 1.0 / l);
-                let dd = dot(diff, n0);
-                if dd == 0.0 {
-                    continue;
-                }
-                edge_candidates.push(EdgeCandidate {
-                    e,
-                    f,
-                    n0,
-                    side: dd.signum(),
-                });
+        bucket.clear();
+        bucket.resize(edges.len() + 1, 0);
+        for &(key, _) in found.iter() {
+            bucket[(key >> 32) as usize + 1] += 1;
+        }
+        for i in 0..edges.len() {
+            bucket[i + 1] += bucket[i];
+        }
+        edge_candidates.resize(found.len(), fill);
+        keys.clear();
+        keys.resize(found.len(), 0);
+        for &(key, c) in found.iter() {
+            let slot = &mut bucket[(key >> 32) as usize];
+            let mut j = *slot as usize;
+            *slot += 1;
+            // Insert among the pairs of `i` placed so far: the slots before them hold
+            // smaller keys (an earlier edge's, or 0 where not filled yet; `k > i >= 0`).
+            keys[j] = key;
+            edge_candidates[j] = c;
+            while j > 0 && keys[j - 1] > key {
+                keys.swap(j - 1, j);
+                edge_candidates.swap(j - 1, j);
+                j -= 1;
             }
         }
-        // In edge order, whatever order the sweep found them in.
-        edge_candidates.sort_unstable_by_key(|c| (c.e, c.f));
     }
 
     /// One pass over the edge-edge candidates: the closest points of the two edges are
@@ -610,6 +614,197 @@ impl SelfCollision {
             axpy(&mut v[ia], w[ia] * bu * f, rel);
             axpy(&mut v[ib], w[ib] * bv * f, rel);
             axpy(&mut v[ic], w[ic] * bw * f, rel);
+        }
+    }
+}
+
+/// The pairs of overlapping boxes, by strips and sweeps. The boxes are sorted along the
+/// axis of the longest extent (by `f32::total_cmp`, then index; the order of the last
+/// call is the start of an insertion sort, since boxes move little between two
+/// gatherings), and cut into strips about one mean box wide across the second longest
+/// extent: a box is in every strip it overlaps, and a pair is reported only in the strip
+/// of the larger of its two low ends on that axis, which holds both. Each strip is swept
+/// along the first axis. On a napkin lying flat a plain sweep along one axis looks at
+/// every box in a band across the whole cloth; the strips look at a band a few boxes
+/// long (`strip_pairs_are_those_of_an_all_pairs_search`).
+#[derive(Debug, Default)]
+struct EdgeStrips {
+    /// The axis of the last sort, and per box in sorted order its key (the sort key's
+    /// monotonic bits, then the box index).
+    axis: Option<usize>,
+    keys: Vec<u64>,
+    /// Per strip, the start of its entries (a prefix sum).
+    start: Vec<u32>,
+    entries: Vec<StripEntry>,
+}
+
+/// A box in a strip: its bounds, sweep axis first, the first strip it is in and its index.
+#[derive(Debug, Clone, Copy)]
+struct StripEntry {
+    b: [f32; 6],
+    first: u32,
+    id: u32,
+}
+
+/// Strips at most (a cloth spread far along one axis).
+const MAX_STRIPS: usize = 256;
+
+/// Insertion-sort shifts allowed per box before the sort gives up on the last order.
+const MAX_SHIFTS_PER_BOX: usize = 16;
+
+/// `f32::total_cmp` order as an unsigned integer order.
+#[inline]
+fn total_order_bits(v: f32) -> u32 {
+    let b = v.to_bits() as i32;
+    (b ^ (((b >> 31) as u32) >> 1) as i32) as u32 ^ 0x8000_0000
+}
+
+impl EdgeStrips {
+    /// Calls `f(p, q)` once for every pair of boxes that overlap (closed intervals on
+    /// all three axes), and for some that do not; boxes with a NaN bound are skipped.
+    fn for_each_overlap(&mut self, boxes: &[(V3, V3)], mut f: impl FnMut(u32, u32)) {
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        for (l, h) in boxes {
+            for k in 0..3 {
+                lo[k] = lo[k].min(l[k]);
+                hi[k] = hi[k].max(h[k]);
+            }
+        }
+        if !lo.iter().chain(&hi).all(|c| c.is_finite()) {
+            return;
+        }
+        let ext = [0, 1, 2].map(|k| hi[k] - lo[k]);
+        let ax = if ext[0] >= ext[1] && ext[0] >= ext[2] {
+            0
+        } else if ext[1] >= ext[2] {
+            1
+        } else {
+            2
+        };
+        let (ay, az) = {
+            let (u, w) = ((ax + 1) % 3, (ax + 2) % 3);
+            if ext[u] >= ext[w] { (u, w) } else { (w, u) }
+        };
+        self.sort(boxes, ax);
+        // Strips about one mean box wide: a box is in two on average.
+        let n = boxes.len().max(1) as f32;
+        let mean = boxes.iter().map(|(l, h)| h[ay] - l[ay]).sum::<f32>() / n;
+        let count = if mean > 0.0 && ext[ay] > 0.0 {
+            ((ext[ay] / mean) as usize).clamp(1, MAX_STRIPS)
+        } else {
+            1
+        };
+        let inv = if count > 1 {
+            count as f32 / ext[ay]
+        } else {
+            0.0
+        };
+        let strip = |v: f32| (((v - lo[ay]) * inv) as usize).min(count - 1);
+        let Self {
+            keys,
+            start,
+            entries,
+            ..
+        } = self;
+        start.clear();
+        start.resize(count + 1, 0);
+        let usable = |(l, h): &(V3, V3)| !l.iter().chain(h).any(|c| c.is_nan());
+        for &key in keys.iter() {
+            let bx = &boxes[key as u32 as usize];
+            if usable(bx) {
+                for s in strip(bx.0[ay])..=strip(bx.1[ay]) {
+                    start[s + 1] += 1;
+                }
+            }
+        }
+        for s in 0..count {
+            start[s + 1] += start[s];
+        }
+        entries.clear();
+        entries.resize(
+            start[count] as usize,
+            StripEntry {
+                b: [0.0; 6],
+                first: 0,
+                id: 0,
+            },
+        );
+        // Filled in sorted order, so every strip is sorted; `start[s]` is the cursor.
+        for &key in keys.iter() {
+            let id = key as u32;
+            let (l, h) = boxes[id as usize];
+            if !usable(&(l, h)) {
+                continue;
+            }
+            let first = strip(l[ay]);
+            let entry = StripEntry {
+                b: [l[ax], h[ax], l[ay], h[ay], l[az], h[az]],
+                first: first as u32,
+                id,
+            };
+            for s in first..=strip(h[ay]) {
+                entries[start[s] as usize] = entry;
+                start[s] += 1;
+            }
+        }
+        for s in (1..=count).rev() {
+            start[s] = start[s - 1];
+        }
+        start[0] = 0;
+        for s in 0..count {
+            let strip = &entries[start[s] as usize..start[s + 1] as usize];
+            for (i, p) in strip.iter().enumerate() {
+                let pb = &p.b;
+                for q in &strip[i + 1..] {
+                    let qb = &q.b;
+                    if qb[0] > pb[1] {
+                        break;
+                    }
+                    if p.first.max(q.first) as usize != s
+                        || qb[2] > pb[3]
+                        || pb[2] > qb[3]
+                        || qb[4] > pb[5]
+                        || pb[4] > qb[5]
+                    {
+                        continue;
+                    }
+                    f(p.id, q.id);
+                }
+            }
+        }
+    }
+
+    /// Sorts `keys` to the boxes' order along `ax` (low end by `f32::total_cmp`, then
+    /// index), from the last order if it was along the same axis.
+    fn sort(&mut self, boxes: &[(V3, V3)], ax: usize) {
+        let key =
+            |i: u32| (u64::from(total_order_bits(boxes[i as usize].0[ax])) << 32) | u64::from(i);
+        let keys = &mut self.keys;
+        if self.axis != Some(ax) || keys.len() != boxes.len() {
+            keys.clear();
+            keys.extend((0..boxes.len() as u32).map(key));
+            keys.sort_unstable();
+            self.axis = Some(ax);
+            return;
+        }
+        for k in keys.iter_mut() {
+            *k = key(*k as u32);
+        }
+        let mut budget = MAX_SHIFTS_PER_BOX * keys.len();
+        for i in 1..keys.len() {
+            let k = keys[i];
+            let mut j = i;
+            while j > 0 && keys[j - 1] > k {
+                keys[j] = keys[j - 1];
+                j -= 1;
+            }
+            keys[j] = k;
+            budget = budget.saturating_sub(i - j);
+            if budget == 0 {
+                keys.sort_unstable();
+                return;
+            }
         }
     }
 }
@@ -887,6 +1082,97 @@ mod tests {
             all.len()
         );
         assert_eq!(found, all);
+        // Unsorted edges: the same pairs, in edge order all the same.
+        let mut reversed = edges.clone();
+        reversed.reverse();
+        sc.set_edges(&reversed);
+        sc.gather_edges(&x, reach, &slack, &|a: u32, b: u32| a == b);
+        let again: Vec<([u32; 2], [u32; 2])> = sc
+            .edge_candidates
+            .iter()
+            .map(|c| (c.e.min(c.f), c.e.max(c.f)))
+            .collect();
+        let mut sorted = again.clone();
+        sorted.sort_unstable();
+        assert_eq!(again.len(), all.len());
+        assert_eq!(sorted, all);
+    }
+
+    /// The strips report every pair of overlapping boxes exactly once, whatever the boxes'
+    /// sizes (from points to a third of the cloth), with NaN boxes and flat extents, and
+    /// their sort from the last call's order equals a fresh sort.
+    #[test]
+    fn strip_pairs_are_those_of_an_all_pairs_search() {
+        let mut rng = Xs(0x2545_f491_4f6c_dd1d);
+        let mut strips = EdgeStrips::default();
+        for round in 0..60 {
+            let n = 1 + (rng.next() % 300) as usize;
+            let flat = round % 4 == 1;
+            let boxes: Vec<(V3, V3)> = (0..n)
+                .map(|i| {
+                    let c = [rng.unit() * 0.25, rng.unit() * 0.25, rng.unit() * 0.02];
+                    let size = match i % 9 {
+                        0 => 0.0,
+                        1 => 0.08,
+                        _ => 0.01 + 0.02 * rng.unit().abs(),
+                    };
+                    let mut h = [0, 1, 2].map(|_| size * rng.unit().abs());
+                    if flat {
+                        h[2] = 0.0;
+                    }
+                    let mut lo = [0, 1, 2].map(|k| c[k] - h[k]);
+                    if flat {
+                        lo[2] = 0.0;
+                    }
+                    if round % 5 == 2 && i % 37 == 5 {
+                        lo[1] = f32::NAN;
+                    }
+                    let hi = [0, 1, 2].map(|k| if flat && k == 2 { 0.0 } else { c[k] + h[k] });
+                    (lo, hi)
+                })
+                .collect();
+            let overlap = |p: usize, q: usize| {
+                let ((pl, ph), (ql, qh)) = (boxes[p], boxes[q]);
+                (0..3).all(|k| pl[k] <= qh[k] && ql[k] <= ph[k])
+            };
+            let mut found = Vec::new();
+            strips.for_each_overlap(&boxes, |p, q| {
+                if overlap(p as usize, q as usize) {
+                    found.push((p.min(q), p.max(q)));
+                }
+            });
+            found.sort_unstable();
+            let mut all = Vec::new();
+            for p in 0..n {
+                for q in p + 1..n {
+                    if overlap(p, q) {
+                        all.push((p as u32, q as u32));
+                    }
+                }
+            }
+            assert_eq!(found, all, "round {round}: {n} boxes");
+            // The insertion sort from this call's order, on moved boxes, and a fresh one.
+            let moved: Vec<(V3, V3)> = boxes
+                .iter()
+                .map(|&(l, h)| {
+                    let dx = 0.01 * rng.unit();
+                    (l.map(|c| c + dx), h.map(|c| c + dx))
+                })
+                .collect();
+            let ax = strips.axis.unwrap_or(0);
+            strips.sort(&moved, ax);
+            let mut fresh = EdgeStrips::default();
+            fresh.sort(&moved, ax);
+            assert_eq!(strips.keys, fresh.keys, "round {round}");
+            let mut by_cmp: Vec<u32> = (0..n as u32).collect();
+            by_cmp.sort_by(|&p, &q| {
+                moved[p as usize].0[ax]
+                    .total_cmp(&moved[q as usize].0[ax])
+                    .then(p.cmp(&q))
+            });
+            let ids: Vec<u32> = fresh.keys.iter().map(|&k| k as u32).collect();
+            assert_eq!(ids, by_cmp, "round {round}");
+        }
     }
 
     #[test]
