@@ -55,7 +55,15 @@ pub struct ClothMesh {
     edge_opposite: Vec<[u32; 2]>,
     neighbour_start: Vec<u32>,
     neighbours: Vec<u32>,
+    /// Per particle, a row of bits, one per particle: set for its neighbours and itself
+    /// (empty above [`NEIGHBOUR_BITS_MAX`] particles). The self-contact gathering asks
+    /// [`ClothMesh::are_neighbours`] a few million times a second; a bit is one load
+    /// where the binary search was a few dependent branches.
+    neighbour_bits: Vec<u64>,
 }
+
+/// Particles up to which [`ClothMesh`] keeps its neighbour bits (n² bits: 128 KiB here).
+const NEIGHBOUR_BITS_MAX: usize = 1024;
 
 impl ClothMesh {
     /// Builds a mesh from rest positions (m), triangles and per-particle masses (kg).
@@ -93,6 +101,7 @@ impl ClothMesh {
         }
         let (edges, edge_opposite) = build_edges(&triangles);
         let (neighbour_start, neighbours) = build_neighbours(n, &edges);
+        let neighbour_bits = neighbour_bits(n, &edges);
         Ok(Self {
             positions,
             triangles,
@@ -103,6 +112,7 @@ impl ClothMesh {
             edge_opposite,
             neighbour_start,
             neighbours,
+            neighbour_bits,
         })
     }
 
@@ -362,7 +372,13 @@ impl ClothMesh {
         &self.neighbours[s..e]
     }
     /// True if `a` and `b` share an edge of the rest mesh (or are the same particle).
+    #[inline]
     pub fn are_neighbours(&self, a: u32, b: u32) -> bool {
+        let n = self.positions.len();
+        if !self.neighbour_bits.is_empty() && (a as usize) < n && (b as usize) < n {
+            let bit = a as usize * n + b as usize;
+            return self.neighbour_bits[bit / 64] >> (bit % 64) & 1 == 1;
+        }
         a == b || self.neighbours(a).binary_search(&b).is_ok()
     }
 }
@@ -397,6 +413,25 @@ fn build_edges(triangles: &[[u32; 3]]) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
     (edges, opp)
 }
 
+/// The bits of [`ClothMesh::are_neighbours`]: bit `a * n + b` is set if `a` and `b` share
+/// an edge or are the same particle; empty for more than [`NEIGHBOUR_BITS_MAX`] particles.
+fn neighbour_bits(n: usize, edges: &[[u32; 2]]) -> Vec<u64> {
+    if n > NEIGHBOUR_BITS_MAX {
+        return Vec::new();
+    }
+    let mut bits = vec![0u64; (n * n).div_ceil(64)];
+    let mut set = |a: usize, b: usize| bits[(a * n + b) / 64] |= 1 << ((a * n + b) % 64);
+    for p in 0..n {
+        set(p, p);
+    }
+    for e in edges {
+        let (a, b) = (e[0] as usize, e[1] as usize);
+        set(a, b);
+        set(b, a);
+    }
+    bits
+}
+
 fn build_neighbours(n: usize, edges: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
     let mut count = vec![0u32; n + 1];
     for e in edges {
@@ -423,6 +458,38 @@ fn build_neighbours(n: usize, edges: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The neighbour bits answer as the sorted neighbour lists do, for every pair of a
+    /// napkin and of an irregular mesh, and for indices past the end.
+    #[test]
+    fn neighbour_bits_agree_with_the_neighbour_lists() {
+        let fan = ClothMesh::new(
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.3, 1.0, 0.0],
+                [-0.8, 0.6, 0.0],
+                [-0.5, -0.9, 0.0],
+                [0.9, -0.7, 0.0],
+            ],
+            vec![[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5], [0, 5, 1]],
+            vec![0.1; 6],
+        )
+        .expect("a valid fan");
+        for m in [ClothMesh::napkin(), fan] {
+            let n = m.particle_count() as u32;
+            assert!(!m.neighbour_bits.is_empty());
+            let mut pairs = 0;
+            for a in 0..n {
+                for b in 0..n + 3 {
+                    let listed = a == b || m.neighbours(a).binary_search(&b).is_ok();
+                    assert_eq!(m.are_neighbours(a, b), listed, "{a} {b}");
+                    pairs += usize::from(listed && a != b);
+                }
+            }
+            assert_eq!(pairs, 2 * m.edges().len());
+        }
+    }
 
     #[test]
     fn napkin_mass_and_grasp_points() {
