@@ -114,6 +114,22 @@ impl Collider {
     }
 }
 
+/// True if `shape` is a box and `p` lies more than `radius` outside it along one axis:
+/// then [`box_distance`] is more than `radius` too (bit for bit: it is at least that
+/// axis' excess, as `sqrt(x * x) == x` in floating point), with no square root or
+/// division (most of a cloth above a table, or on a layer, is not in contact with it).
+#[inline]
+fn box_is_beyond(shape: Shape, p: V3, radius: f32) -> bool {
+    let Shape::Box {
+        center: c,
+        half_extents: h,
+    } = shape
+    else {
+        return false;
+    };
+    (0..3).any(|k| (p[k] - c[k]).abs() - h[k] > radius)
+}
+
 fn box_distance(p: V3, c: V3, h: V3) -> (f32, V3) {
     let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
     let q = [d[0].abs() - h[0], d[1].abs() - h[1], d[2].abs() - h[2]];
@@ -339,7 +355,7 @@ fn colliders_chunk(
             continue;
         }
         for i in 0..x.len() {
-            if w[i] == 0.0 {
+            if w[i] == 0.0 || box_is_beyond(col.shape, x[i], radius) {
                 continue;
             }
             let (d, n) = col.distance(x[i]);
@@ -461,6 +477,37 @@ pub(crate) fn count_contacts(colliders: &[Collider], x: &[V3], reach: f32) -> u3
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A particle the box test skips has no contact by the distance either: random points
+    /// around a table, many just beyond `radius` of a face, edge or corner.
+    #[test]
+    fn a_particle_beyond_a_box_is_not_in_contact() {
+        let table = Collider::table([0.1, -0.2], [0.8, 0.6], 0.0);
+        let mut s = 0x853c_49e6_748f_ea9bu64;
+        let mut unit = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+        };
+        let radius = 0.0015;
+        let mut skipped = 0;
+        for k in 0..200_000 {
+            let near = |c: f32, unit: f32| c + radius * (1.0 + 0.01 * unit);
+            let p = match k % 3 {
+                0 => [unit(), unit(), 0.05 * unit()],
+                1 => [0.1 + 0.5 * unit(), -0.2 + 0.4 * unit(), near(0.0, unit())],
+                _ => [near(0.9, unit()), near(0.4, unit()), near(0.0, unit())],
+            };
+            if box_is_beyond(table.shape, p, radius) {
+                skipped += 1;
+                let (d, _) = table.distance(p);
+                let pen = radius - d;
+                assert!(pen <= 0.0, "{p:?}: {d}");
+            }
+        }
+        assert!(skipped > 50_000, "{skipped}");
+    }
 
     #[test]
     fn box_and_capsule_distances() {
