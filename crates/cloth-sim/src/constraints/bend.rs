@@ -186,12 +186,7 @@ mod tests {
 
     #[test]
     fn flat_patch_is_at_rest_and_fold_is_not() {
-        let x = vec![
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [0.4, 1.0, 0.0],
-            [0.6, -1.0, 0.0],
-        ];
+        let x = flat();
         let b = Bend::new(0, 1, 2, 3, &x, 0.0);
         assert_eq!(b.rest, 0.0);
         let mut l = 0.0;
@@ -205,17 +200,21 @@ mod tests {
         assert!(s.abs() < 1e-5);
     }
 
-    /// The unit patch of `flat_patch_is_at_rest_and_fold_is_not`, its wing `o1` turned
-    /// 90° about the shared edge, and that patch's `|K x|`.
-    fn folded() -> (Bend, Vec<V3>, f32) {
-        let flat = vec![
+    /// The flat unit patch of `flat_patch_is_at_rest_and_fold_is_not`.
+    fn flat() -> Vec<V3> {
+        vec![
             [0.0, 0.0, 0.0],
             [1.0, 0.0, 0.0],
             [0.4, 1.0, 0.0],
             [0.6, -1.0, 0.0],
-        ];
-        let b = Bend::new(0, 1, 2, 3, &flat, 0.0);
-        let mut x = flat;
+        ]
+    }
+
+    /// [`flat`] with its wing `o1` turned 90° about the shared edge, its bending
+    /// constraint, and that patch's `|K x|`.
+    fn folded() -> (Bend, Vec<V3>, f32) {
+        let b = Bend::new(0, 1, 2, 3, &flat(), 0.0);
+        let mut x = flat();
         x[3] = [0.6, 0.0, 1.0];
         let (_, v) = b.kx(&x);
         (b, x, norm(v))
@@ -242,13 +241,7 @@ mod tests {
         assert!((whole.rest - k).abs() < 1e-5, "{} vs {k}", whole.rest);
         // Unbending is the same rule for both: flat again, the rest value creeps down
         // to the yield.
-        let flat = [
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [0.4, 1.0, 0.0],
-            [0.6, -1.0, 0.0],
-        ];
-        whole.creep(&flat, &still, &rule, 1.0);
+        whole.creep(&flat(), &still, &rule, 1.0);
         assert!((whole.rest - 0.3).abs() < 1e-5, "{}", whole.rest);
     }
 
