@@ -199,10 +199,11 @@ fn a_half_fold_stays_where_the_hand_left_it() {
 }
 
 /// A corner folded to the centre should stay there too (a cotton napkin's corner does),
-/// but its crease (through two edge midpoints, 45° to the mesh and through no particle)
-/// is a staircase of whole-folded quads, and the corner springs back 4.5 cm when the
-/// hand lets go (4.5-4.9 cm on the four corner scenarios, 5.1 cm pinched off the
-/// corner). A 39 x 39 simulated mesh (`SimParams::refine = 2`) gives 0.6 cm, with 11.3 %
+/// but it springs back 4.5 cm when the hand lets go (4.5-4.9 cm on the four corner
+/// scenarios, 5.1 cm pinched off the corner). Measured causes (docs/physics.md, "Release
+/// slip"): the bottom layer past the crease is held 6-21 % compressed by the table's
+/// friction, and the rolling crease leaves bending memory on the rows nearer the
+/// corner; a trial fixing both gives 0.1 cm. A 39 x 39 simulated mesh (`SimParams::refine = 2`) gives 0.6 cm, with 11.3 %
 /// peak strain and the scenario taking 1.4-1.5 s instead of 0.2-0.3 s
 /// (`cargo run --release --example scenarios -- --refine 2 fl_to_fo_1c`).
 #[test]
