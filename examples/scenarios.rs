@@ -18,7 +18,7 @@
 //! `--bend-compliance C` (`material.bend_compliance`, m/N), `--bend-creep R`
 //! (`material.bend_creep`, 1/s), `--bend-yield F` (`material.bend_yield`),
 //! `--bend-creep-gate V` (`material.bend_creep_gate`, m/s), `--bend-set-whole`
-//! (`material.bend_set_whole`),
+//! (`material.bend_set_whole`), `--compression-set R` (`material.compression_set`, 1/s),
 //! `--save-traces DIR` (writes `DIR/<scenario>.jsonl`, what
 //! the hands did: `clothtool simulate --trace DIR/<scenario>.jsonl --scene napkin` replays
 //! it for `clothtool render`).
@@ -39,6 +39,7 @@ fn main() {
     let mut sleep_radius: Option<f32> = None;
     let mut self_friction: Option<f32> = None;
     let mut max_compression: Option<f32> = None;
+    let mut compression_set: Option<f32> = None;
     let mut fold_shortening: Option<bool> = None;
     let mut line_half_length: Option<f32> = None;
     let mut pinch_radius: Option<f32> = None;
@@ -74,6 +75,7 @@ fn main() {
             "--sleep-radius" => sleep_radius = Some(number("--sleep-radius")),
             "--self-friction" => self_friction = Some(number("--self-friction")),
             "--max-compression" => max_compression = Some(number("--max-compression")),
+            "--compression-set" => compression_set = Some(number("--compression-set")),
             "--fold-shortening" => fold_shortening = Some(value("--fold-shortening") == "on"),
             "--line-half-length" => line_half_length = Some(number("--line-half-length")),
             "--pinch-radius" => pinch_radius = Some(number("--pinch-radius")),
@@ -104,6 +106,9 @@ fn main() {
         }
         if let Some(f) = max_compression {
             scene.params.material.max_compression = f;
+        }
+        if let Some(r) = compression_set {
+            scene.params.material.compression_set = r;
         }
         if let Some(mu) = self_friction {
             scene.params.contact.self_friction = mu;

@@ -130,6 +130,13 @@ pub struct Material {
     /// against stretched ones. Keep it small: every unresisted percent lets a particle
     /// tent up out of a compressed patch (10 % allows 11 mm tents on the napkin).
     pub max_compression: f32,
+    /// Compression set (1/s; 0, the default, is off): a warp or weft edge held shorter
+    /// than `max_compression` allows (a layer squeezed by the flap above it and held by
+    /// the table's friction) lowers its minimum toward its length at this rate, and
+    /// raises it again as far as it lengthens. A squeezed layer then stays where it was
+    /// left instead of pushing a fold back when the hand lets go (docs/physics.md,
+    /// "Release slip"). Needs `fold_shortening` (the edges it applies to).
+    pub compression_set: f32,
     /// Fraction of the rest length a quad diagonal (the mesh diagonal of a quad and its
     /// shear diagonal, the cloth's bias direction) may shorten without resistance (0..=1),
     /// never below the contact thickness. At 1 the diagonals resist only extension (which
@@ -170,6 +177,7 @@ impl Default for Material {
             bend_creep_gate: None,
             bend_set_whole: false,
             max_compression: 0.02,
+            compression_set: 0.0,
             diagonal_compression: 1.0,
             fold_shortening: true,
             tether_scale: Some(1.0),
@@ -380,6 +388,11 @@ impl SimParams {
             "material.max_compression",
             mc as f64,
         )?;
+        check(
+            fin(m.compression_set) && m.compression_set >= 0.0,
+            "material.compression_set",
+            m.compression_set as f64,
+        )?;
         let dc = m.diagonal_compression;
         check(
             fin(dc) && (0.0..=1.0).contains(&dc),
@@ -478,6 +491,23 @@ mod tests {
         let mut p = SimParams::default();
         p.material.bend_creep_gate = Some(0.02);
         p.material.bend_set_whole = true;
+        assert!(p.validate().is_ok());
+    }
+
+    #[test]
+    fn a_bad_compression_set_is_named() {
+        for bad in [f32::NAN, f32::INFINITY, -1.0] {
+            let mut p = SimParams::default();
+            p.material.compression_set = bad;
+            match p.validate() {
+                Err(SimError::InvalidParam { name, .. }) => {
+                    assert_eq!(name, "material.compression_set")
+                }
+                other => panic!("{bad}: {other:?}"),
+            }
+        }
+        let mut p = SimParams::default();
+        p.material.compression_set = 1.0;
         assert!(p.validate().is_ok());
     }
 }

@@ -119,6 +119,13 @@ impl Sleep {
                 .all(|(vi, &wi)| wi == 0.0 || *vi == [0.0; 3])
     }
 
+    /// Writes into `out` whether each particle sleeps (has stayed within the radius for
+    /// `frames` frames); all false before the first step or with sleeping off.
+    pub fn asleep_into(&self, frames: u32, out: &mut Vec<bool>) {
+        out.clear();
+        out.extend(self.still.iter().map(|&s| frames > 0 && s >= frames));
+    }
+
     /// Whether the frozen state was checked and found fit to stay frozen.
     pub fn checked(&self) -> bool {
         self.checked

@@ -89,9 +89,11 @@ impl Bend {
     /// `c.yield_ratio * edge`, the rest value moves toward it by `fraction` of the
     /// excess over the yield (of the whole excess while bending further with
     /// `c.set_whole`). With `c.gate`, nothing creeps while one of the four particles'
-    /// velocities `vel` differs from their mean by more than the gate.
+    /// velocities `vel` differs from their mean by more than the gate, or while one of
+    /// them is `asleep` (a sleeping particle's velocity is zero whatever the cloth under
+    /// it does; an empty `asleep` means none sleeps).
     #[inline]
-    pub fn creep(&mut self, x: &[V3], vel: &[V3], c: &Creep, fraction: f32) {
+    pub fn creep(&mut self, x: &[V3], vel: &[V3], asleep: &[bool], c: &Creep, fraction: f32) {
         let (ii, v) = self.kx(x);
         let l2 = dot(v, v);
         let y = c.yield_ratio * self.edge;
@@ -100,6 +102,9 @@ impl Bend {
             return;
         }
         if let Some(gate) = c.gate {
+            if !asleep.is_empty() && ii.iter().any(|&i| asleep[i]) {
+                return;
+            }
             let mut mean = [0.0f32; 3];
             for &i in &ii {
                 mean = add(mean, scale(vel[i], 0.25));
@@ -230,18 +235,18 @@ mod tests {
     fn a_held_crease_keeps_the_yield_unless_it_sets_whole() {
         let (mut b, x, k) = folded();
         let still = [[0.0; 3]; 4];
-        b.creep(&x, &still, &RULE, 1.0);
+        b.creep(&x, &still, &[], &RULE, 1.0);
         assert!((b.rest - (k - 0.3)).abs() < 1e-5, "{} vs {k}", b.rest);
         let (mut whole, x, k) = folded();
         let rule = Creep {
             set_whole: true,
             ..RULE
         };
-        whole.creep(&x, &still, &rule, 1.0);
+        whole.creep(&x, &still, &[], &rule, 1.0);
         assert!((whole.rest - k).abs() < 1e-5, "{} vs {k}", whole.rest);
         // Unbending is the same rule for both: flat again, the rest value creeps down
         // to the yield.
-        whole.creep(&flat(), &still, &rule, 1.0);
+        whole.creep(&flat(), &still, &[], &rule, 1.0);
         assert!((whole.rest - 0.3).abs() < 1e-5, "{}", whole.rest);
     }
 
@@ -253,17 +258,28 @@ mod tests {
         };
         // Carried: every particle at 1 m/s, the same velocity.
         let (mut b, x, k) = folded();
-        b.creep(&x, &[[1.0, 0.0, 0.0]; 4], &rule, 1.0);
+        b.creep(&x, &[[1.0, 0.0, 0.0]; 4], &[], &rule, 1.0);
         assert!((b.rest - (k - 0.3)).abs() < 1e-5, "{}", b.rest);
         // Deforming: one wing moves 5 cm/s against the rest.
         let (mut b, x, _) = folded();
         let mut vel = [[0.0; 3]; 4];
         vel[3] = [0.0, -0.05, 0.0];
-        b.creep(&x, &vel, &rule, 1.0);
+        b.creep(&x, &vel, &[], &rule, 1.0);
         assert_eq!(b.rest, 0.0);
         // Without the gate the same element creeps.
         let (mut b, x, _) = folded();
-        b.creep(&x, &vel, &RULE, 1.0);
+        b.creep(&x, &vel, &[], &RULE, 1.0);
+        assert!(b.rest > 0.0);
+        // Still but with one particle asleep (its zero velocity says nothing about the
+        // cloth under it): the gate stops the creep; an awake one does not.
+        let (mut b, x, _) = folded();
+        b.creep(&x, &[[0.0; 3]; 4], &[false, false, true, false], &rule, 1.0);
+        assert_eq!(b.rest, 0.0);
+        b.creep(&x, &[[0.0; 3]; 4], &[false; 4], &rule, 1.0);
+        assert!(b.rest > 0.0);
+        // Without the gate sleeping does not matter (the defaults are unchanged).
+        let (mut b, x, _) = folded();
+        b.creep(&x, &[[0.0; 3]; 4], &[true; 4], &RULE, 1.0);
         assert!(b.rest > 0.0);
     }
 }

@@ -119,6 +119,7 @@ impl Blocked<super::bend::Bend> {
         &mut self,
         x: &[V3],
         vel: &[V3],
+        asleep: &[bool],
         rule: &super::bend::Creep,
         fraction: f32,
         par: bool,
@@ -126,8 +127,13 @@ impl Blocked<super::bend::Bend> {
         let creep = |b: &mut Block<super::bend::Bend>| {
             let x = &x[b.lo..b.hi];
             let vel = &vel[b.lo..b.hi];
+            let asleep = if asleep.is_empty() {
+                asleep
+            } else {
+                &asleep[b.lo..b.hi]
+            };
             for c in &mut b.c.items {
-                c.creep(x, vel, rule, fraction);
+                c.creep(x, vel, asleep, rule, fraction);
             }
         };
         #[cfg(feature = "parallel")]
@@ -156,12 +162,12 @@ impl Blocked<super::stretch::Distance> {
     }
 
     /// Updates the fold-dependent minimum length of the edges of `list` (from
-    /// [`Blocked::fold_list`]) from the global positions `x` (see
+    /// [`Blocked::fold_list`]) from the global positions `x`, with compression set `set` (see
     /// [`super::stretch::Distance::fold_min`]).
-    pub fn fold_min(&mut self, list: &[(u32, u32)], x: &[V3], floor: f32) {
+    pub fn fold_min(&mut self, list: &[(u32, u32)], x: &[V3], floor: f32, set: f32) {
         for &(k, i) in list {
             let b = &mut self.blocks[k as usize];
-            b.c.items[i as usize].fold_min(x, b.lo, floor);
+            b.c.items[i as usize].fold_min(x, b.lo, floor, set);
         }
     }
 

@@ -22,6 +22,9 @@ pub(crate) struct Distance {
     line: [u32; 2],
     /// The shortest length the edge keeps when it is not folded.
     base_min: f32,
+    /// `base_min` lowered by compression set (see [`Distance::fold_min`]): never above
+    /// `base_min`, equal to it unless the edge was held shorter.
+    set_min: f32,
     /// `cos(phi)` of the turn at which folding starts to allow more than `base_min`:
     /// `2 (base_min / rest)² - 1`.
     straight_cos: f32,
@@ -42,6 +45,7 @@ impl Distance {
             lo2: min_len * min_len * (1.0 - TOLERANCE),
             line: [u32::MAX; 2],
             base_min: min_len,
+            set_min: min_len,
             straight_cos: if rest > 0.0 {
                 2.0 * (min_len / rest).powi(2) - 1.0
             } else {
@@ -70,12 +74,26 @@ impl Distance {
     /// (the chord of an edge folded in two about its middle), never below `floor` (one
     /// cloth thickness) and never above the unfolded minimum. `x` are the global
     /// positions, `base` the block's first particle. No-op for an edge without a line.
+    ///
+    /// With `set > 0` (a fraction per call), compression sets: an edge shorter than its
+    /// unfolded minimum lowers that minimum by `set` of the difference each call (cloth
+    /// held squeezed buckles below the mesh scale and stays so, instead of pushing back
+    /// when let go), and raises it again, up to the unfolded minimum, as far as the edge
+    /// lengthens (never pushing it longer). `set = 0` keeps the unfolded minimum fixed.
     #[inline]
-    pub fn fold_min(&mut self, x: &[V3], base: usize, floor: f32) {
+    pub fn fold_min(&mut self, x: &[V3], base: usize, floor: f32, set: f32) {
         if self.line[0] == u32::MAX || self.line[1] == u32::MAX {
             return;
         }
         let (a, b) = (self.p[0] as usize + base, self.p[1] as usize + base);
+        if set > 0.0 {
+            let l = norm2(sub(x[a], x[b])).sqrt();
+            self.set_min = if l < self.set_min {
+                (self.set_min - set * (self.set_min - l)).max(floor)
+            } else {
+                l.min(self.base_min)
+            };
+        }
         let u = sub(x[a], x[self.line[0] as usize]);
         let v = sub(x[self.line[1] as usize], x[b]);
         let (lu, lv) = (norm2(u), norm2(v));
@@ -84,13 +102,13 @@ impl Distance {
         // (`cos(phi / 2) >= base_min / rest`, that is `cos(phi) >= straight_cos`).
         let c0 = self.straight_cos;
         let min = if c0 >= 0.0 && d > 0.0 && d * d >= c0 * c0 * lu * lv {
-            self.base_min
+            self.set_min
         } else if lu > 0.0 && lv > 0.0 {
             let cos_phi = d / (lu * lv).sqrt();
             let half = (0.5 * (1.0 + cos_phi)).max(0.0).sqrt();
-            (self.rest * half).max(floor).min(self.base_min)
+            (self.rest * half).max(floor).min(self.set_min)
         } else {
-            self.base_min
+            self.set_min
         };
         if min.is_finite() && min != self.min_len {
             self.min_len = min;
@@ -191,7 +209,7 @@ mod tests {
             [0.02, 0.0, 0.0],
             [0.03, 0.0, 0.0],
         ];
-        d.fold_min(&straight, 0, 0.003);
+        d.fold_min(&straight, 0, 0.003, 0.0);
         assert_eq!(d.min_len, 0.0098);
         // 10° over the edge: cos 5° = 0.996 of the rest length, above the minimum; 30°:
         // cos 15° = 0.966, below it (3.4 % of shortening allowed).
@@ -204,9 +222,9 @@ mod tests {
                 [0.02 + 0.01 * c, 0.0, 0.01 * s],
             ]
         };
-        d.fold_min(&bent(10.0), 0, 0.003);
+        d.fold_min(&bent(10.0), 0, 0.003, 0.0);
         assert_eq!(d.min_len, 0.0098);
-        d.fold_min(&bent(30.0), 0, 0.003);
+        d.fold_min(&bent(30.0), 0, 0.003, 0.0);
         assert!((d.min_len - 0.01 * 15f32.to_radians().cos()).abs() < 1e-7);
     }
 
@@ -221,7 +239,7 @@ mod tests {
             [0.012, 0.0, 0.003],
             [0.002, 0.0, 0.003],
         ];
-        d.fold_min(&folded, 0, 0.003);
+        d.fold_min(&folded, 0, 0.003, 0.0);
         assert!((d.min_len - 0.003).abs() < 1e-7, "{}", d.min_len);
         // A right angle over the edge: cos 45° of the rest length.
         let square = [
@@ -230,7 +248,7 @@ mod tests {
             [0.015, 0.0, 0.005],
             [0.015, 0.0, 0.015],
         ];
-        d.fold_min(&square, 0, 0.003);
+        d.fold_min(&square, 0, 0.003, 0.0);
         assert!(
             (d.min_len - 0.01 * 0.5f32.sqrt()).abs() < 1e-6,
             "{}",
@@ -242,7 +260,7 @@ mod tests {
             [0.02, 0.0, 0.0],
             [0.03, 0.0, 0.0],
         ];
-        d.fold_min(&straight, 0, 0.003);
+        d.fold_min(&straight, 0, 0.003, 0.0);
         assert_eq!(d.min_len, 0.0098);
         // The constraint then pushes a shortened edge back out to the minimum.
         let mut lambda = 0.0;
@@ -256,6 +274,53 @@ mod tests {
         assert!(dx[0][0] < 0.0 && dx[1][0] > 0.0, "{dx:?}");
     }
 
+    /// Particles 0-1-2-3 on a line along x with the edge 1-2 `len` long.
+    fn squeezed(len: f32) -> [V3; 4] {
+        [
+            [0.0, 0.0, 0.0],
+            [0.01, 0.0, 0.0],
+            [0.01 + len, 0.0, 0.0],
+            [0.02 + len, 0.0, 0.0],
+        ]
+    }
+
+    #[test]
+    fn a_held_squeeze_sets_and_lengthening_takes_the_set_back() {
+        // Without compression set the minimum stays, however long the edge is held short.
+        let mut fixed = edge();
+        for _ in 0..100 {
+            fixed.fold_min(&squeezed(0.009), 0, 0.003, 0.0);
+        }
+        assert_eq!(fixed.min_len, 0.0098);
+        // With it, the minimum moves toward the held length by the fraction each call:
+        // 0.0098 - 0.5 * 0.0008, then half the rest of the way.
+        let mut d = edge();
+        d.fold_min(&squeezed(0.009), 0, 0.003, 0.5);
+        assert!((d.min_len - 0.0094).abs() < 1e-7, "{}", d.min_len);
+        for _ in 0..40 {
+            d.fold_min(&squeezed(0.009), 0, 0.003, 0.5);
+        }
+        assert!((d.min_len - 0.009).abs() < 1e-6, "{}", d.min_len);
+        // The set edge no longer pushes at its held length.
+        let mut lambda = 0.0;
+        assert!(
+            d.solve(&mut lambda, &squeezed(0.009), &[1.0; 4], 0.0)
+                .is_none_or(|dx| dx.iter().all(|p| norm2(*p) < 1e-14))
+        );
+        // Never below the floor (one thickness).
+        let mut flat = edge();
+        for _ in 0..100 {
+            flat.fold_min(&squeezed(0.001), 0, 0.003, 0.5);
+        }
+        assert!((flat.min_len - 0.003).abs() < 1e-7, "{}", flat.min_len);
+        // Lengthening takes the set back as far as the edge goes, never pushing it
+        // longer, and never past the unfolded minimum.
+        d.fold_min(&squeezed(0.0095), 0, 0.003, 0.5);
+        assert!((d.min_len - 0.0095).abs() < 1e-7, "{}", d.min_len);
+        d.fold_min(&squeezed(0.01), 0, 0.003, 0.5);
+        assert_eq!(d.min_len, 0.0098);
+    }
+
     #[test]
     fn an_edge_without_a_line_is_left_alone() {
         let mut d = Distance::new(1, 2, 0.01, 0.0098, 0.0);
@@ -265,7 +330,7 @@ mod tests {
             [0.012, 0.0, 0.003],
             [0.002, 0.0, 0.003],
         ];
-        d.fold_min(&folded, 0, 0.003);
+        d.fold_min(&folded, 0, 0.003, 0.0);
         assert_eq!(d.min_len, 0.0098);
     }
 }

@@ -107,6 +107,8 @@ pub struct Solver {
     relax: bool,
     /// Frame-level particle sleeping (`sleep_radius`, `sleep_frames`).
     sleep: crate::sleep::Sleep,
+    /// Which particles sleep, for the creep gate (refilled before each creep update).
+    asleep: Vec<bool>,
     /// `params.refine == 2` on a grid: the fine solver that does the work.
     refined: Option<Box<refine::Refined>>,
     /// The warp and weft edges with fold shortening (`material.fold_shortening`).
@@ -264,6 +266,7 @@ impl Solver {
             mean_edge: if mean_edge > 0.0 { mean_edge } else { 0.01 },
             relax: false,
             sleep: Default::default(),
+            asleep: Vec::new(),
             refined: None,
             fold_list,
             has_capsule: scene
@@ -475,8 +478,9 @@ impl Solver {
         }
 
         if !self.fold_list.is_empty() {
+            let set = (p.material.compression_set * p.dt).min(1.0);
             self.distance
-                .fold_min(&self.fold_list, &state.x, p.contact.thickness);
+                .fold_min(&self.fold_list, &state.x, p.contact.thickness, set);
         }
         for s in 0..substeps {
             let t = (s + 1) as f32 / substeps as f32;
@@ -552,8 +556,24 @@ impl Solver {
                 gate: m.bend_creep_gate,
                 set_whole: m.bend_set_whole,
             };
-            self.bend
-                .creep(&state.x, &state.v, &rule, fraction, self.parallel_blocks);
+            // The gate also keeps sleeping particles' elements from creeping: their
+            // velocity is zero whatever the cloth under them does.
+            if rule.gate.is_some() {
+                self.sleep.asleep_into(p.sleep_frames, &mut self.asleep);
+            } else {
+                self.asleep.clear();
+            }
+            if self.asleep.len() != state.x.len() {
+                self.asleep.clear();
+            }
+            self.bend.creep(
+                &state.x,
+                &state.v,
+                &self.asleep,
+                &rule,
+                fraction,
+                self.parallel_blocks,
+            );
         }
         let awake = !state.holds.is_empty();
         let (x, v) = (&mut state.x, &mut state.v);
