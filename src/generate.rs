@@ -347,7 +347,11 @@ pub fn demonstrate(
         error: None,
     };
     let mut corners = 0usize;
+    // Whether every manipulation holds a grasp point in some frame: the recording's only
+    // record of a grasp (a hand that holds no grasp point leaves no trace in it).
+    let mut all_flagged = true;
     for k in 0..spec.grasps.len() {
+        let mut flagged = false;
         let mut plans: Vec<PlanFn> = Vec::new();
         if correction_before == Some(k) {
             let point = rng.random_range(0..8usize);
@@ -382,7 +386,8 @@ pub fn demonstrate(
             l.style = style;
             planner(&l)
         }));
-        for make in plans {
+        let main_plan = plans.len() - 1;
+        for (p, make) in plans.into_iter().enumerate() {
             let l = Landmarks::read(mesh, state.positions(), thickness).permuted(&symmetry);
             let plan = make(&l);
             let steps = (plan.trace.duration_s() / step_s - 1e-6).ceil().max(0.0) as u64;
@@ -410,6 +415,7 @@ pub fn demonstrate(
                     );
                     frame.index = frames.len() as u32;
                     frame.t_ns = seconds_to_ns(step as f64 * step_s);
+                    flagged |= p == main_plan && !frame.is_released();
                     frames.push(frame.clone());
                     next_frame = frame_step(frames.len() as u64);
                 }
@@ -422,16 +428,69 @@ pub fn demonstrate(
             ))
         })?;
         let m = state_check::measure(mesh, state.positions(), area, &opts_check);
-        let (ok, words) = match state_check::matches(&m, label, &opts_check) {
+        let (mut ok, mut words) = match state_check::matches(&m, label, &opts_check) {
             Ok(w) => (true, w),
             Err(w) => (false, w),
         };
+        all_flagged &= flagged;
+        if !flagged {
+            ok = false;
+            words = format!(
+                "{words}; but no grasp point is held in any frame of it, so the recording \
+                 shows no manipulation here"
+            );
+        }
         report
             .manipulations
             .push((spec.grasps[k].clone(), intended.clone(), ok, words));
     }
     report.duration_s = step as f64 * step_s;
-    Ok((Recording { header, frames }, report))
+    let rec = Recording { header, frames };
+    if all_flagged {
+        recorded_check(&rec, registry, &opts_check, &mut report)?;
+    }
+    Ok((rec, report))
+}
+
+/// Checks `rec`, whose every manipulation holds a grasp point, as `clothtool check`
+/// reads it (released intervals from the grasp flags, cleaned) and marks missed every
+/// manipulation the recording does not show reached, so a report never says more than
+/// the recording holds.
+fn recorded_check(
+    rec: &Recording,
+    registry: &Registry,
+    opts: &StateCheckOptions,
+    report: &mut DemoReport,
+) -> Result<()> {
+    let mut seen = state_check::check_frames(
+        &rec.header,
+        rec.frames.iter().cloned().map(Ok),
+        registry,
+        opts,
+    )?;
+    state_check::add_unshown_states(&rec.header, &mut seen);
+    let want = report.manipulations.len() + 1;
+    if seen.len() != want {
+        if let Some(last) = report.manipulations.iter_mut().rev().find(|m| m.2) {
+            last.2 = false;
+            last.3 = format!(
+                "{}; but the recording shows {} released intervals after cleaning, not {want}",
+                last.3,
+                seen.len()
+            );
+        }
+        return Ok(());
+    }
+    for (m, c) in report.manipulations.iter_mut().zip(&seen[1..]) {
+        if m.2 && c.reached != Some(true) {
+            m.2 = false;
+            m.3 = format!(
+                "{}; but in the recording (frame {}): {}",
+                m.3, c.frame, c.note
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Writes `rec` to `path` atomically.

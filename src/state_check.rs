@@ -310,7 +310,34 @@ pub fn check_recording(
 ) -> Result<Vec<IntervalCheck>> {
     let mut src = dataset::open(path, read)?;
     let header = src.header().clone();
-    check_frames(&header, src.by_ref(), registry, opts)
+    let mut checks = check_frames(&header, src.by_ref(), registry, opts)?;
+    add_unshown_states(&header, &mut checks);
+    Ok(checks)
+}
+
+/// Appends to the `checks` of a finished recording (with `header`) the states of its
+/// intended path that it never shows, each not reached, measured on the last interval's
+/// frame. A manipulation whose hands held no grasp point leaves no released interval of
+/// its own: the recording's grasp flags are all it has to show one.
+pub fn add_unshown_states(header: &Header, checks: &mut Vec<IntervalCheck>) {
+    let Some(last) = checks.last().cloned() else {
+        return;
+    };
+    let shown = checks.len();
+    for (k, name) in header.task.path.iter().enumerate().skip(shown) {
+        checks.push(IntervalCheck {
+            interval: k,
+            frame: last.frame,
+            intended: Some(name.clone()),
+            measured: last.measured,
+            reached: Some(false),
+            note: format!(
+                "not in the recording: its grasp flags show {shown} released intervals after \
+                 cleaning, the path has {} states",
+                header.task.path.len()
+            ),
+        });
+    }
 }
 
 #[cfg(test)]
@@ -424,5 +451,43 @@ mod tests {
         assert_eq!(c[1].reached, Some(false), "{:?}", c[1]);
         let c = check(&["FL"], true);
         assert_eq!(c[1].reached, None);
+    }
+
+    /// A path longer than the recording's intervals: the states it never shows are
+    /// named, not reached, so a fold made without grasp flags cannot pass.
+    #[test]
+    fn states_the_recording_never_shows_are_not_reached() {
+        let (h, frames) = recording(&["FL", "FO_H", "FO_H_A"], true);
+        let reg = Registry::builtin().expect("shipped registry");
+        let mut c = check_frames(
+            &h,
+            frames.into_iter().map(Ok),
+            &reg,
+            &StateCheckOptions::default(),
+        )
+        .expect("checks");
+        assert_eq!(c.len(), 2);
+        add_unshown_states(&h, &mut c);
+        assert_eq!(c.len(), 3, "{c:?}");
+        assert_eq!(c[1].reached, Some(true), "{:?}", c[1]);
+        assert_eq!((c[2].interval, c[2].frame), (2, 7));
+        assert_eq!(c[2].intended.as_deref(), Some("FO_H_A"));
+        assert_eq!(c[2].reached, Some(false));
+        assert!(
+            c[2].note.contains("show 2 released intervals"),
+            "{}",
+            c[2].note
+        );
+        // A recording that shows its whole path gains nothing.
+        let (h, frames) = recording(&["FL", "FO_H"], true);
+        let mut c = check_frames(
+            &h,
+            frames.into_iter().map(Ok),
+            &reg,
+            &StateCheckOptions::default(),
+        )
+        .expect("checks");
+        add_unshown_states(&h, &mut c);
+        assert_eq!(c.len(), 2);
     }
 }

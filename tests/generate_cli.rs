@@ -120,3 +120,61 @@ fn an_edge_without_a_fold_program_is_named() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("FL -> FO_1C") && err.contains("fold"), "{err}");
 }
+
+/// FL -PP_cc-> FO_H -PP_mm-> FO_H_A: the in-air strip fold, whose hands pinch the middles
+/// of FO_H's short edges, where no grasp point is. What generate reports for each file
+/// must be what `clothtool check` finds in the recording: the recording has only its
+/// grasp flags to show a manipulation, so a fold made without them is not reached there.
+#[test]
+fn generate_reports_what_the_recording_shows() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let graph = tmp.path().join("graph.json");
+    std::fs::write(
+        &graph,
+        r#"{
+  "status": "test: the in-air strip fold",
+  "start": "FL",
+  "terminals": ["FO_H_A"],
+  "edges": [
+    {"from": "FL", "to": "FO_H", "grasps": ["PP_cc"], "fold": "half"},
+    {"from": "FO_H", "to": "FO_H_A", "grasps": ["PP_mm"], "fold": "half_parallel"}
+  ]
+}"#,
+    )
+    .expect("graph");
+    let dir = tmp.path().join("o");
+    let out = bin()
+        .args([
+            "generate", "--reps", "1", "--extra", "0", "--seed", "7", "--out",
+        ])
+        .arg(&dir)
+        .arg("--graph")
+        .arg(&graph)
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let manifest = std::fs::read_to_string(dir.join("manifest.csv")).expect("manifest");
+    let row = manifest.lines().nth(1).expect("one demonstration");
+    let file = dir.join(row.split(',').next().expect("file"));
+    let reported = row.ends_with(",true");
+    assert!(row.ends_with(",true") || row.ends_with(",false"), "{row}");
+    let check = bin().arg("check").arg(&file).output().expect("runs");
+    let checked = String::from_utf8_lossy(&check.stdout);
+    assert_eq!(
+        reported,
+        check.status.success(),
+        "generate said reached = {reported}:\n{text}\ncheck said:\n{checked}"
+    );
+    // Every hold of the recording is a grasp point held; a manipulation without one is
+    // named as such, not counted reached.
+    let rec = dataset::read(&file, &dataset::ReadOptions::default()).expect("recording");
+    let holds = rec
+        .frames
+        .windows(2)
+        .filter(|w| w[0].is_released() && !w[1].is_released())
+        .count();
+    if holds < 2 {
+        assert!(!reported, "{text}");
+        assert!(text.contains("no grasp point is held"), "{text}");
+    }
+}
