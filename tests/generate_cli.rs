@@ -178,3 +178,43 @@ fn generate_reports_what_the_recording_shows() {
         assert!(text.contains("no grasp point is held"), "{text}");
     }
 }
+
+/// `data/graph-recordable.json` (R* without the in-air strip fold): every manipulation
+/// of every sequence holds a grasp point, so each recording shows its whole path.
+#[test]
+fn the_recordable_graph_records_every_manipulation() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let graph = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/graph-recordable.json");
+    let dir = tmp.path().join("o");
+    let out = bin()
+        .args(["generate", "-q", "--reps", "1", "--extra", "0", "--out"])
+        .arg(&dir)
+        .arg("--graph")
+        .arg(&graph)
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("16 demonstrations made"), "{text}");
+    assert!(!text.contains("no grasp point is held"), "{text}");
+    let check = bin().arg("check").arg(&dir).output().expect("runs");
+    let checked = String::from_utf8_lossy(&check.stdout);
+    assert_eq!(checked.matches(".xml").count(), 16, "{checked}");
+    assert!(!checked.contains("not in the recording"), "{checked}");
+    // Every file shows as many released intervals as its path has states.
+    for row in std::fs::read_to_string(dir.join("manifest.csv"))
+        .expect("manifest")
+        .lines()
+        .skip(1)
+    {
+        let cols: Vec<&str> = row.split(',').collect();
+        let states = cols[3].split('>').count();
+        let rec =
+            dataset::read(dir.join(cols[0]), &dataset::ReadOptions::default()).expect("recording");
+        let grasps = rec
+            .frames
+            .windows(2)
+            .filter(|w| w[0].is_released() && !w[1].is_released())
+            .count();
+        assert!(grasps + 1 >= states, "{row}: {grasps} grasps");
+    }
+}
