@@ -183,7 +183,14 @@ def test_desktop_mode_folds_a_corner_onto_the_centre(server, browser, tmp_path):
     intervals = json.loads(c.stdout)[0]["intervals"]
     fo_1c = [i for i in intervals if i["intended"] == "FO_1C"]
     assert fo_1c and fo_1c[0]["reached"] is True, f"{c.stdout}\npage verdict: {verdict}"
-    assert c.returncode == 0, c.stdout
+    # One fold of the four-fold sequence: the check names the states the take never
+    # shows as not reached, so it exits 1 for them and for nothing else.
+    done = [i for i in intervals if i["intended"] in ("FL", "FO_1C")]
+    rest = [i for i in intervals if i["intended"] not in ("FL", "FO_1C")]
+    assert all(i["reached"] is True for i in done), c.stdout
+    assert [i["intended"] for i in rest] == ["FO_2C", "FO_3C", "FO_S"], c.stdout
+    assert all(i["reached"] is False and "not in the recording" in i["note"] for i in rest), c.stdout
+    assert c.returncode == 1, c.stdout
 
 
 @pytest.mark.skipif(not IWER.exists() and not os.environ.get("CLOTHTOOL_REQUIRE_BROWSER"), reason=f"the iwer WebXR emulator is not installed at {IWER} (scripts/test.sh installs it with npm)")
