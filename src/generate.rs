@@ -256,6 +256,13 @@ impl DemoReport {
     pub fn reached(&self) -> bool {
         self.error.is_none() && self.manipulations.iter().all(|m| m.2)
     }
+
+    /// [`Self::reached`], or `None` for a kept file that could not be checked (it does
+    /// not read, or another run made it).
+    pub fn reached_known(&self) -> Option<bool> {
+        (!self.skipped || (self.error.is_none() && !self.manipulations.is_empty()))
+            .then(|| self.reached())
+    }
 }
 
 /// The scene of a demonstration: `base` with the spec's pose.
@@ -530,7 +537,7 @@ pub fn run_all(
                 error,
             };
             let r = if file.exists() {
-                empty(true, None)
+                kept(&file, spec, registry)
             } else {
                 match demonstrate(base, spec, registry, opts).and_then(|(rec, mut report)| {
                     write(&file, opts.format, &rec.header, &rec.frames)?;
@@ -547,16 +554,67 @@ pub fn run_all(
         .collect()
 }
 
+/// The report of a demonstration whose file `file` exists (kept, not made again): the
+/// state check of the recording as `clothtool check` reads it, per manipulation. A file
+/// made by another run (another seed or path in its header) or one that does not read
+/// is kept untouched and reported in `error`.
+fn kept(file: &Path, spec: &DemoSpec, registry: &Registry) -> DemoReport {
+    let mut r = DemoReport {
+        file: file.to_path_buf(),
+        skipped: true,
+        manipulations: Vec::new(),
+        corrected: false,
+        duration_s: 0.0,
+        error: None,
+    };
+    let read = dataset::ReadOptions::default();
+    let task = dataset::open(file, &read).map(|src| src.header().task.clone());
+    let checked = task.map(|task| {
+        if task.seed == Some(spec.seed) && task.path == spec.path {
+            Ok(())
+        } else {
+            Err(format!(
+                "kept, but it is not this run's demonstration: its header has seed {} and \
+                 path {}, this run makes seed {} and path {} (use another --out, or remove it)",
+                task.seed.map_or("none".to_owned(), |s| s.to_string()),
+                task.path.join(">"),
+                spec.seed,
+                spec.path.join(">")
+            ))
+        }
+    });
+    let checks = match checked {
+        Ok(Ok(())) => {
+            state_check::check_recording(file, &read, registry, &StateCheckOptions::default())
+                .map_err(|e| format!("kept, but its state check failed: {e}"))
+        }
+        Ok(Err(why)) => Err(why),
+        Err(e) => Err(format!("kept, but it does not read: {e}")),
+    };
+    match checks {
+        Ok(checks) => {
+            for (k, grasp) in spec.grasps.iter().enumerate() {
+                let c = checks.get(k + 1);
+                r.manipulations.push((
+                    grasp.clone(),
+                    spec.path[k + 1].clone(),
+                    c.is_some_and(|c| c.reached == Some(true)),
+                    c.map_or_else(|| "not in the recording".to_owned(), |c| c.note.clone()),
+                ));
+            }
+        }
+        Err(why) => r.error = Some(why),
+    }
+    r
+}
+
 /// `manifest.csv`: one row per demonstration (file, sequence number, codes, path, seed,
-/// repetition, corrected, reached; reached is empty for files skipped as complete).
+/// repetition, corrected, reached; for a file kept from an earlier run, corrected is
+/// empty and reached is its recording's state check, empty if it could not be checked).
 pub fn manifest(specs: &[DemoSpec], reports: &[DemoReport], format: Format) -> String {
     let mut s = String::from("file,sequence,codes,path,seed,repetition,corrected,reached\n");
     for (spec, r) in specs.iter().zip(reports) {
-        let reached = if r.skipped {
-            String::new()
-        } else {
-            r.reached().to_string()
-        };
+        let reached = r.reached_known().map(|v| v.to_string()).unwrap_or_default();
         let corrected = if r.skipped {
             String::new()
         } else {
@@ -623,6 +681,25 @@ pub fn summary(reports: &[DemoReport]) -> String {
                 );
             }
         }
+    }
+    let kept: Vec<&DemoReport> = reports.iter().filter(|r| r.skipped).collect();
+    if !kept.is_empty() {
+        let _ = writeln!(
+            s,
+            "{} kept from an earlier run: {} reach every state by their recordings",
+            kept.len(),
+            kept.iter()
+                .filter(|r| r.reached_known() == Some(true))
+                .count()
+        );
+    }
+    for r in kept.iter().filter(|r| r.error.is_some()) {
+        let _ = writeln!(
+            s,
+            "kept: {}: {}",
+            r.file.display(),
+            r.error.as_deref().unwrap_or_default()
+        );
     }
     for r in made.iter().filter(|r| r.error.is_some()) {
         let _ = writeln!(

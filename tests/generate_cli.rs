@@ -95,6 +95,18 @@ fn generate_writes_named_checked_resumable_deterministic_recordings() {
     let out = generate(&a, &graph, "2");
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("(3 skipped as complete)"), "{text}");
+    // Kept files are checked from their recordings, so the manifest keeps its verdicts.
+    assert!(
+        text.contains("3 kept from an earlier run: 3 reach every state"),
+        "{text}"
+    );
+    let again = std::fs::read_to_string(a.join("manifest.csv")).expect("manifest");
+    for (old, new) in manifest.lines().zip(again.lines()).skip(1) {
+        let (old, new): (Vec<&str>, Vec<&str>) =
+            (old.split(',').collect(), new.split(',').collect());
+        assert_eq!(new[..6], old[..6], "{again}");
+        assert_eq!((new[6], new[7]), ("", old[7]), "{again}");
+    }
     assert_eq!(
         std::fs::metadata(a.join(names[0]))
             .expect("meta")
@@ -217,4 +229,39 @@ fn the_recordable_graph_records_every_manipulation() {
             .count();
         assert!(grasps + 1 >= states, "{row}: {grasps} grasps");
     }
+}
+
+/// A file in `--out` made by another run (another seed) is kept untouched and named,
+/// not counted as this run's demonstration.
+#[test]
+fn a_file_from_another_run_is_kept_and_named() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let graph = tmp.path().join("graph.json");
+    std::fs::write(&graph, GRAPH).expect("graph");
+    let a = tmp.path().join("a");
+    generate(&a, &graph, "2");
+    let name = a.join("01_1PC_01.xml");
+    let before = std::fs::read(&name).expect("file");
+    let out = bin()
+        .args([
+            "generate", "--reps", "2", "--extra", "1", "--seed", "8", "--out",
+        ])
+        .arg(&a)
+        .arg("--graph")
+        .arg(&graph)
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(3), "{text}");
+    assert!(
+        text.contains("kept: ") && text.contains("01_1PC_01.xml: kept, but it is not this run"),
+        "{text}"
+    );
+    assert!(text.contains("this run makes seed"), "{text}");
+    assert_eq!(std::fs::read(&name).expect("file"), before);
+    let manifest = std::fs::read_to_string(a.join("manifest.csv")).expect("manifest");
+    assert!(
+        manifest.lines().skip(1).all(|l| l.ends_with(",,")),
+        "{manifest}"
+    );
 }

@@ -197,8 +197,9 @@ fn spec_dict<'py>(
     Ok(d)
 }
 
-/// One demonstration's row: the manifest's columns (`corrected` and `reached` are `None`
-/// for a file skipped as complete, as they are empty in the manifest) and the report.
+/// One demonstration's row: the manifest's columns (`corrected` is `None` for a file
+/// kept from an earlier run, `reached` too when that file could not be checked, as they
+/// are empty in the manifest) and the report.
 fn row<'py>(
     py: Python<'py>,
     spec: &DemoSpec,
@@ -212,9 +213,8 @@ fn row<'py>(
     d.set_item("path", spec.path.join(">"))?;
     d.set_item("seed", spec.seed)?;
     d.set_item("repetition", spec.repetition)?;
-    let made = |v: bool| (!report.skipped).then_some(v);
-    d.set_item("corrected", made(report.corrected))?;
-    d.set_item("reached", made(report.reached()))?;
+    d.set_item("corrected", (!report.skipped).then_some(report.corrected))?;
+    d.set_item("reached", report.reached_known())?;
     d.set_item("recording", report.file.display().to_string())?;
     d.set_item("skipped", report.skipped)?;
     d.set_item("duration", report.duration_s)?;
@@ -379,10 +379,12 @@ pub fn generate_plan<'py>(
 /// - `labels`, `grasp_types`, `graph`: registry files (default: the built-in ones).
 ///
 /// Returns one dict per demonstration, in file order: the manifest's columns "file",
-/// "sequence", "codes", "path", "seed", "repetition", "corrected", "reached" (the last
-/// two None for a file skipped as complete, where the manifest leaves them empty), and
-/// "recording" (the file's path), "skipped", "duration" (simulated seconds), "error"
-/// (why it failed and wrote nothing, or None), "manipulations" (list of dicts: "grasp",
+/// "sequence", "codes", "path", "seed", "repetition", "corrected", "reached" (for a file
+/// kept from an earlier run "corrected" is None and "reached" its recording's state
+/// check, None if it could not be checked, as in the manifest), and "recording" (the
+/// file's path), "skipped", "duration" (simulated seconds), "error" (why it failed and
+/// wrote nothing, or why a kept file could not be checked, or None), "manipulations"
+/// (list of dicts: "grasp",
 /// "label", "reached", "check"). `generate_summary(rows)` gives the CLI's summary.
 ///
 /// Raises as `generate_plan`. A demonstration that fails (the solver diverged) does not

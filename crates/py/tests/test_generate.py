@@ -114,14 +114,19 @@ def test_a_second_run_skips_complete_files(local, generate_graph, tmp_path):
     before = {p.name: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
     again = clothtool.generate(tmp_path, graph=generate_graph, **GENERATE_OPTIONS)
     assert [r["skipped"] for r in again] == [True] * 3
-    assert [r["reached"] for r in again] == [None] * 3
+    # Kept files are checked from their recordings: the same verdicts as when made.
+    assert [r["reached"] for r in again] == [r["reached"] for r in rows]
+    assert [r["corrected"] for r in again] == [None] * 3
     assert [r["file"] for r in again] == [r["file"] for r in rows]
     for p in tmp_path.glob("*.xml"):
         assert p.stat().st_mtime_ns == before[p.name]
     # The manifest says so, as the CLI's does after a resumed run.
     lines = (tmp_path / "manifest.csv").read_text().splitlines()
-    assert all(line.endswith(",,") for line in lines[1:])
-    assert "(3 skipped as complete)" in clothtool.generate_summary(again)
+    assert [line.rsplit(",", 2)[1:] for line in lines[1:]] == [
+        ["", str(r["reached"]).lower()] for r in rows]
+    summary = clothtool.generate_summary(again)
+    assert "(3 skipped as complete)" in summary
+    assert "3 kept from an earlier run" in summary
 
 
 def cli_defaults(clothtool_bin):
