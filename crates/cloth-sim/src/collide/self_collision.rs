@@ -86,6 +86,54 @@ struct SelfContact {
     denom: f32,
 }
 
+/// What [`SelfCollision::project`] computes from a triangle's vertices alone, kept for
+/// the triangle's next candidate while no contact has moved anything.
+#[derive(Debug, Clone, Copy)]
+struct TriangleTerms {
+    t: [u32; 3],
+    a: V3,
+    e0: V3,
+    e1: V3,
+    nn: V3,
+    len: f32,
+    d00: f32,
+    d01: f32,
+    d11: f32,
+}
+
+impl TriangleTerms {
+    /// Terms of no triangle (no mesh has a particle `u32::MAX` three times over).
+    const NONE: Self = Self {
+        t: [u32::MAX; 3],
+        a: [0.0; 3],
+        e0: [0.0; 3],
+        e1: [0.0; 3],
+        nn: [0.0; 3],
+        len: 0.0,
+        d00: 0.0,
+        d01: 0.0,
+        d11: 0.0,
+    };
+
+    #[inline(always)]
+    fn new(t: [u32; 3], a: V3, b: V3, c: V3) -> Self {
+        let e0 = sub(b, a);
+        let e1 = sub(c, a);
+        let nn = cross(e0, e1);
+        Self {
+            t,
+            a,
+            e0,
+            e1,
+            nn,
+            len: norm(nn),
+            d00: dot(e0, e0),
+            d01: dot(e0, e1),
+            d11: dot(e1, e1),
+        }
+    }
+}
+
 /// How reversed contacts (see [`Candidate::reverse`]) are projected: from up to `depth`
 /// (m) on the wrong side, by at most `step` (m) per pass.
 #[derive(Debug, Clone, Copy)]
@@ -507,16 +555,23 @@ impl SelfCollision {
     ) {
         let mut active = 0;
         self.contacts.clear();
+        // The candidates of one triangle are consecutive (gathered triangle by
+        // triangle), and two thirds of the tests find no contact: until a contact moves
+        // something, the next candidate of the same triangle reads the same vertices, so
+        // it reuses what they gave (the same operations on the same bits).
+        let mut t = TriangleTerms::NONE;
         for c in &self.candidates {
             let (ip, [ia, ib, ic]) = (c.p as usize, c.t.map(|i| i as usize));
-            let (p, a, b, cc) = (x[ip], x[ia], x[ib], x[ic]);
-            let e0 = sub(b, a);
-            let e1 = sub(cc, a);
-            let nn = cross(e0, e1);
-            let len = norm(nn);
+            if t.t != c.t {
+                t = TriangleTerms::new(c.t, x[ia], x[ib], x[ic]);
+            }
+            let TriangleTerms {
+                a, e0, e1, nn, len, ..
+            } = t;
             if len.is_nan() || len <= 0.0 {
                 continue;
             }
+            let p = x[ip];
             let n = scale(nn, c.side / len);
             let ap = sub(p, a);
             let d = dot(ap, n);
@@ -526,7 +581,7 @@ impl SelfCollision {
             }
             // Barycentric coordinates of the projection onto the plane.
             let q = sub(ap, scale(n, d));
-            let (d00, d01, d11) = (dot(e0, e0), dot(e0, e1), dot(e1, e1));
+            let (d00, d01, d11) = (t.d00, t.d01, t.d11);
             let (d20, d21) = (dot(q, e0), dot(q, e1));
             let den = d00 * d11 - d01 * d01;
             // A sliver whose Gram determinant rounds to 0 has no barycentric coordinates
@@ -549,6 +604,8 @@ impl SelfCollision {
                 continue;
             }
             active += 1;
+            // The correction below moves the triangle's vertices.
+            t = TriangleTerms::NONE;
             let pen = thickness - d;
             let pen = if c.reverse {
                 pen.min(untangle.step)
@@ -949,6 +1006,83 @@ mod tests {
         Some((s, t, sub(p, q)))
     }
 
+    /// The reference: [`SelfCollision::project`] as it was before it kept a triangle's
+    /// terms for the triangle's next candidate (every candidate from its own vertices).
+    fn project_each_from_its_vertices(
+        sc: &mut SelfCollision,
+        x: &mut [V3],
+        w: &[f32],
+        thickness: f32,
+        max_depth: f32,
+        untangle: Reverse,
+    ) {
+        let mut active = 0;
+        sc.contacts.clear();
+        for c in &sc.candidates {
+            let (ip, [ia, ib, ic]) = (c.p as usize, c.t.map(|i| i as usize));
+            let (p, a, b, cc) = (x[ip], x[ia], x[ib], x[ic]);
+            let e0 = sub(b, a);
+            let e1 = sub(cc, a);
+            let nn = cross(e0, e1);
+            let len = norm(nn);
+            if len.is_nan() || len <= 0.0 {
+                continue;
+            }
+            let n = scale(nn, c.side / len);
+            let ap = sub(p, a);
+            let d = dot(ap, n);
+            let depth = if c.reverse { untangle.depth } else { max_depth };
+            if d >= thickness || d < -depth {
+                continue;
+            }
+            let q = sub(ap, scale(n, d));
+            let (d00, d01, d11) = (dot(e0, e0), dot(e0, e1), dot(e1, e1));
+            let (d20, d21) = (dot(q, e0), dot(q, e1));
+            let den = d00 * d11 - d01 * d01;
+            if den.is_nan() || den <= 0.0 {
+                continue;
+            }
+            let bv = (d11 * d20 - d01 * d21) / den;
+            let bw = (d00 * d21 - d01 * d20) / den;
+            let bu = 1.0 - bv - bw;
+            if bu < -BARY_TOLERANCE || bv < -BARY_TOLERANCE || bw < -BARY_TOLERANCE {
+                continue;
+            }
+            let (bu, bv, bw) = (bu.max(0.0), bv.max(0.0), bw.max(0.0));
+            let s = bu + bv + bw;
+            let (bu, bv, bw) = (bu / s, bv / s, bw / s);
+            let (wp, wa, wb, wc) = (w[ip], w[ia], w[ib], w[ic]);
+            let denom = wp + wa * bu * bu + wb * bv * bv + wc * bw * bw;
+            if denom <= 0.0 {
+                continue;
+            }
+            active += 1;
+            let pen = thickness - d;
+            let pen = if c.reverse {
+                pen.min(untangle.step)
+            } else {
+                pen
+            };
+            let k = (pen / denom).min(MAX_PUSH * pen / wp.max(wa * bu).max(wb * bv).max(wc * bw));
+            axpy(&mut x[ip], wp * k, n);
+            axpy(&mut x[ia], -wa * bu * k, n);
+            axpy(&mut x[ib], -wb * bv * k, n);
+            axpy(&mut x[ic], -wc * bw * k, n);
+            if c.reverse || c.frictionless {
+                continue;
+            }
+            sc.contacts.push(SelfContact {
+                p: c.p,
+                t: c.t,
+                b: [bu, bv, bw],
+                n,
+                pen,
+                denom,
+            });
+        }
+        sc.active = active;
+    }
+
     /// A small deterministic generator (xorshift) for the randomised comparisons.
     struct Xs(u64);
     impl Xs {
@@ -1002,6 +1136,111 @@ mod tests {
             some > 10_000 && none > 10_000,
             "{some} interior, {none} not"
         );
+    }
+
+    /// Keeping a triangle's terms for its next candidate changes no bit: two random,
+    /// crumpled sheets 2 mm apart (about 1,500 candidates per round, most sharing their
+    /// triangle with the one before, about 5 % in contact; held vertices, reversed pairs,
+    /// a collapsed triangle), three passes each, against the version that computed every
+    /// candidate from its vertices.
+    #[test]
+    fn triangle_terms_kept_between_candidates_change_no_bit() {
+        let mut rng = Xs(0x2545_f491_4f6c_dd1d);
+        let side = 7usize;
+        let per = side * side;
+        let mut tris = Vec::new();
+        for layer in 0..2 {
+            let o = (layer * per) as u32;
+            for r in 0..side - 1 {
+                for c in 0..side - 1 {
+                    let i = o + (r * side + c) as u32;
+                    let s = side as u32;
+                    tris.push([i, i + 1, i + s]);
+                    tris.push([i + 1, i + s + 1, i + s]);
+                }
+            }
+        }
+        let (mut contacts, mut tests, mut shared) = (0usize, 0usize, 0usize);
+        for round in 0..300u32 {
+            let mut x: Vec<V3> = (0..2 * per)
+                .map(|i| {
+                    let (layer, k) = (i / per, i % per);
+                    let (r, c) = ((k / side) as f32, (k % side) as f32);
+                    [
+                        0.01 * c + 0.002 * rng.unit(),
+                        0.01 * r + 0.002 * rng.unit(),
+                        0.002 * layer as f32 + 0.001 * rng.unit(),
+                    ]
+                })
+                .collect();
+            if round.is_multiple_of(10) {
+                // A collapsed triangle: all three vertices in one point.
+                x[1] = x[0];
+                x[side] = x[0];
+            }
+            let v: Vec<V3> = (0..x.len()).map(|_| [0.0, 0.0, 0.1 * rng.unit()]).collect();
+            let w: Vec<f32> = (0..x.len())
+                .map(|_| {
+                    if rng.next().is_multiple_of(6) {
+                        0.0
+                    } else {
+                        1.0 + rng.unit() * 0.5
+                    }
+                })
+                .collect();
+            let mut sc = SelfCollision::with_capacity(x.len());
+            sc.gather(&x, &v, &tris, 0.006, 0.01, |a, b| a == b);
+            for (k, c) in sc.candidates.iter_mut().enumerate() {
+                c.reverse = k.is_multiple_of(11);
+                c.frictionless = k.is_multiple_of(13);
+            }
+            shared += sc
+                .candidates
+                .windows(2)
+                .filter(|p| p[0].t == p[1].t)
+                .count();
+            // Carried a little, as a substep would.
+            for p in &mut x {
+                for c in p.iter_mut() {
+                    *c += 0.001 * rng.unit();
+                }
+            }
+            let reverse = Reverse {
+                depth: 0.02,
+                step: 0.0005,
+            };
+            let mut reference = SelfCollision {
+                candidates: sc.candidates.clone(),
+                ..SelfCollision::default()
+            };
+            let mut xr = x.clone();
+            for _ in 0..3 {
+                sc.project(&mut x, &w, 0.003, 0.006, reverse);
+                project_each_from_its_vertices(&mut reference, &mut xr, &w, 0.003, 0.006, reverse);
+                let bits = |x: &[V3]| x.iter().flatten().map(|c| c.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&x), bits(&xr), "round {round}");
+                assert_eq!(sc.active, reference.active);
+                assert_eq!(sc.contacts.len(), reference.contacts.len());
+                for (a, b) in sc.contacts.iter().zip(&reference.contacts) {
+                    assert_eq!((a.p, a.t), (b.p, b.t));
+                    let f = |c: &SelfContact| {
+                        [
+                            c.b[0], c.b[1], c.b[2], c.n[0], c.n[1], c.n[2], c.pen, c.denom,
+                        ]
+                        .map(f32::to_bits)
+                    };
+                    assert_eq!(f(a), f(b));
+                }
+                contacts += sc.active as usize;
+                tests += sc.candidates.len();
+            }
+        }
+        // The comparison saw what the solver sees: shared triangles and contacts.
+        assert!(
+            shared * 2 > tests / 3,
+            "{shared} of {tests} share a triangle"
+        );
+        assert!(contacts * 25 > tests, "{contacts} of {tests}");
     }
 
     #[test]
