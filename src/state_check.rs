@@ -457,17 +457,10 @@ mod tests {
     /// named, not reached, so a fold made without grasp flags cannot pass.
     #[test]
     fn states_the_recording_never_shows_are_not_reached() {
-        let (h, frames) = recording(&["FL", "FO_H", "FO_H_A"], true);
-        let reg = Registry::builtin().expect("shipped registry");
-        let mut c = check_frames(
-            &h,
-            frames.into_iter().map(Ok),
-            &reg,
-            &StateCheckOptions::default(),
-        )
-        .expect("checks");
+        let path = ["FL", "FO_H", "FO_H_A"];
+        let mut c = check(&path, true);
         assert_eq!(c.len(), 2);
-        add_unshown_states(&h, &mut c);
+        add_unshown_states(&recording(&path, true).0, &mut c);
         assert_eq!(c.len(), 3, "{c:?}");
         assert_eq!(c[1].reached, Some(true), "{:?}", c[1]);
         assert_eq!((c[2].interval, c[2].frame), (2, 7));
@@ -479,15 +472,8 @@ mod tests {
             c[2].note
         );
         // A recording that shows its whole path gains nothing.
-        let (h, frames) = recording(&["FL", "FO_H"], true);
-        let mut c = check_frames(
-            &h,
-            frames.into_iter().map(Ok),
-            &reg,
-            &StateCheckOptions::default(),
-        )
-        .expect("checks");
-        add_unshown_states(&h, &mut c);
+        let mut c = check(&["FL", "FO_H"], true);
+        add_unshown_states(&recording(&["FL", "FO_H"], true).0, &mut c);
         assert_eq!(c.len(), 2);
     }
 }

@@ -33,6 +33,29 @@ fn generate(dir: &Path, graph: &Path, threads: &str) -> std::process::Output {
     out
 }
 
+/// `clothtool generate ARGS --out DIR --graph GRAPH`, whatever its exit status.
+fn generate_into(dir: &Path, graph: &Path, args: &[&str]) -> std::process::Output {
+    bin()
+        .arg("generate")
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .arg("--graph")
+        .arg(graph)
+        .output()
+        .expect("runs")
+}
+
+/// How many grasps the recording at `path` shows (frames where a grasp point becomes
+/// held after none was).
+fn grasps_shown(path: &Path) -> usize {
+    let rec = dataset::read(path, &dataset::ReadOptions::default()).expect("recording");
+    rec.frames
+        .windows(2)
+        .filter(|w| w[0].is_released() && !w[1].is_released())
+        .count()
+}
+
 #[test]
 fn generate_writes_named_checked_resumable_deterministic_recordings() {
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -155,15 +178,11 @@ fn generate_reports_what_the_recording_shows() {
     )
     .expect("graph");
     let dir = tmp.path().join("o");
-    let out = bin()
-        .args([
-            "generate", "--reps", "1", "--extra", "0", "--seed", "7", "--out",
-        ])
-        .arg(&dir)
-        .arg("--graph")
-        .arg(&graph)
-        .output()
-        .expect("runs");
+    let out = generate_into(
+        &dir,
+        &graph,
+        &["--reps", "1", "--extra", "0", "--seed", "7"],
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     let manifest = std::fs::read_to_string(dir.join("manifest.csv")).expect("manifest");
     let row = manifest.lines().nth(1).expect("one demonstration");
@@ -179,13 +198,7 @@ fn generate_reports_what_the_recording_shows() {
     );
     // Every hold of the recording is a grasp point held; a manipulation without one is
     // named as such, not counted reached.
-    let rec = dataset::read(&file, &dataset::ReadOptions::default()).expect("recording");
-    let holds = rec
-        .frames
-        .windows(2)
-        .filter(|w| w[0].is_released() && !w[1].is_released())
-        .count();
-    if holds < 2 {
+    if grasps_shown(&file) < 2 {
         assert!(!reported, "{text}");
         assert!(text.contains("no grasp point is held"), "{text}");
     }
@@ -198,13 +211,7 @@ fn the_recordable_graph_records_every_manipulation() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let graph = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/graph-recordable.json");
     let dir = tmp.path().join("o");
-    let out = bin()
-        .args(["generate", "-q", "--reps", "1", "--extra", "0", "--out"])
-        .arg(&dir)
-        .arg("--graph")
-        .arg(&graph)
-        .output()
-        .expect("runs");
+    let out = generate_into(&dir, &graph, &["-q", "--reps", "1", "--extra", "0"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("16 demonstrations made"), "{text}");
     assert!(!text.contains("no grasp point is held"), "{text}");
@@ -220,13 +227,7 @@ fn the_recordable_graph_records_every_manipulation() {
     {
         let cols: Vec<&str> = row.split(',').collect();
         let states = cols[3].split('>').count();
-        let rec =
-            dataset::read(dir.join(cols[0]), &dataset::ReadOptions::default()).expect("recording");
-        let grasps = rec
-            .frames
-            .windows(2)
-            .filter(|w| w[0].is_released() && !w[1].is_released())
-            .count();
+        let grasps = grasps_shown(&dir.join(cols[0]));
         assert!(grasps + 1 >= states, "{row}: {grasps} grasps");
     }
 }
@@ -242,15 +243,7 @@ fn a_file_from_another_run_is_kept_and_named() {
     generate(&a, &graph, "2");
     let name = a.join("01_1PC_01.xml");
     let before = std::fs::read(&name).expect("file");
-    let out = bin()
-        .args([
-            "generate", "--reps", "2", "--extra", "1", "--seed", "8", "--out",
-        ])
-        .arg(&a)
-        .arg("--graph")
-        .arg(&graph)
-        .output()
-        .expect("runs");
+    let out = generate_into(&a, &graph, &["--reps", "2", "--extra", "1", "--seed", "8"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(3), "{text}");
     assert!(
