@@ -1026,16 +1026,28 @@ fn strip_ll_m(l: &Landmarks) -> Plan {
     }
 }
 
-/// `PP_mm` on FO_H: the middles of the two short edges (no grasp points there), lifted
-/// and laid down toward the fold edge (FO_H_A).
+/// `PP_mm` on FO_H at grasp points: the hands pinch the two fold-end midpoints m30 and
+/// m12 and lay the fold edge onto the open edge, over the strip line (FO_H_A). The
+/// midpoints of FO_H's short edges, where an in-air fold would hold it, are no grasp
+/// points, and a recording shows a grasp only where a grasp point is held; held at the
+/// fold ends, FO_H hangs as one doubled sheet with no halves to lay one over the other,
+/// so the fold uses the table, as domain.md §2.4 notes this edge needs.
 fn strip_pp_mm(l: &Landmarks) -> Plan {
-    let [(sl, ml), (sr, mr)] = fo_h_short_edges(l);
-    let hang = 0.5 * dist_xy(sl, ml);
-    let grips = in_air(l, mid(sl, ml), mid(sr, mr), hang, mid(ml, mr));
+    let [(_, ml), (_, mr)] = fo_h_short_edges(l);
+    let (a, b) = strip_line(l);
+    let grips = fold(
+        &[
+            (Hand::Left, ml, PinchMode::Point, 0.0),
+            (Hand::Right, mr, PinchMode::Point, 0.0),
+        ],
+        a,
+        b,
+        l,
+    );
     Plan {
         grasp: "PP_mm",
         trace: manipulation(&grips, l, &Timing::default()),
-        holds: vec![hold(Hand::Left, &[]), hold(Hand::Right, &[])],
+        holds: vec![hold(Hand::Left, &[M30]), hold(Hand::Right, &[M12])],
     }
 }
 

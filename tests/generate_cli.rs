@@ -156,10 +156,11 @@ fn an_edge_without_a_fold_program_is_named() {
     assert!(err.contains("FL -> FO_1C") && err.contains("fold"), "{err}");
 }
 
-/// FL -PP_cc-> FO_H -PP_mm-> FO_H_A: the in-air strip fold, whose hands pinch the middles
-/// of FO_H's short edges, where no grasp point is. What generate reports for each file
-/// must be what `clothtool check` finds in the recording: the recording has only its
-/// grasp flags to show a manipulation, so a fold made without them is not reached there.
+/// FL -PP_cc-> FO_H -PP_mm-> FO_H_A. What generate reports for each file must be what
+/// `clothtool check` finds in the recording: the recording has only its grasp flags to
+/// show a manipulation, so a fold made without them is not reached there. (The strip
+/// fold's hands pinched the middles of FO_H's short edges, where no grasp point is,
+/// until they took the fold ends; generate had counted it reached.)
 #[test]
 fn generate_reports_what_the_recording_shows() {
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -204,20 +205,20 @@ fn generate_reports_what_the_recording_shows() {
     }
 }
 
-/// `data/graph-recordable.json` (R* without the in-air strip fold): every manipulation
-/// of every sequence holds a grasp point, so each recording shows its whole path.
+/// The shipped graph (`data/graph.json`): every manipulation of every sequence holds a
+/// grasp point, so each recording shows its whole path to `segment`, `label` and `check`.
 #[test]
-fn the_recordable_graph_records_every_manipulation() {
+fn every_sequence_of_the_shipped_graph_records_every_manipulation() {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let graph = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/graph-recordable.json");
+    let graph = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/graph.json");
     let dir = tmp.path().join("o");
     let out = generate_into(&dir, &graph, &["-q", "--reps", "1", "--extra", "0"]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("16 demonstrations made"), "{text}");
+    assert!(text.contains("19 demonstrations made"), "{text}");
     assert!(!text.contains("no grasp point is held"), "{text}");
     let check = bin().arg("check").arg(&dir).output().expect("runs");
     let checked = String::from_utf8_lossy(&check.stdout);
-    assert_eq!(checked.matches(".xml").count(), 16, "{checked}");
+    assert_eq!(checked.matches(".xml").count(), 19, "{checked}");
     assert!(!checked.contains("not in the recording"), "{checked}");
     // Every file shows as many released intervals as its path has states.
     for row in std::fs::read_to_string(dir.join("manifest.csv"))

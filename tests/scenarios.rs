@@ -144,7 +144,7 @@ fn fo_h_to_fo_h_a_ll_m() {
 }
 
 #[test]
-#[ignore = "issue 10: aspect 2.81, FO_H_A is 4 (±25 %)"]
+#[ignore = "issue 10: held at the fold ends, 14 crossings at rest, footprint 0.434, aspect 2.10 (FO_H_A 0.25, 4)"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }

@@ -379,6 +379,7 @@ fn example_scene_files_load_and_unknown_keys_are_named() {
     let m = &set.scene.params.material;
     assert_eq!((m.bend_creep_gate, m.bend_set_whole), (Some(0.02), true));
     assert_eq!((m.bend_yield, m.compression_set), (0.1, 1.0));
+    assert_eq!(set.scene.params.contact.self_friction, 0.8);
     assert_eq!(set.scene.mesh.particle_count(), 400);
     let square = load_scene(path_str(&scenes.join("square-60cm.toml"))).expect("loads");
     assert_eq!(square.name, "square-60cm");
