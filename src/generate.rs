@@ -528,13 +528,13 @@ pub fn run_all(
         .par_iter()
         .map(|spec| {
             let file = out_dir.join(spec.file_name(opts.format));
-            let empty = |skipped: bool, error: Option<String>| DemoReport {
+            let failed = |error: String| DemoReport {
                 file: file.clone(),
-                skipped,
+                skipped: false,
                 manipulations: Vec::new(),
                 corrected: false,
                 duration_s: 0.0,
-                error,
+                error: Some(error),
             };
             let r = if file.exists() {
                 kept(&file, spec, registry)
@@ -545,7 +545,7 @@ pub fn run_all(
                     Ok(report)
                 }) {
                     Ok(r) => r,
-                    Err(e) => empty(false, Some(e.to_string())),
+                    Err(e) => failed(e.to_string()),
                 }
             };
             progress();
@@ -567,30 +567,33 @@ fn kept(file: &Path, spec: &DemoSpec, registry: &Registry) -> DemoReport {
         duration_s: 0.0,
         error: None,
     };
-    let read = dataset::ReadOptions::default();
-    let task = dataset::open(file, &read).map(|src| src.header().task.clone());
-    let checked = task.map(|task| {
-        if task.seed == Some(spec.seed) && task.path == spec.path {
-            Ok(())
-        } else {
-            Err(format!(
-                "kept, but it is not this run's demonstration: its header has seed {} and \
-                 path {}, this run makes seed {} and path {} (use another --out, or remove it)",
-                task.seed.map_or("none".to_owned(), |s| s.to_string()),
-                task.path.join(">"),
-                spec.seed,
-                spec.path.join(">")
-            ))
-        }
-    });
-    let checks = match checked {
-        Ok(Ok(())) => {
-            state_check::check_recording(file, &read, registry, &StateCheckOptions::default())
-                .map_err(|e| format!("kept, but its state check failed: {e}"))
-        }
-        Ok(Err(why)) => Err(why),
-        Err(e) => Err(format!("kept, but it does not read: {e}")),
-    };
+    // One read: the header says whose demonstration it is, the frames what it shows.
+    let checks = dataset::open(file, &dataset::ReadOptions::default())
+        .map_err(|e| format!("kept, but it does not read: {e}"))
+        .and_then(|mut src| {
+            let header = src.header().clone();
+            let task = &header.task;
+            if task.seed != Some(spec.seed) || task.path != spec.path {
+                return Err(format!(
+                    "kept, but it is not this run's demonstration: its header has seed {} and \
+                     path {}, this run makes seed {} and path {} (use another --out, or remove \
+                     it)",
+                    task.seed.map_or("none".to_owned(), |s| s.to_string()),
+                    task.path.join(">"),
+                    spec.seed,
+                    spec.path.join(">")
+                ));
+            }
+            let mut checks = state_check::check_frames(
+                &header,
+                src.by_ref(),
+                registry,
+                &StateCheckOptions::default(),
+            )
+            .map_err(|e| format!("kept, but its state check failed: {e}"))?;
+            state_check::add_unshown_states(&header, &mut checks);
+            Ok(checks)
+        });
     match checks {
         Ok(checks) => {
             for (k, grasp) in spec.grasps.iter().enumerate() {
