@@ -414,6 +414,12 @@ impl SelfCollision {
             if e.iter().any(|v| f.contains(v)) {
                 return;
             }
+            // Near neighbours in the mesh: without the crease exclusion they are skipped
+            // wherever their closest points are, so before those are computed.
+            let near = e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q)));
+            if near && crease.is_none() {
+                return;
+            }
             let (a, b) = (x[e[0] as usize], x[e[1] as usize]);
             let (c, d) = (x[f[0] as usize], x[f[1] as usize]);
             let r = pad_of(&e) + pad_of(&f);
@@ -426,7 +432,6 @@ impl SelfCollision {
             // Edge pairs are never reversed by untangling: at a crossing the crossing
             // edge passes through the layer, so it has no side to restore (reversing
             // them too made the drop worse, docs/physics.md).
-            let near = e.iter().any(|&p| f.iter().any(|&q| are_neighbours(p, q)));
             match crease {
                 None if near => return,
                 Some((rest, cr)) if near => {
