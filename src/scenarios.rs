@@ -506,15 +506,19 @@ fn orientation(yaw: f32, mode: PinchMode) -> [f32; 4] {
 }
 
 /// Where a folded point lands: its mirror image, 1 cm short (a person aims at the edge,
-/// not past it), and high enough that every layer the hand holds there comes down on
-/// top of the layers already at the target (one layer above them on a flat cloth), not
-/// into them: a person places a folded corner on the stack, not through it.
-fn landing(p: [f32; 3], mirrored: [f32; 3], l: &Landmarks) -> [f32; 3] {
+/// not past it), off by the hand's landing `error` on the table plane, and high enough
+/// that every layer the hand holds there comes down on top of the layers already where
+/// it lands (one layer above them on a flat cloth), not into them: a person places a
+/// folded corner on the stack, not through it. The stack is looked up where the hand
+/// lands, error included: a corner aimed beside a flap folded before and landing on
+/// its edge goes on top of it (looked up at the aim, it went in beside the flap's edge
+/// at the same height, and sprang 6 cm back on release).
+fn landing(p: [f32; 3], mirrored: [f32; 3], error: [f32; 2], l: &Landmarks) -> [f32; 3] {
     let d = dist_xy(p, mirrored).max(1e-9);
     let s = (1.0 - 0.01 / d).max(0.0);
     let to = [
-        p[0] + (mirrored[0] - p[0]) * s,
-        p[1] + (mirrored[1] - p[1]) * s,
+        p[0] + (mirrored[0] - p[0]) * s + error[0],
+        p[1] + (mirrored[1] - p[1]) * s + error[1],
         p[2],
     ];
     // The wrist roll of the carry turns the held layers over about the grasped point
@@ -602,10 +606,7 @@ fn fold(
         .iter()
         .map(|&(hand, p, _, _)| {
             let (m, to_line) = mirror(p, a, b);
-            let mut to = landing(p, m, l);
-            let e = l.style.landing_error[hand as usize];
-            to[0] += e[0];
-            to[1] += e[1];
+            let to = landing(p, m, l.style.landing_error[hand as usize], l);
             (to, to_line)
         })
         .collect();
