@@ -1984,6 +1984,35 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_fold_lands_on_the_layers_where_the_hand_lands_not_where_it_aimed() {
+        // A flat layer at 1.5 mm, and a flap (4.5 mm) 3 cm in +x of the centre: the
+        // fold of a point at (-0.2, 0) about x = -0.1 aims at (-0.01, 0) beside it.
+        let mut cloth = Vec::new();
+        for i in 0..21 {
+            for j in 0..21 {
+                cloth.push([-0.25 + 0.025 * i as f32, -0.25 + 0.025 * j as f32, 0.0015]);
+            }
+        }
+        cloth.push([0.03, 0.0, 0.0045]);
+        let l = Landmarks {
+            points: [[0.0; 3]; 8],
+            center: [0.0; 3],
+            thickness: 0.003,
+            cloth,
+            style: Style::default(),
+        };
+        let p = [-0.2, 0.0, 0.0015];
+        let (m, _) = mirror(p, [-0.1, -1.0, 0.0], [-0.1, 1.0, 0.0]);
+        let aimed = landing(p, m, [0.0, 0.0], &l);
+        assert!((aimed[0] + 0.01).abs() < 1e-6 && aimed[1].abs() < 1e-6);
+        assert!((aimed[2] - 0.0045).abs() < 1e-6, "one layer up: {aimed:?}");
+        // 2.5 cm off in +x: within a pinch's reach of the flap, so on top of it.
+        let off = landing(p, m, [0.025, 0.0], &l);
+        assert!((off[0] - 0.015).abs() < 1e-6, "{off:?}");
+        assert!((off[2] - 0.0075).abs() < 1e-6, "on the flap: {off:?}");
+    }
+
+    #[test]
     fn scripts_follow_minimum_jerk_and_end_where_they_say() {
         let s = HandScript {
             start: [0.0; 3],
