@@ -10,7 +10,8 @@
 //! Parameter trials (each changes every scenario's scene before it runs):
 //! `--refine N` (`SimParams::refine`), `--crease-reach M|auto|off` (`contact.crease_reach`,
 //! m; `off` skips every near-neighbour pair, as before the crease work),
-//! `--substeps N`, `--untangle on|off` (`contact.untangle`), `--sleep-radius M`
+//! `--substeps N`, `--substep-travel M` and `--max-substeps N` (`substep_travel`, m, and
+//! `max_substeps`), `--untangle on|off` (`contact.untangle`), `--sleep-radius M`
 //! (`sleep_radius`, m), `--self-friction MU` (`contact.self_friction`), `--max-compression F`
 //! (`material.max_compression`), `--fold-shortening on|off` (`material.fold_shortening`),
 //! `--line-half-length M` (`grasp.line_half_length`, the L grasp's reach along the edge),
@@ -35,6 +36,8 @@ fn main() {
     let mut refine: Option<u32> = None;
     let mut crease_reach: Option<Option<f32>> = None;
     let mut substeps: Option<u32> = None;
+    let mut substep_travel: Option<f32> = None;
+    let mut max_substeps: Option<u32> = None;
     let mut untangle: Option<bool> = None;
     let mut sleep_radius: Option<f32> = None;
     let mut self_friction: Option<f32> = None;
@@ -72,6 +75,10 @@ fn main() {
             }
             "--untangle" => untangle = Some(value("--untangle") == "on"),
             "--substeps" => substeps = Some(value("--substeps").parse().expect("--substeps N")),
+            "--substep-travel" => substep_travel = Some(number("--substep-travel")),
+            "--max-substeps" => {
+                max_substeps = Some(value("--max-substeps").parse().expect("--max-substeps N"))
+            }
             "--sleep-radius" => sleep_radius = Some(number("--sleep-radius")),
             "--self-friction" => self_friction = Some(number("--self-friction")),
             "--max-compression" => max_compression = Some(number("--max-compression")),
@@ -97,6 +104,12 @@ fn main() {
         }
         if let Some(u) = untangle {
             scene.params.contact.untangle = u;
+        }
+        if let Some(t) = substep_travel {
+            scene.params.substep_travel = t;
+        }
+        if let Some(n) = max_substeps {
+            scene.params.max_substeps = n;
         }
         if let Some(s) = substeps {
             scene.params.substeps = s;

@@ -165,6 +165,18 @@ fn lift_and_drop() {
     assert_scenario("lift_and_drop");
 }
 
+/// The drop with the per-substep displacement bound on (`SimParams::substep_travel`,
+/// 4 mm, off by default): the pile ends intersection free and at rest. With the bound off
+/// it keeps 18 crossings (`lift_and_drop` above).
+#[test]
+fn lift_and_drop_with_a_substep_travel_bound() {
+    let s = scenarios::find("lift_and_drop").expect("a built-in scenario");
+    let o = scenarios::run_with(&s, |scene| scene.params.substep_travel = 0.004)
+        .unwrap_or_else(|e| panic!("lift_and_drop: {e}"));
+    let failures = scenarios::check(&s, &o);
+    assert!(failures.is_empty(), "{}", failures.join("\n  "));
+}
+
 #[test]
 fn pinch_off_corner() {
     assert_scenario("pinch_off_corner");

@@ -14,6 +14,15 @@ pub struct SimParams {
     pub substeps: u32,
     /// Gauss-Seidel iterations per substep.
     pub iterations: u32,
+    /// Largest distance (m) the fastest particle or hand may travel in one substep: a
+    /// frame where either would go farther takes more substeps than `substeps`, up to
+    /// `max_substeps` (a displacement bound per substep, after Vertex Block Descent's
+    /// bounds, Chen et al. 2024: at the defaults a pile landing at 1.5 m/s moves 6 mm per
+    /// substep, two cloth thicknesses, and passes through itself). 0 keeps `substeps`
+    /// fixed.
+    pub substep_travel: f32,
+    /// Most substeps a frame takes under `substep_travel`.
+    pub max_substeps: u32,
     /// Gravity in m/s² (world frame, z up).
     pub gravity: [f32; 3],
     /// Global velocity damping in 1/s (velocity scaled by `1 - damping * h` per substep).
@@ -70,6 +79,8 @@ impl Default for SimParams {
             dt: 1.0 / 60.0,
             substeps: 4,
             iterations: 1,
+            substep_travel: 0.0,
+            max_substeps: 16,
             gravity: [0.0, 0.0, -9.81],
             damping: 0.2,
             sleep_threshold: 0.002,
@@ -346,6 +357,18 @@ impl SimParams {
             "iterations",
             self.iterations as f64,
         )?;
+        let travel = self.substep_travel;
+        check(
+            fin(travel) && travel >= 0.0,
+            "substep_travel",
+            travel as f64,
+        )?;
+        check(
+            (1..=1000).contains(&self.max_substeps)
+                && (travel == 0.0 || self.max_substeps >= self.substeps),
+            "max_substeps",
+            self.max_substeps as f64,
+        )?;
         check(
             self.block_particles >= 1,
             "block_particles",
@@ -509,5 +532,33 @@ mod tests {
         let mut p = SimParams::default();
         p.material.compression_set = 1.0;
         assert!(p.validate().is_ok());
+    }
+
+    #[test]
+    fn a_bad_substep_travel_or_cap_is_named() {
+        for bad in [f32::NAN, f32::INFINITY, -0.001] {
+            let mut p = SimParams {
+                substep_travel: bad,
+                ..SimParams::default()
+            };
+            match p.validate() {
+                Err(SimError::InvalidParam { name, .. }) => assert_eq!(name, "substep_travel"),
+                other => panic!("{bad}: {other:?}"),
+            }
+            p.substep_travel = 0.004;
+            assert!(p.validate().is_ok());
+        }
+        // A cap below the fixed substeps, or none at all, is refused once the bound is on.
+        for cap in [0, 3] {
+            let p = SimParams {
+                substep_travel: 0.0,
+                max_substeps: cap,
+                ..SimParams::default()
+            };
+            match p.validate() {
+                Err(SimError::InvalidParam { name, .. }) => assert_eq!(name, "max_substeps"),
+                other => panic!("{cap}: {other:?}"),
+            }
+        }
     }
 }

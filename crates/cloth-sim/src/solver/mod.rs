@@ -15,7 +15,7 @@ use crate::constraints::stretch::Distance;
 use crate::drive::{Drive, Hand};
 use crate::error::Result;
 use crate::grasp::{self, GraspRegistry};
-use crate::math::{V3, dot, norm, norm2, scale, sub};
+use crate::math::{V3, add, dot, norm, norm2, scale, sub};
 use crate::mesh::ClothMesh;
 use crate::params::SimParams;
 use crate::scene::Scene;
@@ -404,8 +404,6 @@ impl Solver {
             "state and solver meshes differ"
         );
         let p = &self.params;
-        let substeps = p.substeps as usize;
-        let h = p.dt / p.substeps as f32;
 
         if grasp::update(state, drive, &p.grasp, &self.base_w) {
             let held: Vec<u32> = state.holds.iter().map(|h| h.particle).collect();
@@ -436,6 +434,16 @@ impl Solver {
             return report;
         }
         let p = &self.params;
+        let mut holding = [false; 2];
+        for hold in &state.holds {
+            // `Hold::hand` is the hand's index + 1 (0 in `held_by` is no hand).
+            let i = usize::from(hold.hand).wrapping_sub(1);
+            if let Some(h) = holding.get_mut(i) {
+                *h = true;
+            }
+        }
+        let substeps = frame_substeps(p, &state.v, &poses, holding) as usize;
+        let h = p.dt / substeps as f32;
 
         predict::aerodynamics(
             &mut self.accel,
@@ -584,5 +592,121 @@ impl Solver {
         let report = finalize::report(self, state, step);
         self.relax = p_strain_over(&self.params, report.max_strain);
         report
+    }
+}
+
+/// Substeps of a frame: `p.substeps`, or with `p.substep_travel` set as many as keep
+/// the fastest particle (its velocity at the start of the frame) and the faster hand
+/// that holds the cloth (`holding`, by hand index; its move over the frame) within that
+/// distance per substep, at most `p.max_substeps`. Both are taken relative to the cloth's
+/// mean velocity: a sheet falling or carried whole
+/// does not pass through itself, and the table and bar stop a particle however far it
+/// moves; what tunnels is a layer moving against another, as a pile forming on landing.
+fn frame_substeps(
+    p: &SimParams,
+    v: &[V3],
+    poses: &[predict::FramePoses; 2],
+    holding: [bool; 2],
+) -> u32 {
+    if p.substep_travel <= 0.0 || p.max_substeps <= p.substeps || v.is_empty() {
+        return p.substeps;
+    }
+    let mut mean = [0.0f32; 3];
+    for vi in v {
+        mean = add(mean, *vi);
+    }
+    let mean = scale(mean, 1.0 / v.len() as f32);
+    let fastest = v
+        .iter()
+        .map(|vi| norm2(sub(*vi, mean)))
+        .fold(0.0f32, f32::max)
+        .sqrt()
+        * p.dt;
+    let drift = scale(mean, p.dt);
+    let hand = poses
+        .iter()
+        .zip(holding)
+        .filter(|(_, held)| *held)
+        .map(|(((a, _), (b, _)), _)| norm(sub(sub(*b, *a), drift)))
+        .fold(0.0f32, f32::max);
+    let need = (fastest.max(hand) / p.substep_travel).ceil();
+    // `f32::max` passes over NaN: a diverged state takes the fixed count, and the step
+    // reports it.
+    if need >= p.max_substeps as f32 {
+        return p.max_substeps;
+    }
+    (need as u32).max(p.substeps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn still_hands() -> [predict::FramePoses; 2] {
+        let q = [0.0, 0.0, 0.0, 1.0];
+        [(([0.0; 3], q), ([0.0; 3], q)); 2]
+    }
+
+    #[test]
+    fn a_frame_takes_substeps_for_relative_motion_only() {
+        let p = SimParams {
+            substep_travel: 0.004,
+            ..SimParams::default()
+        };
+        // Off: the fixed count whatever moves.
+        let off = SimParams::default();
+        assert_eq!(
+            frame_substeps(
+                &off,
+                &[[0.0, 0.0, -3.0], [0.0; 3]],
+                &still_hands(),
+                [false; 2]
+            ),
+            4
+        );
+        // At rest, and a sheet falling whole at 3 m/s: the fixed 4.
+        assert_eq!(
+            frame_substeps(&p, &[[0.0; 3]; 3], &still_hands(), [false; 2]),
+            4
+        );
+        assert_eq!(
+            frame_substeps(&p, &[[0.0, 0.0, -3.0]; 3], &still_hands(), [false; 2]),
+            4
+        );
+        // One particle of two at 1.5 m/s against the other (0.75 m/s off the mean):
+        // 12.5 mm per frame, 4 mm per substep -> 4 substeps; 3 m/s -> 7 (25 mm / 4 mm).
+        assert_eq!(
+            frame_substeps(&p, &[[1.5, 0.0, 0.0], [0.0; 3]], &still_hands(), [false; 2]),
+            4
+        );
+        assert_eq!(
+            frame_substeps(&p, &[[3.0, 0.0, 0.0], [0.0; 3]], &still_hands(), [false; 2]),
+            7
+        );
+        // A hand moving 3 cm in the frame over a cloth at rest: 8 substeps if it holds
+        // the cloth, none more if it does not.
+        let mut hands = still_hands();
+        hands[1].1.0 = [0.03, 0.0, 0.0];
+        assert_eq!(frame_substeps(&p, &[[0.0; 3]; 2], &hands, [false, true]), 8);
+        assert_eq!(frame_substeps(&p, &[[0.0; 3]; 2], &hands, [true, false]), 4);
+        // Capped; a NaN (a diverged state, which the step reports) takes the fixed count.
+        assert_eq!(
+            frame_substeps(
+                &p,
+                &[[30.0, 0.0, 0.0], [0.0; 3]],
+                &still_hands(),
+                [false; 2]
+            ),
+            16
+        );
+        assert_eq!(
+            frame_substeps(
+                &p,
+                &[[f32::NAN, 0.0, 0.0], [0.0; 3]],
+                &still_hands(),
+                [false; 2]
+            ),
+            4
+        );
     }
 }
