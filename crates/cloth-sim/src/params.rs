@@ -551,7 +551,7 @@ mod tests {
         // A cap below the fixed substeps, or none at all, is refused once the bound is on.
         for cap in [0, 3] {
             let p = SimParams {
-                substep_travel: 0.0,
+                substep_travel: 0.004,
                 max_substeps: cap,
                 ..SimParams::default()
             };
