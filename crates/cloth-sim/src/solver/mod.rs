@@ -19,7 +19,7 @@ use crate::math::{V3, add, dot, norm, norm2, scale, sub};
 use crate::mesh::ClothMesh;
 use crate::params::SimParams;
 use crate::scene::Scene;
-use crate::state::ClothState;
+use crate::state::{ClothState, Hold};
 
 /// What happened during one [`Solver::step`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -434,15 +434,7 @@ impl Solver {
             return report;
         }
         let p = &self.params;
-        let mut holding = [false; 2];
-        for hold in &state.holds {
-            // `Hold::hand` is the hand's index + 1 (0 in `held_by` is no hand).
-            let i = usize::from(hold.hand).wrapping_sub(1);
-            if let Some(h) = holding.get_mut(i) {
-                *h = true;
-            }
-        }
-        let substeps = frame_substeps(p, &state.v, &poses, holding) as usize;
+        let substeps = frame_substeps(p, &state.v, &poses, &state.holds) as usize;
         let h = p.dt / substeps as f32;
 
         predict::aerodynamics(
@@ -597,16 +589,16 @@ impl Solver {
 
 /// Substeps of a frame: `p.substeps`, or with `p.substep_travel` set as many as keep
 /// the fastest particle (its velocity at the start of the frame) and the faster hand
-/// that holds the cloth (`holding`, by hand index; its move over the frame) within that
-/// distance per substep, at most `p.max_substeps`. Both are taken relative to the cloth's
-/// mean velocity: a sheet falling or carried whole
-/// does not pass through itself, and the table and bar stop a particle however far it
-/// moves; what tunnels is a layer moving against another, as a pile forming on landing.
+/// that holds the cloth (one with a hold in `holds`; its move over the frame) within that
+/// distance per substep, at most `p.max_substeps`. Both are taken relative to the
+/// cloth's mean velocity: a sheet falling or carried whole does not pass through itself,
+/// and the table and bar stop a particle however far it moves; what tunnels is a layer
+/// moving against another, as a pile forming on landing.
 fn frame_substeps(
     p: &SimParams,
     v: &[V3],
     poses: &[predict::FramePoses; 2],
-    holding: [bool; 2],
+    holds: &[Hold],
 ) -> u32 {
     if p.substep_travel <= 0.0 || p.max_substeps <= p.substeps || v.is_empty() {
         return p.substeps;
@@ -623,11 +615,13 @@ fn frame_substeps(
         .sqrt()
         * p.dt;
     let drift = scale(mean, p.dt);
+    // `Hold::hand` is the hand's index + 1 (0 in `held_by` is no hand).
+    let holding = |k: usize| holds.iter().any(|h| usize::from(h.hand) == k + 1);
     let hand = poses
         .iter()
-        .zip(holding)
-        .filter(|(_, held)| *held)
-        .map(|(((a, _), (b, _)), _)| norm(sub(sub(*b, *a), drift)))
+        .enumerate()
+        .filter(|&(k, _)| holding(k))
+        .map(|(_, ((a, _), (b, _)))| norm(sub(sub(*b, *a), drift)))
         .fold(0.0f32, f32::max);
     let need = (fastest.max(hand) / p.substep_travel).ceil();
     // `f32::max` passes over NaN: a diverged state takes the fixed count, and the step
@@ -656,56 +650,43 @@ mod tests {
         // Off: the fixed count whatever moves.
         let off = SimParams::default();
         assert_eq!(
-            frame_substeps(
-                &off,
-                &[[0.0, 0.0, -3.0], [0.0; 3]],
-                &still_hands(),
-                [false; 2]
-            ),
+            frame_substeps(&off, &[[0.0, 0.0, -3.0], [0.0; 3]], &still_hands(), &[]),
             4
         );
         // At rest, and a sheet falling whole at 3 m/s: the fixed 4.
+        assert_eq!(frame_substeps(&p, &[[0.0; 3]; 3], &still_hands(), &[]), 4);
         assert_eq!(
-            frame_substeps(&p, &[[0.0; 3]; 3], &still_hands(), [false; 2]),
-            4
-        );
-        assert_eq!(
-            frame_substeps(&p, &[[0.0, 0.0, -3.0]; 3], &still_hands(), [false; 2]),
+            frame_substeps(&p, &[[0.0, 0.0, -3.0]; 3], &still_hands(), &[]),
             4
         );
         // One particle of two at 1.5 m/s against the other (0.75 m/s off the mean):
         // 12.5 mm per frame, 4 mm per substep -> 4 substeps; 3 m/s -> 7 (25 mm / 4 mm).
         assert_eq!(
-            frame_substeps(&p, &[[1.5, 0.0, 0.0], [0.0; 3]], &still_hands(), [false; 2]),
+            frame_substeps(&p, &[[1.5, 0.0, 0.0], [0.0; 3]], &still_hands(), &[]),
             4
         );
         assert_eq!(
-            frame_substeps(&p, &[[3.0, 0.0, 0.0], [0.0; 3]], &still_hands(), [false; 2]),
+            frame_substeps(&p, &[[3.0, 0.0, 0.0], [0.0; 3]], &still_hands(), &[]),
             7
         );
         // A hand moving 3 cm in the frame over a cloth at rest: 8 substeps if it holds
         // the cloth, none more if it does not.
         let mut hands = still_hands();
         hands[1].1.0 = [0.03, 0.0, 0.0];
-        assert_eq!(frame_substeps(&p, &[[0.0; 3]; 2], &hands, [false, true]), 8);
-        assert_eq!(frame_substeps(&p, &[[0.0; 3]; 2], &hands, [true, false]), 4);
+        let held_by = |hand: u8| Hold {
+            particle: 0,
+            hand,
+            offset: [0.0; 3],
+        };
+        assert_eq!(frame_substeps(&p, &[[0.0; 3]; 2], &hands, &[held_by(2)]), 8);
+        assert_eq!(frame_substeps(&p, &[[0.0; 3]; 2], &hands, &[held_by(1)]), 4);
         // Capped; a NaN (a diverged state, which the step reports) takes the fixed count.
         assert_eq!(
-            frame_substeps(
-                &p,
-                &[[30.0, 0.0, 0.0], [0.0; 3]],
-                &still_hands(),
-                [false; 2]
-            ),
+            frame_substeps(&p, &[[30.0, 0.0, 0.0], [0.0; 3]], &still_hands(), &[]),
             16
         );
         assert_eq!(
-            frame_substeps(
-                &p,
-                &[[f32::NAN, 0.0, 0.0], [0.0; 3]],
-                &still_hands(),
-                [false; 2]
-            ),
+            frame_substeps(&p, &[[f32::NAN, 0.0, 0.0], [0.0; 3]], &still_hands(), &[]),
             4
         );
     }
