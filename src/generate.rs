@@ -257,6 +257,23 @@ impl DemoReport {
         self.error.is_none() && self.manipulations.iter().all(|m| m.2)
     }
 
+    /// Why the demonstration did not reach every state, in the state check's words: each
+    /// manipulation that missed (`manipulation K (GRASP to LABEL): WORDS`, joined by
+    /// `; `), or why it was not made or could not be checked; empty if it reached every
+    /// state.
+    pub fn missed(&self) -> String {
+        if let Some(e) = &self.error {
+            return e.clone();
+        }
+        let mut parts = Vec::new();
+        for (k, (g, label, ok, words)) in self.manipulations.iter().enumerate() {
+            if !ok {
+                parts.push(format!("manipulation {} ({g} to {label}): {words}", k + 1));
+            }
+        }
+        parts.join("; ")
+    }
+
     /// [`Self::reached`], or `None` for a kept file that could not be checked (it does
     /// not read, or another run made it).
     pub fn reached_known(&self) -> Option<bool> {
@@ -612,10 +629,12 @@ fn kept(file: &Path, spec: &DemoSpec, registry: &Registry) -> DemoReport {
 }
 
 /// `manifest.csv`: one row per demonstration (file, sequence number, codes, path, seed,
-/// repetition, corrected, reached; for a file kept from an earlier run, corrected is
-/// empty and reached is its recording's state check, empty if it could not be checked).
+/// repetition, corrected, reached, missed; for a file kept from an earlier run, corrected
+/// is empty and reached is its recording's state check, empty if it could not be
+/// checked). `missed` is [`DemoReport::missed`], quoted as CSV (RFC 4180) when it holds
+/// a comma, a quote or a line break.
 pub fn manifest(specs: &[DemoSpec], reports: &[DemoReport], format: Format) -> String {
-    let mut s = String::from("file,sequence,codes,path,seed,repetition,corrected,reached\n");
+    let mut s = String::from("file,sequence,codes,path,seed,repetition,corrected,reached,missed\n");
     for (spec, r) in specs.iter().zip(reports) {
         let reached = r.reached_known().map(|v| v.to_string()).unwrap_or_default();
         let corrected = if r.skipped {
@@ -623,9 +642,10 @@ pub fn manifest(specs: &[DemoSpec], reports: &[DemoReport], format: Format) -> S
         } else {
             r.corrected.to_string()
         };
+        let missed = csv_field(&r.missed());
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{corrected},{reached}",
+            "{},{},{},{},{},{},{corrected},{reached},{missed}",
             spec.file_name(format),
             spec.sequence_no,
             spec.codes.join("_"),
@@ -635,6 +655,16 @@ pub fn manifest(specs: &[DemoSpec], reports: &[DemoReport], format: Format) -> S
         );
     }
     s
+}
+
+/// `v` as one CSV field: as it is, or in double quotes with its quotes doubled when it
+/// holds a comma, a quote or a line break (RFC 4180).
+fn csv_field(v: &str) -> String {
+    if v.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", v.replace('"', "\"\""))
+    } else {
+        v.to_owned()
+    }
 }
 
 /// The summary table: per grasp type, manipulations made, reached %, and per
@@ -751,5 +781,74 @@ mod tests {
         // Seeds depend on the index and the seed only.
         let again = plan(&reg, &GenerateOptions::default()).expect("plan");
         assert_eq!(specs, again);
+    }
+
+    /// The manifest's `missed` column says which manipulation missed and why, as one CSV
+    /// field however many commas and quotes the words hold; empty when every state was
+    /// reached; the error when nothing was made.
+    #[test]
+    fn the_manifest_says_why_a_demonstration_missed() {
+        let reg = Registry::builtin().expect("registry");
+        let specs = plan(&reg, &GenerateOptions::default()).expect("plan");
+        let specs = &specs[..3];
+        let report = |manipulations: Vec<(String, String, bool, String)>, error| DemoReport {
+            file: PathBuf::from("x"),
+            skipped: false,
+            manipulations,
+            corrected: false,
+            duration_s: 1.0,
+            error,
+        };
+        let m = |g: &str, l: &str, ok, w: &str| (g.to_owned(), l.to_owned(), ok, w.to_owned());
+        let reports = [
+            report(vec![m("PP_c", "FO_1C", true, "")], None),
+            report(
+                vec![
+                    m("PP_cc", "FO_H", true, ""),
+                    m(
+                        "PP_mm",
+                        "FO_H_A",
+                        false,
+                        "footprint 0.37 (expected 0.25), aspect 2.51 (\"4\")",
+                    ),
+                ],
+                None,
+            ),
+            report(
+                Vec::new(),
+                Some("the solver diverged at frame 7".to_owned()),
+            ),
+        ];
+        let text = manifest(specs, &reports, Format::Xml);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 4, "{text}");
+        assert!(lines[0].ends_with(",reached,missed"), "{text}");
+        assert!(lines[1].ends_with(",false,true,"), "{text}");
+        assert!(
+            lines[2].ends_with(
+                ",false,false,\"manipulation 2 (PP_mm to FO_H_A): footprint 0.37 (expected \
+                 0.25), aspect 2.51 (\"\"4\"\")\""
+            ),
+            "{text}"
+        );
+        assert!(
+            lines[3].ends_with(",false,false,the solver diverged at frame 7"),
+            "{text}"
+        );
+        // Every row has the header's nine fields (a quoted field counts once).
+        for l in &lines[1..] {
+            let mut fields = 1;
+            let mut quoted = false;
+            for ch in l.chars() {
+                match ch {
+                    '"' => quoted = !quoted,
+                    ',' if !quoted => fields += 1,
+                    _ => {}
+                }
+            }
+            assert_eq!(fields, 9, "{l}");
+        }
+        assert_eq!(reports[1].missed().matches("manipulation").count(), 1);
+        assert_eq!(reports[0].missed(), "");
     }
 }

@@ -80,7 +80,7 @@ fn generate_writes_named_checked_resumable_deterministic_recordings() {
     let rows: Vec<&str> = manifest.lines().collect();
     assert_eq!(
         rows[0],
-        "file,sequence,codes,path,seed,repetition,corrected,reached"
+        "file,sequence,codes,path,seed,repetition,corrected,reached,missed"
     );
     assert_eq!(rows.len(), 4, "{manifest}");
     assert!(
@@ -88,7 +88,10 @@ fn generate_writes_named_checked_resumable_deterministic_recordings() {
         "{}",
         rows[1]
     );
-    assert!(rows[1..].iter().all(|r| r.ends_with(",true")), "{manifest}");
+    assert!(
+        rows[1..].iter().all(|r| r.ends_with(",true,")),
+        "{manifest}"
+    );
     // The state check agrees on the file.
     let check = bin()
         .arg("check")
@@ -187,9 +190,12 @@ fn generate_reports_what_the_recording_shows() {
     let text = String::from_utf8_lossy(&out.stdout);
     let manifest = std::fs::read_to_string(dir.join("manifest.csv")).expect("manifest");
     let row = manifest.lines().nth(1).expect("one demonstration");
-    let file = dir.join(row.split(',').next().expect("file"));
-    let reported = row.ends_with(",true");
-    assert!(row.ends_with(",true") || row.ends_with(",false"), "{row}");
+    // The eight plain fields, then `missed` (quoted when it holds commas).
+    let cols: Vec<&str> = row.splitn(9, ',').collect();
+    let file = dir.join(cols[0]);
+    let reported = cols[7] == "true";
+    assert!(cols[7] == "true" || cols[7] == "false", "{row}");
+    assert_eq!(reported, cols[8].is_empty(), "a miss says why: {row}");
     let check = bin().arg("check").arg(&file).output().expect("runs");
     let checked = String::from_utf8_lossy(&check.stdout);
     assert_eq!(
@@ -254,8 +260,12 @@ fn a_file_from_another_run_is_kept_and_named() {
     assert!(text.contains("this run makes seed"), "{text}");
     assert_eq!(std::fs::read(&name).expect("file"), before);
     let manifest = std::fs::read_to_string(a.join("manifest.csv")).expect("manifest");
+    // Corrected and reached empty, and why in the missed column (quoted: it has commas).
     assert!(
-        manifest.lines().skip(1).all(|l| l.ends_with(",,")),
+        manifest
+            .lines()
+            .skip(1)
+            .all(|l| l.contains(",,,\"kept, but it is not this run's demonstration")),
         "{manifest}"
     );
 }

@@ -310,8 +310,8 @@ def generate(
     graph: Optional[_Path] = None,
 ) -> List[Dict[str, Any]]:
     """One row per demonstration: file, sequence, codes, path, seed, repetition,
-    corrected, reached (the manifest's columns), recording, skipped, duration, error,
-    manipulations."""
+    corrected, reached, missed (the manifest's columns; missed is "" when every state was
+    reached, else why), recording, skipped, duration, error, manipulations."""
 
 def generate_one(
     out: _Path,

@@ -219,6 +219,7 @@ fn row<'py>(
     d.set_item("skipped", report.skipped)?;
     d.set_item("duration", report.duration_s)?;
     d.set_item("error", report.error.clone())?;
+    d.set_item("missed", report.missed())?;
     let manipulations = PyList::empty(py);
     for (grasp, label, reached, check) in &report.manipulations {
         let m = PyDict::new(py);
@@ -381,7 +382,9 @@ pub fn generate_plan<'py>(
 /// Returns one dict per demonstration, in file order: the manifest's columns "file",
 /// "sequence", "codes", "path", "seed", "repetition", "corrected", "reached" (for a file
 /// kept from an earlier run "corrected" is None and "reached" its recording's state
-/// check, None if it could not be checked, as in the manifest), and "recording" (the
+/// check, None if it could not be checked, as in the manifest), "missed" (the state
+/// check's words for each manipulation that missed, or the error; "" if every state was
+/// reached), and "recording" (the
 /// file's path), "skipped", "duration" (simulated seconds), "error" (why it failed and
 /// wrote nothing, or why a kept file could not be checked, or None), "manipulations"
 /// (list of dicts: "grasp",

@@ -49,6 +49,7 @@ def test_rows_are_the_manifest_with_the_reports(local):
         assert row["recording"] == str(out / row["file"])
         assert row["skipped"] is False and row["error"] is None
         assert row["reached"] is True and isinstance(row["corrected"], bool)
+        assert row["missed"] == "" == line["missed"]  # why, in the check's words, on a miss
         assert row["duration"] > 1.0
         [m] = row["manipulations"]
         assert (m["grasp"], m["label"], m["reached"]) == ("PP_c", "FO_1C", True)
@@ -121,9 +122,9 @@ def test_a_second_run_skips_complete_files(local, generate_graph, tmp_path):
     for p in tmp_path.glob("*.xml"):
         assert p.stat().st_mtime_ns == before[p.name]
     # The manifest says so, as the CLI's does after a resumed run.
-    lines = (tmp_path / "manifest.csv").read_text().splitlines()
-    assert [line.rsplit(",", 2)[1:] for line in lines[1:]] == [
-        ["", str(r["reached"]).lower()] for r in rows]
+    lines = list(csv.DictReader(io.StringIO((tmp_path / "manifest.csv").read_text())))
+    assert [(line["corrected"], line["reached"], line["missed"]) for line in lines] == [
+        ("", str(r["reached"]).lower(), r["missed"]) for r in rows]
     summary = clothtool.generate_summary(again)
     assert "(3 skipped as complete)" in summary
     assert "3 kept from an earlier run" in summary
