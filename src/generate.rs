@@ -33,6 +33,7 @@ use crate::episode::{
     EpisodeConfig, HandSample, NamedScene, PipelineError, Result, check_rate, episode_header,
     fill_frame, frame_step, set_drive, step_seconds,
 };
+use crate::labels::csv_field;
 use crate::scenarios::{self, Landmarks, Planner, SYMMETRIES, Style};
 use crate::state_check::{self, StateCheckOptions};
 
@@ -265,13 +266,18 @@ impl DemoReport {
         if let Some(e) = &self.error {
             return e.clone();
         }
-        let mut parts = Vec::new();
-        for (k, (g, label, ok, words)) in self.manipulations.iter().enumerate() {
-            if !ok {
-                parts.push(format!("manipulation {} ({g} to {label}): {words}", k + 1));
-            }
-        }
-        parts.join("; ")
+        self.misses().collect::<Vec<_>>().join("; ")
+    }
+
+    /// Each manipulation that missed, as `manipulation K (GRASP to LABEL): WORDS`.
+    fn misses(&self) -> impl Iterator<Item = String> + '_ {
+        self.manipulations
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| !m.2)
+            .map(|(k, (g, label, _, words))| {
+                format!("manipulation {} ({g} to {label}): {words}", k + 1)
+            })
     }
 
     /// [`Self::reached`], or `None` for a kept file that could not be checked (it does
@@ -642,7 +648,8 @@ pub fn manifest(specs: &[DemoSpec], reports: &[DemoReport], format: Format) -> S
         } else {
             r.corrected.to_string()
         };
-        let missed = csv_field(&r.missed());
+        let missed = r.missed();
+        let missed = csv_field(&missed);
         let _ = writeln!(
             s,
             "{},{},{},{},{},{},{corrected},{reached},{missed}",
@@ -655,16 +662,6 @@ pub fn manifest(specs: &[DemoSpec], reports: &[DemoReport], format: Format) -> S
         );
     }
     s
-}
-
-/// `v` as one CSV field: as it is, or in double quotes with its quotes doubled when it
-/// holds a comma, a quote or a line break (RFC 4180).
-fn csv_field(v: &str) -> String {
-    if v.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", v.replace('"', "\"\""))
-    } else {
-        v.to_owned()
-    }
 }
 
 /// The summary table: per grasp type, manipulations made, reached %, and per
@@ -704,15 +701,8 @@ pub fn summary(reports: &[DemoReport]) -> String {
         made.iter().filter(|r| r.corrected).count(),
     );
     for r in made.iter().filter(|r| r.error.is_none() && !r.reached()) {
-        for (k, (g, label, ok, words)) in r.manipulations.iter().enumerate() {
-            if !ok {
-                let _ = writeln!(
-                    s,
-                    "missed: {}: manipulation {} ({g} to {label}): {words}",
-                    r.file.display(),
-                    k + 1
-                );
-            }
+        for miss in r.misses() {
+            let _ = writeln!(s, "missed: {}: {miss}", r.file.display());
         }
     }
     let kept: Vec<&DemoReport> = reports.iter().filter(|r| r.skipped).collect();

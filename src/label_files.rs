@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 use dataset::{AtomicFile, DatasetError, Format, FrameLabel, ReadOptions};
 
 use crate::forest::Forest;
+use crate::labels::csv_field;
 
 /// Suffix of the CSV labels file.
 pub const CSV_SUFFIX: &str = ".labels.csv";
@@ -311,15 +312,6 @@ pub fn write_label_files(
     }
     dataset::commit_together(files).map_err(io(&csv_path))?;
     Ok(outputs.into_iter().cloned().collect())
-}
-
-/// A CSV field, quoted when it holds a comma, a quote or a line break.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_owned()
-    }
 }
 
 #[cfg(test)]

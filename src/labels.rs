@@ -164,9 +164,9 @@ pub fn write_csv_to(
     Ok(())
 }
 
-/// A CSV field, quoted when it holds a comma, quote or line break (registry labels are
-/// data files, so a label may).
-fn csv_field(s: &str) -> std::borrow::Cow<'_, str> {
+/// A CSV field, quoted when it holds a comma, quote or line break (RFC 4180; registry
+/// labels are data files, so a label may). The one CSV quoting of the crate's writers.
+pub(crate) fn csv_field(s: &str) -> std::borrow::Cow<'_, str> {
     if s.contains([',', '"', '\n', '\r']) {
         format!("\"{}\"", s.replace('"', "\"\"")).into()
     } else {
