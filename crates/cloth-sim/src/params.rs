@@ -14,12 +14,14 @@ pub struct SimParams {
     pub substeps: u32,
     /// Gauss-Seidel iterations per substep.
     pub iterations: u32,
-    /// Largest distance (m) the fastest particle or hand may travel in one substep: a
-    /// frame where either would go farther takes more substeps than `substeps`, up to
-    /// `max_substeps` (a displacement bound per substep, after Vertex Block Descent's
-    /// bounds, Chen et al. 2024: at the defaults a pile landing at 1.5 m/s moves 6 mm per
-    /// substep, two cloth thicknesses, and passes through itself). 0 keeps `substeps`
-    /// fixed.
+    /// Largest distance (m) the fastest particle or a holding hand may travel in one
+    /// substep, relative to the cloth's mean motion: a frame where either would go
+    /// farther takes more substeps than `substeps`, up to `max_substeps` (a displacement
+    /// bound per substep, after Vertex Block Descent's bounds, Chen et al. 2024: at the
+    /// defaults a pile landing at 1.5 m/s moves 6 mm per substep, two cloth thicknesses,
+    /// and passes through itself). 0 keeps `substeps` fixed. With one iteration per
+    /// substep, the frames that take more substeps also bend stiffer (docs/physics.md,
+    /// "More substeps make the same compliance stiffer").
     pub substep_travel: f32,
     /// Most substeps a frame takes under `substep_travel`.
     pub max_substeps: u32,

@@ -643,12 +643,16 @@ mod tests {
 
     #[test]
     fn a_frame_takes_substeps_for_relative_motion_only() {
-        let p = SimParams {
-            substep_travel: 0.004,
+        // The fixed count spelled out, so the figures below do not move with the default.
+        let off = SimParams {
+            substeps: 4,
             ..SimParams::default()
         };
+        let p = SimParams {
+            substep_travel: 0.004,
+            ..off.clone()
+        };
         // Off: the fixed count whatever moves.
-        let off = SimParams::default();
         assert_eq!(
             frame_substeps(&off, &[[0.0, 0.0, -3.0], [0.0; 3]], &still_hands(), &[]),
             4
