@@ -698,6 +698,8 @@ struct EdgeStrips {
     /// Per strip, the start of its entries (a prefix sum).
     start: Vec<u32>,
     entries: Vec<StripEntry>,
+    /// The overlapping pairs of the last sweep, in the order found.
+    pairs: Vec<[u32; 2]>,
 }
 
 /// A box in a strip: its bounds, sweep axis first, the first strip it is in and its index.
@@ -767,6 +769,7 @@ impl EdgeStrips {
             keys,
             start,
             entries,
+            pairs,
             ..
         } = self;
         start.clear();
@@ -814,26 +817,33 @@ impl EdgeStrips {
             start[s] = start[s - 1];
         }
         start[0] = 0;
+        // The sweep writes every pair and keeps it by advancing the cursor on the
+        // verdict, without a branch on it: about a third of the boxes a sweep meets
+        // overlap, so a branch on the verdict is mispredicted most of the time.
+        pairs.clear();
         for s in 0..count {
             let strip = &entries[start[s] as usize..start[s + 1] as usize];
             for (i, p) in strip.iter().enumerate() {
                 let pb = &p.b;
-                for q in &strip[i + 1..] {
+                let rest = &strip[i + 1..];
+                let m = rest.iter().take_while(|q| q.b[0] <= pb[1]).count();
+                let mut n = pairs.len();
+                pairs.resize(n + m, [0, 0]);
+                for q in &rest[..m] {
                     let qb = &q.b;
-                    if qb[0] > pb[1] {
-                        break;
-                    }
-                    if p.first.max(q.first) as usize != s
-                        || qb[2] > pb[3]
-                        || pb[2] > qb[3]
-                        || qb[4] > pb[5]
-                        || pb[4] > qb[5]
-                    {
-                        continue;
-                    }
-                    f(p.id, q.id);
+                    let keep = (p.first.max(q.first) as usize == s)
+                        & (qb[2] <= pb[3])
+                        & (pb[2] <= qb[3])
+                        & (qb[4] <= pb[5])
+                        & (pb[4] <= qb[5]);
+                    pairs[n] = [p.id, q.id];
+                    n += usize::from(keep);
                 }
+                pairs.truncate(n);
             }
+        }
+        for &[p, q] in pairs.iter() {
+            f(p, q);
         }
     }
 
