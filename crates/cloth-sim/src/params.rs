@@ -42,7 +42,7 @@ pub struct SimParams {
     /// 15 frames is 0.25 s: with the default 1 mm radius, a mean speed under 4 mm/s,
     /// below the 5 mm/s the scenario suite calls resting).
     pub sleep_frames: u32,
-    /// Whole-cloth sleep: once every free particle sleeps and none has drifted a quarter
+    /// Whole-cloth sleep: once every free particle sleeps and none has drifted half
     /// of `sleep_radius` over `sleep_frames` frames (and the cloth has no crossings), the
     /// steps are skipped until a hand holds the cloth or the caller changes the state
     /// (`StepReport::frozen`). Off, a resting cloth is solved every frame as before.

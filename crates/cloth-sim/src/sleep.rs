@@ -18,9 +18,12 @@ use crate::math::{V3, norm2, sub};
 const FOLLOW: f32 = 0.25;
 
 /// How far (in `sleep_radius`) any anchor may drift over `sleep_frames` frames with every
-/// particle asleep for the whole cloth to freeze: 0.25 mm in a quarter of a second at the
-/// defaults, 1 mm/s, a third of what one sleeping particle may still creep.
-const FREEZE_DRIFT: f32 = 0.25;
+/// particle asleep for the whole cloth to freeze: 0.5 mm in a quarter of a second at the
+/// defaults, 2 mm/s, the default `sleep_threshold` (the speed the solver calls at rest)
+/// and two thirds of what one sleeping particle may still creep. At a quarter (1 mm/s),
+/// a settling fold whose sleeping anchors crept at 1-2 mm/s was solved for another
+/// window after window (94 windows restarted in 12 demonstrations of `generate`).
+const FREEZE_DRIFT: f32 = 0.5;
 
 /// Where each particle settled and for how many frames it has stayed there; and the
 /// whole cloth's sleep (an island in rigid-body terms): once every free particle has
@@ -146,6 +149,39 @@ impl Sleep {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two particles still for 15 frames (they fall asleep), then pushed `push` m past
+    /// their anchors every frame (a steady correction): whether the cloth froze within
+    /// `frames` frames at 60 Hz.
+    fn freezes_under_a_steady_push(push: f32, frames: u32) -> bool {
+        let mut s = Sleep::default();
+        let w = [1.0, 1.0];
+        let mut x = vec![[0.0; 3], [0.1, 0.0, 0.0]];
+        let mut v = vec![[0.0; 3]; 2];
+        for f in 0..frames {
+            if f >= 15 {
+                for xi in &mut x {
+                    xi[0] += push;
+                }
+            }
+            s.run(&mut x, &mut v, &w, false, 1e-3, 15);
+            if s.frozen.is_some() {
+                return true;
+            }
+        }
+        false
+    }
+
+    #[test]
+    fn a_creep_under_the_rest_speed_freezes_a_faster_one_does_not() {
+        // The anchors follow a quarter of each push: 0.2 mm a frame creeps at 3 mm/s,
+        // 0.1 mm at 1.5 mm/s; the freeze takes 2 mm/s (half the radius per window).
+        assert!(!freezes_under_a_steady_push(2e-4, 300));
+        assert!(freezes_under_a_steady_push(1e-4, 300));
+        // Still particles freeze on the 29th frame: asleep on the 15th, then a window of 15.
+        assert!(!freezes_under_a_steady_push(0.0, 28));
+        assert!(freezes_under_a_steady_push(0.0, 29));
+    }
 
     #[test]
     fn jitter_sleeps_motion_does_not() {
