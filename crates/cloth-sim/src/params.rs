@@ -238,7 +238,11 @@ pub struct ContactParams {
     pub margin: f32,
     /// Particle-triangle self-collision with layer-order preservation.
     pub self_collision: bool,
-    /// Friction coefficient between cloth layers.
+    /// Friction coefficient between cloth layers. The default 0.5 is cotton on cotton's
+    /// static coefficient as textile tables give it (0.51); at 0.3 (the default until
+    /// 2026-12-18) the top layer of a folded napkin slid over the bottom one when the
+    /// fold edge was laid on the open edge (docs/physics.md, "The strip fold at the
+    /// fold ends").
     pub self_friction: f32,
     /// Untangling by global intersection analysis (Baraff, Witkin and Kass 2003): the
     /// mesh edges through non-adjacent triangles are cut out of the mesh graph, every
@@ -276,7 +280,7 @@ impl Default for ContactParams {
             thickness: 0.003,
             margin: 0.005,
             self_collision: true,
-            self_friction: 0.3,
+            self_friction: 0.5,
             untangle: false,
             untangle_every: 4,
             untangle_step: 0.001,
