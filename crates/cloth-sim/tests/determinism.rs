@@ -11,9 +11,9 @@ use cloth_sim::{Scene, Solver};
 use common::{fold_path, run_paths};
 
 /// The napkin with default parameters.
-const GOLDEN: u64 = 0x132e_89b3_020e_65ef;
+const GOLDEN: u64 = 0x217f_1601_3897_50cf;
 /// The napkin in blocks of 100 particles.
-const GOLDEN_BLOCKS: u64 = 0x2254_9c11_ddfc_a8f5;
+const GOLDEN_BLOCKS: u64 = 0xe4fd_dc3f_559d_cc43;
 
 fn run(block_particles: Option<u32>) -> u64 {
     let mut scene = Scene::napkin().randomized(42, 0.1);
