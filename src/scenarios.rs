@@ -1004,27 +1004,59 @@ fn strip_pp_cc(l: &Landmarks) -> Plan {
     }
 }
 
+/// How far past its landing point the strip fold's line grasp lays the edge, m, before
+/// drawing it back to the landing point in the place dwell.
+const STRIP_LINE_OVERSHOOT: f32 = 0.03;
+
+/// The place dwell of a fold laid past its landing point, s (§7.5 place: 0.2-0.4 s).
+const DRAW_BACK_S: f64 = 0.4;
+
 /// `LL_m` on FO_H: a line pinch along the open long edge at its middle (m01 on m23),
-/// onto the fold edge (FO_H_A).
+/// onto the fold edge (FO_H_A). The hand holds 10 cm of the 50 cm doubled edge, and the
+/// flap's ends lag: carried on the usual arc and laid at the fold edge, the ends were
+/// still standing at the release and pulled the whole flap back open (8 of 27 strip
+/// folds of seeds 0-2 missed). So the carry takes the high end of §7.5's arc (0.8 of
+/// the distance to the fold line) and lays the edge 3 cm past the fold edge, drawing it
+/// back during the dwell: the ends come over (1 of 27 missed; docs/generate.md).
 fn strip_ll_m(l: &Landmarks) -> Plan {
     let [(sl, _), (sr, _)] = fo_h_short_edges(l);
     let (a, b) = strip_line(l);
-    let grips = fold(
-        &[(
-            Hand::Right,
-            l.stack(M01, M23),
-            PinchMode::Line,
-            yaw_of(sl, sr),
-        )],
+    let at = l.stack(M01, M23);
+    let mut grips = fold(
+        &[(Hand::Right, at, PinchMode::Line, yaw_of(sl, sr))],
         a,
         b,
         l,
+    );
+    let (_, to_line) = mirror(at, a, b);
+    lay_past(
+        &mut grips[0],
+        (0.8 * to_line).max(0.05),
+        STRIP_LINE_OVERSHOOT,
     );
     Plan {
         grasp: "LL_m",
         trace: manipulation(&grips, l, &Timing::default()),
         holds: vec![hold(Hand::Right, &[M01, M23])],
     }
+}
+
+/// Makes `g`'s carry (from [`fold`]: the arc, then the dwell at the landing point) go on
+/// an arc `arc` high to `past` beyond the landing point, along the carry's direction on
+/// the table, and come back to the landing point in the dwell ([`DRAW_BACK_S`]).
+fn lay_past(g: &mut Grip, arc: f32, past: f32) {
+    let [carry, dwell] = &mut g.carry[..] else {
+        return;
+    };
+    let to = carry.to;
+    let d = [to[0] - g.at[0], to[1] - g.at[1]];
+    let n = d[0].hypot(d[1]);
+    if n > 1e-6 {
+        carry.to = [to[0] + past * d[0] / n, to[1] + past * d[1] / n, to[2]];
+    }
+    carry.arc = arc;
+    dwell.to = to;
+    dwell.dur = DRAW_BACK_S;
 }
 
 /// `PP_mm` on FO_H at grasp points: the hands pinch the two fold-end midpoints m30 and
@@ -2156,6 +2188,48 @@ mod tests {
         let want = [0.035 + s * 0.09, -0.25 + s * 0.25];
         assert!((stack[0] - want[0]).abs() < 1e-6 && (stack[1] - want[1]).abs() < 1e-6);
         assert_eq!(stack[2], 0.005);
+    }
+
+    #[test]
+    fn a_fold_laid_past_its_landing_is_drawn_back_to_it() {
+        // The LL_m half fold of the flat napkin (m01 onto m23 about the line m30-m12),
+        // laid past as the strip fold's line grasp is.
+        let scene = Scene::napkin();
+        let st = scene.initial_state();
+        let l = Landmarks::read(&scene.mesh, st.positions(), 0.003);
+        let (a, b) = (l.points[M30], l.points[M12]);
+        let at = l.points[M01];
+        let mut grips = fold(&[(Hand::Right, at, PinchMode::Line, 0.0)], a, b, &l);
+        let landing = grips[0].carry[0].to;
+        let (_, to_line) = mirror(at, a, b);
+        lay_past(&mut grips[0], 0.8 * to_line, 0.03);
+        let trace = manipulation(&grips, &l, &Timing::default());
+        let held: Vec<[f32; 3]> = trace
+            .samples()
+            .iter()
+            .map(|s| s.hands[Hand::Right as usize])
+            .filter(|h| h.trigger >= 1.0)
+            .map(|h| h.position)
+            .collect();
+        let dir = {
+            let d = [landing[0] - at[0], landing[1] - at[1]];
+            let n = d[0].hypot(d[1]);
+            [d[0] / n, d[1] / n]
+        };
+        let past = |p: &[f32; 3]| (p[0] - landing[0]) * dir[0] + (p[1] - landing[1]) * dir[1];
+        // (The controller is a few millimetres off the held point: the wrist rolls.)
+        let farthest = held.iter().map(past).fold(f32::MIN, f32::max);
+        let last = held.last().expect("a hold");
+        let back = farthest - past(last);
+        assert!((back - 0.03).abs() < 3e-3, "drawn back {back} m");
+        assert!(dist_xy(*last, landing) < 0.01, "the hold ends {last:?}");
+        // The arc: 0.8 of the 25 cm to the fold line above the held point.
+        let top = held.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
+        let hold_z = held[0][2];
+        assert!(
+            (top - hold_z - 0.2).abs() < 0.01,
+            "apex {top} from {hold_z}"
+        );
     }
 
     #[test]
