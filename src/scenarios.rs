@@ -1008,6 +1008,10 @@ fn strip_pp_cc(l: &Landmarks) -> Plan {
 /// drawing it back to the landing point in the place dwell.
 const STRIP_LINE_OVERSHOOT: f32 = 0.03;
 
+/// How far past the open edge the PP_mm strip fold lays the fold edge, m, before drawing
+/// it back in the place dwell.
+const STRIP_FOLD_EDGE_OVERSHOOT: f32 = 0.05;
+
 /// The place dwell of a fold laid past its landing point, s (§7.5 place: 0.2-0.4 s).
 const DRAW_BACK_S: f64 = 0.4;
 
@@ -1064,11 +1068,15 @@ fn lay_past(g: &mut Grip, arc: f32, past: f32) {
 /// midpoints of FO_H's short edges, where an in-air fold would hold it, are no grasp
 /// points, and a recording shows a grasp only where a grasp point is held; held at the
 /// fold ends, FO_H hangs as one doubled sheet with no halves to lay one over the other,
-/// so the fold uses the table, as domain.md §2.4 notes this edge needs.
+/// so the fold uses the table, as domain.md §2.4 notes this edge needs. On the usual arc
+/// FO_H's inner layer slid out from under the rolling fold (13 of 27 strip folds of
+/// seeds 0-2 missed, docs/physics.md, "The strip fold at the fold ends"); like the line
+/// grasp's ([`strip_ll_m`]), the carry takes the high end of §7.5's arc and lays the fold
+/// edge past the open edge, here 5 cm, drawing it back in the dwell (4 of 27 missed).
 fn strip_pp_mm(l: &Landmarks) -> Plan {
     let [(_, ml), (_, mr)] = fo_h_short_edges(l);
     let (a, b) = strip_line(l);
-    let grips = fold(
+    let mut grips = fold(
         &[
             (Hand::Left, ml, PinchMode::Point, 0.0),
             (Hand::Right, mr, PinchMode::Point, 0.0),
@@ -1077,6 +1085,10 @@ fn strip_pp_mm(l: &Landmarks) -> Plan {
         b,
         l,
     );
+    for g in &mut grips {
+        let (_, to_line) = mirror(g.at, a, b);
+        lay_past(g, (0.8 * to_line).max(0.05), STRIP_FOLD_EDGE_OVERSHOOT);
+    }
     Plan {
         grasp: "PP_mm",
         trace: manipulation(&grips, l, &Timing::default()),

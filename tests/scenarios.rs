@@ -144,7 +144,7 @@ fn fo_h_to_fo_h_a_ll_m() {
 }
 
 #[test]
-#[ignore = "issue 10: held at the fold ends, 6 crossings at rest (peak 16); footprint 0.309 and aspect 3.09 pass (at self_friction 0.3: 14 crossings, footprint 0.434, aspect 2.10)"]
+#[ignore = "issue 10: held at the fold ends, 6 crossings at rest (peak 26); footprint 0.250 and aspect 3.57 pass (before the fold was laid past and friction 0.5: 14 crossings, footprint 0.434, aspect 2.10)"]
 fn fo_h_to_fo_h_a_pp_mm() {
     assert_scenario("fo_h_to_fo_h_a_pp_mm");
 }
