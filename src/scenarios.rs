@@ -1015,29 +1015,32 @@ const STRIP_FOLD_EDGE_OVERSHOOT: f32 = 0.05;
 /// The place dwell of a fold laid past its landing point, s (§7.5 place: 0.2-0.4 s).
 const DRAW_BACK_S: f64 = 0.4;
 
+/// The arc of a fold laid past its landing point, in the grasped point's distance to the
+/// fold line: the high end of §7.5's 0.5-0.8 (the other folds take 0.6, [`fold_carry`]).
+const HIGH_ARC: f32 = 0.8;
+
 /// `LL_m` on FO_H: a line pinch along the open long edge at its middle (m01 on m23),
 /// onto the fold edge (FO_H_A). The hand holds 10 cm of the 50 cm doubled edge, and the
 /// flap's ends lag: carried on the usual arc and laid at the fold edge, the ends were
 /// still standing at the release and pulled the whole flap back open (8 of 27 strip
 /// folds of seeds 0-2 missed). So the carry takes the high end of §7.5's arc (0.8 of
 /// the distance to the fold line) and lays the edge 3 cm past the fold edge, drawing it
-/// back during the dwell: the ends come over (1 of 27 missed; docs/generate.md).
+/// back during the dwell: the ends come over (1-2 of 27 missed; docs/generate.md).
 fn strip_ll_m(l: &Landmarks) -> Plan {
     let [(sl, _), (sr, _)] = fo_h_short_edges(l);
     let (a, b) = strip_line(l);
-    let at = l.stack(M01, M23);
     let mut grips = fold(
-        &[(Hand::Right, at, PinchMode::Line, yaw_of(sl, sr))],
+        &[(
+            Hand::Right,
+            l.stack(M01, M23),
+            PinchMode::Line,
+            yaw_of(sl, sr),
+        )],
         a,
         b,
         l,
     );
-    let (_, to_line) = mirror(at, a, b);
-    lay_past(
-        &mut grips[0],
-        (0.8 * to_line).max(0.05),
-        STRIP_LINE_OVERSHOOT,
-    );
+    lay_past(&mut grips[0], a, b, STRIP_LINE_OVERSHOOT);
     Plan {
         grasp: "LL_m",
         trace: manipulation(&grips, l, &Timing::default()),
@@ -1045,10 +1048,13 @@ fn strip_ll_m(l: &Landmarks) -> Plan {
     }
 }
 
-/// Makes `g`'s carry (from [`fold`]: the arc, then the dwell at the landing point) go on
-/// an arc `arc` high to `past` beyond the landing point, along the carry's direction on
-/// the table, and come back to the landing point in the dwell ([`DRAW_BACK_S`]).
-fn lay_past(g: &mut Grip, arc: f32, past: f32) {
+/// Makes `g`'s carry (from [`fold`] about the line `a`-`b`: the arc, then the dwell at
+/// the landing point) go on the [`HIGH_ARC`] to `past` beyond the landing point, along
+/// the carry's direction on the table, and come back to the landing point in the dwell
+/// ([`DRAW_BACK_S`]).
+fn lay_past(g: &mut Grip, a: [f32; 3], b: [f32; 3], past: f32) {
+    let (_, to_line) = mirror(g.at, a, b);
+    let arc = (HIGH_ARC * to_line).max(0.05);
     let [carry, dwell] = &mut g.carry[..] else {
         return;
     };
@@ -1086,8 +1092,7 @@ fn strip_pp_mm(l: &Landmarks) -> Plan {
         l,
     );
     for g in &mut grips {
-        let (_, to_line) = mirror(g.at, a, b);
-        lay_past(g, (0.8 * to_line).max(0.05), STRIP_FOLD_EDGE_OVERSHOOT);
+        lay_past(g, a, b, STRIP_FOLD_EDGE_OVERSHOOT);
     }
     Plan {
         grasp: "PP_mm",
@@ -2213,8 +2218,7 @@ mod tests {
         let at = l.points[M01];
         let mut grips = fold(&[(Hand::Right, at, PinchMode::Line, 0.0)], a, b, &l);
         let landing = grips[0].carry[0].to;
-        let (_, to_line) = mirror(at, a, b);
-        lay_past(&mut grips[0], 0.8 * to_line, 0.03);
+        lay_past(&mut grips[0], a, b, 0.03);
         let trace = manipulation(&grips, &l, &Timing::default());
         let held: Vec<[f32; 3]> = trace
             .samples()
